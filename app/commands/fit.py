@@ -1,0 +1,79 @@
+"""``fdms fit``: build a synergy database (grasp synergy, 12 FDMS, task synergies)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from app.commands.common import add_data_arguments, load_grasp_data, print_json
+from synergies.database import SynergyDatabase
+from synergies.errors import FdmsError
+from synergies.io import load_postures
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "fit",
+        help="fit a synergy database: grasp synergy, the 12 FDMS and task synergies",
+        description="Fit the grasp synergy and the 12 standard FDMS on grasp data, and one "
+        "task-specific synergy per --demos TASK=FILE, and save the database as "
+        "DB.yaml with its arrays in DB.npz beside it. Without --data and --demos the "
+        "embedded grasps and task demonstrations are used.",
+    )
+    add_data_arguments(parser)
+    parser.add_argument(
+        "--demos",
+        action="append",
+        default=[],
+        metavar="TASK=FILE",
+        help="demonstrations of a task (repeatable; several files per task allowed)",
+    )
+    parser.add_argument("-o", "--output", required=True, metavar="DB.yaml")
+    parser.add_argument("--format", choices=("text", "json"), default="text")
+    parser.set_defaults(func=run)
+
+
+def _parse_demos(specs: list[str], args: argparse.Namespace) -> dict[str, list[np.ndarray]]:
+    demos: dict[str, list[np.ndarray]] = {}
+    for spec in specs:
+        task, sep, file = spec.partition("=")
+        if not sep or not task or not file:
+            raise FdmsError(f"--demos {spec!r}: expected TASK=FILE, e.g. scissors=demo.csv")
+        if not task.replace("-", "").replace("_", "").isalnum():
+            raise FdmsError(f"--demos {spec!r}: task name {task!r} must be letters, digits, - or _")
+        data = load_postures(file, args.columns, degrees=args.degrees)
+        demos.setdefault(task, []).append(data.postures)
+    return demos
+
+
+def run(args: argparse.Namespace) -> int:
+    output = Path(args.output)
+    if output.suffix not in (".yaml", ".yml"):
+        raise FdmsError(f"-o {output}: the database file must end in .yaml")
+    if output.parent != Path("") and not output.parent.is_dir():
+        raise FdmsError(f"-o {output}: directory {output.parent} does not exist")
+    source, postures = load_grasp_data(args)
+    if args.data is None and not args.demos:
+        from synergies.datasets import default_task_training_sets
+
+        demos = default_task_training_sets()
+    else:
+        demos = _parse_demos(args.demos, args)
+    # Everything is read and fitted before anything is written.
+    database = SynergyDatabase.build(postures, demos, args.mode)
+    saved = database.save(output)
+    summary = {
+        "database": str(saved),
+        "arrays": str(saved.with_suffix(".npz")),
+        "data": source,
+        "mode": args.mode,
+        "synergies": list(database.names),
+    }
+    if args.format == "json":
+        print_json(summary)
+    else:
+        print(f"wrote {saved} (+ {saved.with_suffix('.npz').name}): {len(database.names)} synergies")
+        print("  " + ", ".join(database.names))
+    return 0

@@ -1,0 +1,175 @@
+"""The synergy database of the Switching Synergy Framework.
+
+A database holds named synergies -- ``grasp``, ``fdms:MMFFF``, ``task:scissors`` --
+each with its PCA mode, the hash of the data it was fitted on and its fitted
+arrays, plus the grasp posture set so that any FDMS can be rebuilt on demand (the
+dashboard's M/F toggles do that).
+
+On disk a database is two files with one stem: ``NAME.yaml`` (names, kinds, units,
+modes, hashes, and the key of every array) and ``NAME.npz`` beside it (the float64
+arrays, uncompressed). NPZ keeps the IEEE-754 bits, so save -> load is bit-exact;
+YAML stays small and readable.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError
+from synergies.pca import PCAFit, check_mode
+from synergies.synergy import (
+    Synergy,
+    data_hash,
+    fit_fdms,
+    fit_grasp_synergy,
+    fit_task_synergy,
+)
+from synergies.units import STANDARD_UNITS, FunctionUnit, parse_unit
+
+FORMAT = "fdms-synergy-database"
+VERSION = 1
+
+
+@dataclass
+class SynergyDatabase:
+    grasp_postures: np.ndarray
+    mode: str = "centred"
+    synergies: dict[str, Synergy] = field(default_factory=dict)
+
+    # -- building -------------------------------------------------------------
+    @classmethod
+    def build(
+        cls,
+        grasp_postures: np.ndarray,
+        demos: dict[str, list[np.ndarray]] | None = None,
+        mode: str = "centred",
+        units: Iterable[FunctionUnit] = STANDARD_UNITS,
+    ) -> SynergyDatabase:
+        """Grasp synergy, the FDMS of every unit, and one task synergy per demo set."""
+        check_mode(mode)
+        db = cls(np.array(grasp_postures, dtype=float), mode)
+        db.add(fit_grasp_synergy(db.grasp_postures, mode))
+        for unit in units:
+            db.add(fit_fdms(db.grasp_postures, unit, mode))
+        for task, sequences in (demos or {}).items():
+            db.add(fit_task_synergy(task, sequences, mode))
+        return db
+
+    @classmethod
+    def build_default(cls, mode: str = "centred") -> SynergyDatabase:
+        """The database on the embedded data: Feix grasps and the task demonstrations."""
+        from synergies.datasets import default_task_training_sets, grasp_set
+
+        return cls.build(grasp_set(), default_task_training_sets(), mode)
+
+    def add(self, synergy: Synergy) -> None:
+        self.synergies[synergy.name] = synergy
+
+    # -- lookup ---------------------------------------------------------------
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.synergies)
+
+    def get(self, name: str) -> Synergy:
+        try:
+            return self.synergies[name]
+        except KeyError:
+            pass
+        if name.startswith("fdms:"):
+            # Any valid unit is available: fit it from the grasp set on first use.
+            return self.fdms(name.split(":", 1)[1])
+        raise UnknownSynergyError(name, self.names)
+
+    def fdms(self, unit: str | FunctionUnit) -> Synergy:
+        """The FDMS of ``unit``, fitted on the grasp posture set and cached."""
+        parsed = parse_unit(unit)
+        name = f"fdms:{parsed.code}"
+        if name not in self.synergies:
+            self.add(fit_fdms(self.grasp_postures, parsed, self.mode))
+        return self.synergies[name]
+
+    # -- persistence ----------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        yaml_path = Path(path).with_suffix(".yaml")
+        npz_path = yaml_path.with_suffix(".npz")
+        arrays: dict[str, np.ndarray] = {"grasp_postures": self.grasp_postures}
+        entries = []
+        for index, syn in enumerate(self.synergies.values()):
+            prefix = f"s{index}"
+            arrays[f"{prefix}_mean"] = syn.pca.mean
+            arrays[f"{prefix}_eigenvalues"] = syn.pca.eigenvalues
+            arrays[f"{prefix}_components"] = syn.pca.components
+            entries.append(
+                {
+                    "name": syn.name,
+                    "kind": syn.kind,
+                    "unit": syn.unit.code,
+                    "mode": syn.pca.mode,
+                    "n_samples": syn.pca.n_samples,
+                    "source_hash": syn.source_hash,
+                    "arrays": prefix,
+                }
+            )
+        document = {
+            "format": FORMAT,
+            "version": VERSION,
+            "mode": self.mode,
+            "arrays": npz_path.name,
+            "grasp_postures_hash": data_hash(self.grasp_postures),
+            "synergies": entries,
+        }
+        yaml_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(npz_path, "wb") as handle:
+            np.savez(handle, **arrays)
+        yaml_path.write_text(yaml.safe_dump(document, sort_keys=False))
+        return yaml_path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SynergyDatabase:
+        yaml_path = Path(path)
+        if not yaml_path.is_file():
+            raise DatabaseError(f"{yaml_path}: no such synergy database file")
+        try:
+            document = yaml.safe_load(yaml_path.read_text())
+        except yaml.YAMLError as err:
+            raise DatabaseError(f"{yaml_path}: not valid YAML ({err.__class__.__name__})") from None
+        if not isinstance(document, dict) or document.get("format") != FORMAT:
+            raise DatabaseError(f"{yaml_path}: not a synergy database (format: {FORMAT} missing)")
+        if document.get("version") != VERSION:
+            raise DatabaseError(f"{yaml_path}: unsupported version {document.get('version')!r}")
+        npz_path = yaml_path.parent / str(document.get("arrays", ""))
+        try:
+            with np.load(npz_path, allow_pickle=False) as npz:
+                arrays = {key: npz[key] for key in npz.files}
+        except (OSError, ValueError) as err:
+            raise DatabaseError(f"{npz_path}: cannot read the database arrays ({err})") from None
+        try:
+            db = cls(arrays["grasp_postures"], check_mode(document["mode"]))
+            for entry in document["synergies"]:
+                prefix = entry["arrays"]
+                pca = PCAFit(
+                    mode=check_mode(entry["mode"]),
+                    mean=arrays[f"{prefix}_mean"],
+                    eigenvalues=arrays[f"{prefix}_eigenvalues"],
+                    components=arrays[f"{prefix}_components"],
+                    n_samples=int(entry["n_samples"]),
+                )
+                db.add(
+                    Synergy(
+                        entry["name"],
+                        entry["kind"],
+                        parse_unit(entry["unit"]),
+                        pca,
+                        entry["source_hash"],
+                    )
+                )
+        except (KeyError, TypeError) as err:
+            raise DatabaseError(f"{yaml_path}: missing or malformed field {err}") from None
+        except FdmsError as err:
+            raise DatabaseError(f"{yaml_path}: {err}") from None
+        return db

@@ -1,0 +1,67 @@
+"""Typed exceptions of the synergy core.
+
+Every error is a ``ValueError`` subclass whose message is one line naming what is
+wrong (and, where there is a fixed set of valid names, listing them), so the CLI can
+print ``str(err)`` and exit 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class FdmsError(ValueError):
+    """Base class of every error the synergy core raises on bad input."""
+
+
+class InvalidUnitError(FdmsError):
+    """A function-unit string (``"MMFFF"``) is malformed."""
+
+
+class UnknownNameError(FdmsError):
+    """A name (joint, synergy, scenario, ...) is not one of the valid names."""
+
+    def __init__(self, what: str, name: str, valid: Iterable[str]) -> None:
+        self.what = what
+        self.name = name
+        self.valid = tuple(valid)
+        shown = ", ".join(self.valid[:20]) + (", ..." if len(self.valid) > 20 else "")
+        super().__init__(f"unknown {what} {name!r}; valid: {shown}")
+
+
+class UnknownJointError(UnknownNameError):
+    def __init__(self, name: str, valid: Iterable[str]) -> None:
+        super().__init__("joint", name, valid)
+
+
+class UnknownSynergyError(UnknownNameError):
+    def __init__(self, name: str, valid: Iterable[str]) -> None:
+        super().__init__("synergy", name, valid)
+
+
+class DataError(FdmsError):
+    """Posture data is unusable: the message names the source, the row or column and the problem."""
+
+    def __init__(
+        self,
+        source: str,
+        problem: str,
+        *,
+        row: int | None = None,
+        column: str | None = None,
+    ) -> None:
+        self.source = source
+        self.problem = problem
+        self.row = row
+        self.column = column
+        where = []
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        location = f" ({', '.join(where)})" if where else ""
+        super().__init__(f"{source}{location}: {problem}")
+
+
+class DatabaseError(FdmsError):
+    """A synergy database or task file cannot be read or does not check out."""

@@ -1,0 +1,226 @@
+"""Loading posture data: CSV, MATLAB .mat and NumPy .npz, with an optional column map.
+
+Columns are named by hand joints (``thumb_rot`` ... ``pinky_pip``) or by CyberGlove
+sensors (``ThumbRotate`` ... ``WristYaw``, 22 or 18 of them); glove columns are mapped
+to the hand by the default retargeting map of :mod:`synergies.glove`. A CSV whose
+header holds exactly the 10 joint names (any order, optionally with a ``t``/``time``
+column) needs no map. A YAML column map renames file columns::
+
+    columns:            # file column -> hand joint or glove sensor
+      th_rot: thumb_rot
+      idx1: index_mcp
+    degrees: true       # optional; same as --degrees
+    ignore: [frame]     # optional columns to skip
+
+Every problem raises :class:`DataError` naming the file, the row or column, and the
+problem: a missing file, NaN or inf, ragged rows, unknown names, fewer samples than
+joints, a constant column.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from synergies.errors import DataError
+from synergies.glove import GLOVE_22, default_retarget_matrix
+from synergies.hand import HAND
+
+TIME_COLUMNS = ("t", "time", "timestamp", "stamp")
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    columns: dict[str, str]
+    degrees: bool = False
+    ignore: tuple[str, ...] = ()
+
+    @classmethod
+    def load(cls, path: str | Path) -> ColumnMap:
+        file = Path(path)
+        if not file.is_file():
+            raise DataError(str(file), "no such column map file")
+        try:
+            document = yaml.safe_load(file.read_text())
+        except yaml.YAMLError:
+            raise DataError(str(file), "column map is not valid YAML") from None
+        if not isinstance(document, dict) or not isinstance(document.get("columns"), dict):
+            raise DataError(str(file), "column map needs a 'columns' mapping: file column -> joint")
+        columns = {str(k): str(v) for k, v in document["columns"].items()}
+        valid = set(HAND.joints) | set(GLOVE_22)
+        for source, target in columns.items():
+            if target not in valid:
+                raise DataError(
+                    str(file),
+                    f"maps to unknown name {target!r}; valid: hand joints "
+                    f"({', '.join(HAND.joints)}) or CyberGlove sensors",
+                    column=source,
+                )
+        ignore = document.get("ignore", [])
+        if not isinstance(ignore, list):
+            raise DataError(str(file), "'ignore' must be a list of column names")
+        return cls(columns, bool(document.get("degrees", False)), tuple(str(c) for c in ignore))
+
+
+@dataclass(frozen=True)
+class PostureData:
+    source: str
+    postures: np.ndarray  # (n, 10) radians, canonical joint order
+    columns: tuple[str, ...]  # the file's columns that were used, as named in the file
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as handle:
+        rows = list(csv.reader(handle))
+    rows = [row for row in rows if any(cell.strip() for cell in row)]
+    if not rows:
+        raise DataError(str(path), "file is empty")
+    header = [cell.strip() for cell in rows[0]]
+    values = np.empty((len(rows) - 1, len(header)))
+    for index, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise DataError(
+                str(path), f"has {len(row)} fields, header has {len(header)}", row=index
+            )
+        for col, cell in enumerate(row):
+            try:
+                values[index - 2, col] = float(cell)
+            except ValueError:
+                raise DataError(
+                    str(path), f"{cell.strip()!r} is not a number", row=index, column=header[col]
+                ) from None
+    return header, values
+
+
+def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray]:
+    if path.suffix.lower() == ".mat":
+        import scipy.io
+
+        try:
+            content = scipy.io.loadmat(str(path))
+        except Exception as err:  # scipy raises several types for foreign files
+            raise DataError(str(path), f"not a readable MATLAB file ({err.__class__.__name__})") from None
+        variables = {k: v for k, v in content.items() if not k.startswith("__")}
+    else:
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                variables = {k: npz[k] for k in npz.files}
+        except Exception as err:
+            raise DataError(str(path), f"not a readable NPZ file ({err.__class__.__name__})") from None
+    names_value = next((variables[k] for k in ("joint_names", "names", "columns") if k in variables), None)
+    arrays = {
+        k: v for k, v in variables.items() if isinstance(v, np.ndarray) and v.dtype.kind in "fiu"
+    }
+    matrix = arrays.get("postures")
+    if matrix is None:
+        two_d = [v for v in arrays.values() if v.ndim == 2]
+        if len(two_d) != 1:
+            raise DataError(
+                str(path), "expected a variable 'postures' (or exactly one 2-D numeric array)"
+            )
+        matrix = two_d[0]
+    matrix = np.asarray(matrix, dtype=float)
+    if matrix.ndim != 2:
+        raise DataError(str(path), f"postures must be 2-D (n, columns), got shape {matrix.shape}")
+    if names_value is not None:
+        names = [str(n).strip() for n in np.ravel(names_value)]
+    elif matrix.shape[1] == HAND.n_joints:
+        names = list(HAND.joints)
+    else:
+        from synergies.glove import GLOVE_LAYOUTS
+
+        layout = GLOVE_LAYOUTS.get(matrix.shape[1])
+        if layout is None:
+            raise DataError(
+                str(path),
+                f"{matrix.shape[1]} columns and no 'joint_names' variable; expected "
+                f"{HAND.n_joints} hand joints or a 22/18-sensor CyberGlove layout",
+            )
+        names = list(layout)
+    if len(names) != matrix.shape[1]:
+        raise DataError(str(path), f"{len(names)} names for {matrix.shape[1]} columns")
+    return names, matrix
+
+
+def load_postures(
+    path: str | Path,
+    columns: str | Path | ColumnMap | None = None,
+    *,
+    degrees: bool = False,
+) -> PostureData:
+    """Read a posture file into (n, 10) radians in canonical joint order."""
+    file = Path(path)
+    source = str(file)
+    if not file.exists():
+        raise DataError(source, "no such file")
+    if file.is_dir():
+        raise DataError(source, "is a directory, expected a posture file")
+    column_map = ColumnMap.load(columns) if isinstance(columns, (str, Path)) else columns
+    if file.suffix.lower() == ".csv":
+        header, values = _read_csv(file)
+    elif file.suffix.lower() in (".mat", ".npz"):
+        header, values = _read_matrix_file(file)
+    else:
+        raise DataError(source, f"unknown file type {file.suffix!r}; valid: .csv, .mat, .npz")
+    degrees = degrees or (column_map.degrees if column_map else False)
+
+    renamed: list[str | None] = []
+    for name in header:
+        if column_map and name in column_map.ignore:
+            renamed.append(None)
+        elif column_map and name in column_map.columns:
+            renamed.append(column_map.columns[name])
+        elif name in HAND.joints or name in GLOVE_22:
+            renamed.append(name)
+        elif name.lower() in TIME_COLUMNS:
+            renamed.append(None)
+        else:
+            raise DataError(
+                source,
+                "unknown joint name; valid: hand joints "
+                f"({', '.join(HAND.joints)}), CyberGlove sensors, or give a column map",
+                column=name,
+            )
+    used = [i for i, name in enumerate(renamed) if name is not None]
+    names = [renamed[i] for i in used]
+    data = values[:, used]
+    for row, col in zip(*np.nonzero(~np.isfinite(data)), strict=True):
+        offset = 2 if file.suffix.lower() == ".csv" else 1  # CSV rows count the header
+        raise DataError(source, "value is NaN or inf", row=int(row) + offset, column=header[used[col]])
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise DataError(source, f"names map to the same joint twice: {sorted(duplicates)}")
+    if degrees:
+        data = np.deg2rad(data)
+
+    joints_given = [n for n in names if n in HAND.joints]
+    sensors_given = [n for n in names if n not in HAND.joints]
+    if joints_given and sensors_given:
+        raise DataError(source, "mixes hand joint and glove sensor columns; use one kind")
+    if sensors_given:
+        layout = tuple(s for s in GLOVE_22 if s in sensors_given)
+        matrix, offset_b = default_retarget_matrix(layout)
+        ordered = data[:, [names.index(s) for s in layout]]
+        postures = HAND.clamp(ordered @ matrix.T + offset_b)
+        missing = [j for j, row in zip(HAND.joints, matrix, strict=True) if not row.any()]
+    else:
+        missing = [j for j in HAND.joints if j not in joints_given]
+        postures = np.zeros((data.shape[0], HAND.n_joints))
+        for name, col in zip(names, data.T, strict=True):
+            postures[:, HAND.joint_index(name)] = col
+    if missing:
+        raise DataError(source, f"no column for joint(s) {', '.join(missing)}")
+    if postures.shape[0] < HAND.n_joints:
+        raise DataError(
+            source, f"{postures.shape[0]} samples, fewer than the {HAND.n_joints} joints PCA needs"
+        )
+    spread = np.ptp(postures, axis=0)
+    for joint, value in zip(HAND.joints, spread, strict=True):
+        if value == 0.0:
+            raise DataError(source, "column is constant (zero variance): PCA is undefined", column=joint)
+    used_columns = tuple(header[i] for i in used)
+    return PostureData(source, postures, used_columns)

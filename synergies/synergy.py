@@ -1,0 +1,196 @@
+"""Synergies: a PCA over a joint subspace, and projection with locked fingers.
+
+A :class:`Synergy` is fitted over the joints J^sub of its function unit. Projecting a
+full 10-joint posture p with k PCs gives
+
+* M joints:  c + S_k S_k^T (p_sub - c)   (c = mean, or 0 in the paper's literal mode)
+* F joints:  the lock values (the posture when the unit became active)
+
+and the result is clamped to the joint limits. Grasp and task-specific synergies
+are the unit ``MMMMM``; an FDMS is any unit, fitted on the grasp posture set.
+
+Per k the projection is kept as one 10x10 matrix ``A_k`` and offset ``b_k`` so a
+single sample costs one small mat-vec, and a batch one (n,10)x(10,10) product.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+from synergies.pca import PCAFit, fit_pca
+from synergies.units import ALL_MANIPULATING, FunctionUnit, parse_unit
+
+Kind = Literal["grasp", "fdms", "task"]
+
+# Batch projection works through the rows in blocks this size so the offset, the lock
+# values and the clamp are applied while the block is still in cache.
+_BATCH_BLOCK = 16384
+
+
+def data_hash(postures: np.ndarray) -> str:
+    """SHA-256 of the float64 C-order bytes and shape: identifies the data a fit used."""
+    data = np.ascontiguousarray(postures, dtype=np.float64)
+    digest = hashlib.sha256(str(data.shape).encode())
+    digest.update(data.tobytes())
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class _Projector:
+    matrix: np.ndarray  # (10, 10): rows of F joints are zero
+    offset: np.ndarray  # (10,): c - P c on M joints, 0 on F joints
+    fixed_mask: np.ndarray  # (10,) 1.0 on F joints
+
+
+@dataclass(frozen=True, eq=False)
+class Synergy:
+    name: str
+    kind: Kind
+    unit: FunctionUnit
+    pca: PCAFit
+    source_hash: str
+    _projectors: dict[int, _Projector] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.pca.n_dims != self.unit.n_joints:
+            raise FdmsError(
+                f"synergy {self.name!r}: PCA has {self.pca.n_dims} dims but unit "
+                f"{self.unit.code} has {self.unit.n_joints} joints"
+            )
+
+    @property
+    def joint_indices(self) -> tuple[int, ...]:
+        return self.unit.joint_indices
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(HAND.joints[i] for i in self.joint_indices)
+
+    @property
+    def max_pcs(self) -> int:
+        return self.pca.n_dims
+
+    @property
+    def mode(self) -> str:
+        return self.pca.mode
+
+    def check_pcs(self, k: int) -> int:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k <= self.max_pcs:
+            raise FdmsError(
+                f"synergy {self.name!r} has {self.max_pcs} PCs; number of PCs {k!r} "
+                f"must be an integer in 0..{self.max_pcs}"
+            )
+        return int(k)
+
+    def basis(self, k: int) -> np.ndarray:
+        return self.pca.basis(self.check_pcs(k))
+
+    def coord_ranges(self, k: int) -> np.ndarray:
+        """Half-width of each coordinate's slider range: 3 standard deviations."""
+        return 3.0 * np.sqrt(self.pca.eigenvalues[: self.check_pcs(k)])
+
+    def _projector(self, k: int) -> _Projector:
+        cached = self._projectors.get(k)
+        if cached is not None:
+            return cached
+        basis = self.basis(k)
+        sub = np.array(self.joint_indices, dtype=int)
+        sub_projection = basis @ basis.T
+        center = self.pca.center
+        matrix = np.zeros((HAND.n_joints, HAND.n_joints))
+        offset = np.zeros(HAND.n_joints)
+        fixed_mask = np.ones(HAND.n_joints)
+        if sub.size:
+            matrix[np.ix_(sub, sub)] = sub_projection
+            offset[sub] = center - sub_projection @ center
+            fixed_mask[sub] = 0.0
+        projector = _Projector(matrix, offset, fixed_mask)
+        self._projectors[k] = projector
+        return projector
+
+    def coords(self, postures: np.ndarray, k: int) -> np.ndarray:
+        """z = S_k^T (p_sub - c) for a posture (10,) -> (k,) or a batch (n,10) -> (n,k)."""
+        p = np.asarray(postures, dtype=float)
+        basis = self.basis(k)
+        sub = p[..., list(self.joint_indices)]
+        return (sub - self.pca.center) @ basis
+
+    def posture_from_coords(
+        self, z: np.ndarray, lock_values: np.ndarray, *, clamp: bool = True
+    ) -> np.ndarray:
+        """Full posture from coordinates: M joints c + S_k z, F joints the lock values."""
+        coords = np.asarray(z, dtype=float)
+        k = self.check_pcs(int(coords.shape[-1]))
+        basis = self.basis(k)
+        lock = np.asarray(lock_values, dtype=float)
+        out = np.broadcast_to(lock, coords.shape[:-1] + (HAND.n_joints,)).copy()
+        out[..., list(self.joint_indices)] = self.pca.center + coords @ basis.T
+        return HAND.clamp(out) if clamp else out
+
+    def project(
+        self, postures: np.ndarray, k: int, lock_values: np.ndarray, *, clamp: bool = True
+    ) -> np.ndarray:
+        """Approximate posture(s) with k PCs; F joints take ``lock_values`` exactly."""
+        projector = self._projector(self.check_pcs(k))
+        p = np.asarray(postures, dtype=float)
+        lock = np.asarray(lock_values, dtype=float)
+        # F joints are copied, not computed, so they stay bit-identical to the lock.
+        base = projector.offset + projector.fixed_mask * lock
+        if p.ndim == 1:
+            out = projector.matrix @ p
+            out += base
+            return np.clip(out, HAND.lower, HAND.upper, out=out) if clamp else out
+        out = np.empty_like(p)
+        transposed = projector.matrix.T
+        for start in range(0, p.shape[0], _BATCH_BLOCK):
+            block = out[start : start + _BATCH_BLOCK]
+            np.matmul(p[start : start + _BATCH_BLOCK], transposed, out=block)
+            block += base
+            if clamp:
+                np.clip(block, HAND.lower, HAND.upper, out=block)
+        return out
+
+
+def _check_matrix(postures: np.ndarray, what: str) -> np.ndarray:
+    data = np.asarray(postures, dtype=float)
+    if data.ndim != 2 or data.shape[1] != HAND.n_joints:
+        raise FdmsError(f"{what}: posture matrix must be (n, {HAND.n_joints}), got {data.shape}")
+    return data
+
+
+def fit_fdms(
+    grasp_postures: np.ndarray, unit: str | FunctionUnit, mode: str = "centred"
+) -> Synergy:
+    """FDMS of a unit: PCA over J^sub of the grasp posture set."""
+    parsed = parse_unit(unit)
+    data = _check_matrix(grasp_postures, "FDMS")
+    pca = fit_pca(data[:, list(parsed.joint_indices)], mode)
+    return Synergy(f"fdms:{parsed.code}", "fdms", parsed, pca, data_hash(data))
+
+
+def fit_grasp_synergy(grasp_postures: np.ndarray, mode: str = "centred") -> Synergy:
+    """Grasp synergy: PCA over all joints of the grasp posture set (= FDMS MMMMM)."""
+    data = _check_matrix(grasp_postures, "grasp synergy")
+    pca = fit_pca(data, mode)
+    return Synergy("grasp", "grasp", ALL_MANIPULATING, pca, data_hash(data))
+
+
+def fit_task_synergy(
+    task: str, demonstrations: list[np.ndarray] | np.ndarray, mode: str = "centred"
+) -> Synergy:
+    """Task-specific synergy: PCA over all joints of a task's demonstration sequences."""
+    if isinstance(demonstrations, np.ndarray):
+        stacked = demonstrations
+    else:
+        if not demonstrations:
+            raise FdmsError(f"task {task!r}: no demonstrations given")
+        stacked = np.vstack([_check_matrix(d, f"task {task!r}") for d in demonstrations])
+    data = _check_matrix(stacked, f"task {task!r}")
+    pca = fit_pca(data, mode)
+    return Synergy(f"task:{task}", "task", ALL_MANIPULATING, pca, data_hash(data))

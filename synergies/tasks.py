@@ -1,0 +1,132 @@
+"""Task plans of the Switching Synergy Framework: a task is a sequence of phases.
+
+A phase names the synergy to use and its number of PCs. Task files are YAML::
+
+    task: switch
+    scene: switch            # optional: the simulation scene it belongs to
+    phases:
+      - {name: grasp, synergy: grasp, pcs: 2}
+      - {name: press, synergy: "fdms:MFFFF", pcs: 2}
+
+The built-in plans follow the paper (switch, scissors) and its demonstrations
+(spray, pen).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from synergies.errors import DatabaseError, UnknownNameError
+from synergies.units import parse_unit
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str
+    synergy: str
+    pcs: int
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise DatabaseError("phase name must not be empty")
+        if not (self.synergy in ("grasp",) or self.synergy.startswith(("fdms:", "task:"))):
+            raise DatabaseError(
+                f"phase {self.name!r}: synergy {self.synergy!r} must be 'grasp', "
+                "'fdms:UNIT' or 'task:NAME'"
+            )
+        if self.synergy.startswith("fdms:"):
+            parse_unit(self.synergy.split(":", 1)[1])
+        if isinstance(self.pcs, bool) or not isinstance(self.pcs, int) or self.pcs < 0:
+            raise DatabaseError(f"phase {self.name!r}: pcs {self.pcs!r} must be an integer >= 0")
+
+
+@dataclass(frozen=True)
+class TaskPlan:
+    task: str
+    phases: tuple[Phase, ...]
+    scene: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.phases:
+            raise DatabaseError(f"task {self.task!r} has no phases")
+
+    @classmethod
+    def from_dict(cls, document: object, source: str = "task file") -> TaskPlan:
+        if not isinstance(document, dict):
+            raise DatabaseError(f"{source}: expected a mapping with 'task' and 'phases'")
+        try:
+            phases = tuple(
+                Phase(str(p["name"]), str(p["synergy"]), p["pcs"]) for p in document["phases"]
+            )
+            return cls(str(document["task"]), phases, document.get("scene"))
+        except (KeyError, TypeError) as err:
+            raise DatabaseError(f"{source}: missing or malformed field {err}") from None
+        except DatabaseError as err:
+            raise DatabaseError(f"{source}: {err}") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> TaskPlan:
+        file = Path(path)
+        if not file.is_file():
+            raise DatabaseError(f"{file}: no such task file")
+        try:
+            document = yaml.safe_load(file.read_text())
+        except yaml.YAMLError:
+            raise DatabaseError(f"{file}: not valid YAML") from None
+        return cls.from_dict(document, str(file))
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "task": self.task,
+            "scene": self.scene,
+            "phases": [{"name": p.name, "synergy": p.synergy, "pcs": p.pcs} for p in self.phases],
+        }
+
+    @classmethod
+    def builtin(cls, task: str) -> TaskPlan:
+        try:
+            return cls.from_dict(BUILTIN_PLANS[task], f"built-in task {task!r}")
+        except KeyError:
+            raise UnknownNameError("task", task, BUILTIN_PLANS) from None
+
+
+# The paper: switch = grasp synergy (2 PCs) then FDMS MFFFF (2 PCs); scissors =
+# grasp then FDMS over thumb, index, middle (MMMFF, 4 PCs gave 90%); spray = 2-PC
+# grasp then 1-PC FDMS of the index; pen = grasp then the thumb clicks.
+BUILTIN_PLANS: dict[str, dict[str, object]] = {
+    "switch": {
+        "task": "switch",
+        "scene": "switch",
+        "phases": [
+            {"name": "grasp", "synergy": "grasp", "pcs": 2},
+            {"name": "press", "synergy": "fdms:MFFFF", "pcs": 2},
+        ],
+    },
+    "scissors": {
+        "task": "scissors",
+        "scene": "scissors",
+        "phases": [
+            {"name": "grasp", "synergy": "grasp", "pcs": 2},
+            {"name": "open-close", "synergy": "fdms:MMMFF", "pcs": 4},
+        ],
+    },
+    "spray": {
+        "task": "spray",
+        "scene": "spray",
+        "phases": [
+            {"name": "grasp", "synergy": "grasp", "pcs": 2},
+            {"name": "pull", "synergy": "fdms:FMFFF", "pcs": 1},
+        ],
+    },
+    "pen": {
+        "task": "pen",
+        "scene": "pen",
+        "phases": [
+            {"name": "grasp", "synergy": "grasp", "pcs": 2},
+            {"name": "click", "synergy": "fdms:MFFFF", "pcs": 2},
+        ],
+    },
+}
