@@ -125,7 +125,7 @@ class SynergyDatabase:
         }
         yaml_path.parent.mkdir(parents=True, exist_ok=True)
         with open(npz_path, "wb") as handle:
-            np.savez(handle, **arrays)
+            np.savez(handle, **arrays)  # type: ignore[arg-type]
         yaml_path.write_text(yaml.safe_dump(document, sort_keys=False))
         return yaml_path
 

@@ -71,7 +71,12 @@ def glove_angles_from_hand(postures: np.ndarray, layout: tuple[str, ...]) -> np.
     col = {name: i for i, name in enumerate(layout)}
     angles[:, col["ThumbRotate"]] = postures[:, HAND.joint_index("thumb_rot")]
     angles[:, col["ThumbMPJ"]] = postures[:, HAND.joint_index("thumb_mcp")]
-    for finger, prefix in (("index", "Index"), ("middle", "Middle"), ("ring", "Ring"), ("pinky", "Pinkie")):
+    for finger, prefix in (
+        ("index", "Index"),
+        ("middle", "Middle"),
+        ("ring", "Ring"),
+        ("pinky", "Pinkie"),
+    ):
         mcp = postures[:, HAND.joint_index(f"{finger}_mcp")]
         pip = postures[:, HAND.joint_index(f"{finger}_pip")]
         angles[:, col[f"{prefix}MPJ"]] = mcp

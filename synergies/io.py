@@ -103,15 +103,21 @@ def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray]:
         try:
             content = scipy.io.loadmat(str(path))
         except Exception as err:  # scipy raises several types for foreign files
-            raise DataError(str(path), f"not a readable MATLAB file ({err.__class__.__name__})") from None
+            raise DataError(
+                str(path), f"not a readable MATLAB file ({err.__class__.__name__})"
+            ) from None
         variables = {k: v for k, v in content.items() if not k.startswith("__")}
     else:
         try:
             with np.load(path, allow_pickle=False) as npz:
                 variables = {k: npz[k] for k in npz.files}
         except Exception as err:
-            raise DataError(str(path), f"not a readable NPZ file ({err.__class__.__name__})") from None
-    names_value = next((variables[k] for k in ("joint_names", "names", "columns") if k in variables), None)
+            raise DataError(
+                str(path), f"not a readable NPZ file ({err.__class__.__name__})"
+            ) from None
+    names_value = next(
+        (variables[k] for k in ("joint_names", "names", "columns") if k in variables), None
+    )
     arrays = {
         k: v for k, v in variables.items() if isinstance(v, np.ndarray) and v.dtype.kind in "fiu"
     }
@@ -186,11 +192,13 @@ def load_postures(
                 column=name,
             )
     used = [i for i, name in enumerate(renamed) if name is not None]
-    names = [renamed[i] for i in used]
+    names = [name for name in renamed if name is not None]
     data = values[:, used]
     for row, col in zip(*np.nonzero(~np.isfinite(data)), strict=True):
         offset = 2 if file.suffix.lower() == ".csv" else 1  # CSV rows count the header
-        raise DataError(source, "value is NaN or inf", row=int(row) + offset, column=header[used[col]])
+        raise DataError(
+            source, "value is NaN or inf", row=int(row) + offset, column=header[used[col]]
+        )
     duplicates = {n for n in names if names.count(n) > 1}
     if duplicates:
         raise DataError(source, f"names map to the same joint twice: {sorted(duplicates)}")
@@ -221,6 +229,8 @@ def load_postures(
     spread = np.ptp(postures, axis=0)
     for joint, value in zip(HAND.joints, spread, strict=True):
         if value == 0.0:
-            raise DataError(source, "column is constant (zero variance): PCA is undefined", column=joint)
+            raise DataError(
+                source, "column is constant (zero variance): PCA is undefined", column=joint
+            )
     used_columns = tuple(header[i] for i in used)
     return PostureData(source, postures, used_columns)

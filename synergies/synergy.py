@@ -81,7 +81,11 @@ class Synergy:
         return self.pca.mode
 
     def check_pcs(self, k: int) -> int:
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k <= self.max_pcs:
+        if (
+            isinstance(k, bool)
+            or not isinstance(k, (int, np.integer))
+            or not 0 <= k <= self.max_pcs
+        ):
             raise FdmsError(
                 f"synergy {self.name!r} has {self.max_pcs} PCs; number of PCs {k!r} "
                 f"must be an integer in 0..{self.max_pcs}"

@@ -83,7 +83,7 @@ def parse_unit(code: str | FunctionUnit) -> FunctionUnit:
         return code
     if isinstance(code, str):
         code = code.strip().upper()
-    return FunctionUnit(code)  # type: ignore[arg-type]
+    return FunctionUnit(code)
 
 
 ALL_MANIPULATING = FunctionUnit("MMMMM")

@@ -74,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         print_json(summary)
     else:
-        print(f"wrote {saved} (+ {saved.with_suffix('.npz').name}): {len(database.names)} synergies")
+        print(
+            f"wrote {saved} (+ {saved.with_suffix('.npz').name}): {len(database.names)} synergies"
+        )
         print("  " + ", ".join(database.names))
     return 0

@@ -54,7 +54,16 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         print_json({"data": source, "mode": args.mode, "rows": rows})
         return 0
-    header = ("J", "unit", "joints", ">80%", ">90%", "paper >80%", "paper >90%", "cumulative (PC1..)")
+    header = (
+        "J",
+        "unit",
+        "joints",
+        ">80%",
+        ">90%",
+        "paper >80%",
+        "paper >90%",
+        "cumulative (PC1..)",
+    )
     lines = []
     for index, row in enumerate(rows, start=1):
         paper = row["paper"]

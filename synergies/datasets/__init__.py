@@ -50,7 +50,9 @@ def grasp_trajectories(seed: int = GRASP_SEED) -> tuple[np.ndarray, ...]:
     return _trajectories(seed)
 
 
-def remove_overlapping(postures: np.ndarray, tolerance: float = OVERLAP_TOLERANCE_RAD) -> np.ndarray:
+def remove_overlapping(
+    postures: np.ndarray, tolerance: float = OVERLAP_TOLERANCE_RAD
+) -> np.ndarray:
     """Keep a posture only if it differs by more than ``tolerance`` from every kept one."""
     # Bucket on a grid of the tolerance so each posture is compared with few others.
     kept: list[np.ndarray] = []

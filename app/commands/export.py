@@ -1,0 +1,36 @@
+"""``fdms export REC --format csv|npz -o OUT``: a recording as CSV files or one NPZ."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from app.recording.export import EXPORT_FORMATS, export_recording
+from app.recording.reader import load_recording
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "export",
+        help="export a recording to CSV or NPZ",
+        description="Export an MCAP recording. csv: OUT is a directory with one CSV per "
+        "topic (or, with a single --topic, OUT may be a .csv file); npz: one archive with "
+        "<topic>.<field> arrays. A truncated recording is exported up to its last "
+        "complete chunk, with a warning.",
+    )
+    parser.add_argument("recording", metavar="REC", help="an .mcap recording")
+    parser.add_argument("--format", choices=EXPORT_FORMATS, required=True)
+    parser.add_argument("-o", "--output", metavar="OUT", required=True)
+    parser.add_argument(
+        "--topic", action="append", metavar="TOPIC", help="export only this topic (repeatable)"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    recording = load_recording(args.recording)
+    if recording.recovered:
+        print(f"fdms export: warning: {recording.path}: {recording.problem}", file=sys.stderr)
+    for path in export_recording(recording, args.output, args.format, args.topic):
+        print(path)
+    return 0

@@ -1,0 +1,72 @@
+"""A dependency-free SVG line chart of success rate against number of PCs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from xml.sax.saxutils import escape
+
+PALETTE = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#8c564b")
+
+
+@dataclass(frozen=True)
+class Series:
+    label: str
+    pcs: tuple[int, ...]
+    success_rate: tuple[float, ...]  # 0..1
+
+
+def line_chart_svg(title: str, series: tuple[Series, ...], max_pcs: int) -> str:
+    width, height = 560, 360
+    left, right, top, bottom = 60, 170, 40, 50
+    plot_w, plot_h = width - left - right, height - top - bottom
+
+    def x(pc: float) -> float:
+        return left + (pc - 1) / max(max_pcs - 1, 1) * plot_w
+
+    def y(rate: float) -> float:
+        return top + (1.0 - rate) * plot_h
+
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        f'font-family="sans-serif" font-size="12">',
+        '<rect width="100%" height="100%" fill="white"/>',
+        f'<text x="{width / 2:.0f}" y="22" text-anchor="middle" font-size="14">{escape(title)}</text>',
+    ]
+    for tick in range(0, 101, 20):
+        ty = y(tick / 100)
+        parts.append(
+            f'<line x1="{left}" x2="{left + plot_w}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#ddd"/>'
+        )
+        parts.append(f'<text x="{left - 6}" y="{ty + 4:.1f}" text-anchor="end">{tick}</text>')
+    for pc in range(1, max_pcs + 1):
+        tx = x(pc)
+        parts.append(f'<text x="{tx:.1f}" y="{top + plot_h + 18}" text-anchor="middle">{pc}</text>')
+    parts.append(
+        f'<rect x="{left}" y="{top}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#444"/>'
+    )
+    parts.append(
+        f'<text x="{left + plot_w / 2:.0f}" y="{height - 12}" text-anchor="middle">number of PCs</text>'
+    )
+    parts.append(
+        f'<text transform="translate(16 {top + plot_h / 2:.0f}) rotate(-90)" '
+        'text-anchor="middle">success rate [%]</text>'
+    )
+    for index, line in enumerate(series):
+        colour = PALETTE[index % len(PALETTE)]
+        points = " ".join(
+            f"{x(pc):.1f},{y(rate):.1f}"
+            for pc, rate in zip(line.pcs, line.success_rate, strict=True)
+        )
+        parts.append(
+            f'<polyline points="{points}" fill="none" stroke="{colour}" stroke-width="2"/>'
+        )
+        for pc, rate in zip(line.pcs, line.success_rate, strict=True):
+            parts.append(f'<circle cx="{x(pc):.1f}" cy="{y(rate):.1f}" r="3.5" fill="{colour}"/>')
+        ly = top + 14 + index * 18
+        parts.append(
+            f'<line x1="{left + plot_w + 12}" x2="{left + plot_w + 30}" y1="{ly - 4}" '
+            f'y2="{ly - 4}" stroke="{colour}" stroke-width="2"/>'
+        )
+        parts.append(f'<text x="{left + plot_w + 36}" y="{ly}">{escape(line.label)}</text>')
+    parts.append("</svg>")
+    return "\n".join(parts) + "\n"
