@@ -13,11 +13,18 @@ import json
 import sys
 from contextlib import redirect_stdout
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from app.commands.common import print_json
 from app.evaluation.plot import Series, line_chart_svg
-from app.evaluation.success import EXPERIMENTS, N_EVAL_DEMOS, ExperimentResult, run_experiment
 from synergies.errors import FdmsError
+
+if TYPE_CHECKING:
+    from app.evaluation.success import ExperimentResult
+
+# Kept here so `fdms --help` does not import the simulation.
+EVALUATION_TASKS = ("scissors", "switch")
+N_EVAL_DEMOS = 10
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(the paper's scissors-task and switch-task figures). With -o DIR, also "
         "write report.md (with the contribution-ratio table), results.json and SVG figures.",
     )
-    parser.add_argument("--task", choices=(*EXPERIMENTS, "all"), default="all")
+    parser.add_argument("--task", choices=(*EVALUATION_TASKS, "all"), default="all")
     parser.add_argument("--demos", type=int, default=N_EVAL_DEMOS, metavar="N",
                         help=f"evaluation demos per task (1..{N_EVAL_DEMOS})")  # fmt: skip
     parser.add_argument("--pcs", metavar="LIST", help="only these numbers of PCs, e.g. 1,2,4")
@@ -86,7 +93,9 @@ def run(args: argparse.Namespace) -> int:
     output = Path(args.output) if args.output else None
     if output is not None and output.exists() and not output.is_dir():
         raise FdmsError(f"-o {output}: exists and is not a directory")
-    tasks = list(EXPERIMENTS) if args.task == "all" else [args.task]
+    from app.evaluation.success import run_experiment
+
+    tasks = list(EVALUATION_TASKS) if args.task == "all" else [args.task]
 
     def progress(done: int, total: int) -> None:
         if sys.stderr.isatty():

@@ -1,0 +1,1 @@
+"""CyberGlove wire protocol (pure parsing) and a command session over any byte transport."""

@@ -1,0 +1,139 @@
+"""The CLI contract of the synergy core: fdms table / fit / units, and exit 2 on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from synergies.database import SynergyDatabase
+from synergies.datasets import grasp_set
+from synergies.hand import JOINTS
+from synergies.units import STANDARD_UNITS
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_table_json_has_the_twelve_rows_in_paper_order(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(capsys, "table", "--format", "json")
+    assert code == 0
+    document = json.loads(out)
+    assert document["data"] == "embedded:feix-33"
+    assert document["mode"] == "centred"
+    assert [row["unit"] for row in document["rows"]] == [u.code for u in STANDARD_UNITS]
+    for row in document["rows"]:
+        cumulative = row["cumulative"]
+        assert row["n_joints"] == len(row["joints"]) == len(cumulative) == 2 * row["unit"].count("M")
+        assert all(b >= a for a, b in zip(cumulative, cumulative[1:], strict=False))
+        assert cumulative[-1] == 1.0
+        # pcs_80 / pcs_90 are the smallest k reaching the threshold.
+        for key, threshold in (("pcs_80", 0.8), ("pcs_90", 0.9)):
+            k = row[key]
+            assert cumulative[k - 1] >= threshold - 1e-6
+            assert k == 1 or cumulative[k - 2] < threshold
+    first = document["rows"][0]
+    assert first["joints"] == list(JOINTS)
+
+
+def test_table_on_a_csv_without_column_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = grasp_set()[::5]
+    path = tmp_path / "grasps.csv"
+    np.savetxt(path, data, delimiter=",", header=",".join(JOINTS), comments="")
+    code, out, _ = run_cli(capsys, "table", "--data", str(path), "--format", "json")
+    assert code == 0
+    document = json.loads(out)
+    assert document["data"] == str(path)
+    assert len(document["rows"]) == 12
+
+
+def test_table_degrees_flag_gives_the_same_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = grasp_set()[::7]
+    radians, degrees = tmp_path / "rad.csv", tmp_path / "deg.csv"
+    np.savetxt(radians, data, delimiter=",", header=",".join(JOINTS), comments="")
+    np.savetxt(degrees, np.rad2deg(data), delimiter=",", header=",".join(JOINTS), comments="")
+    _, out_rad, _ = run_cli(capsys, "table", "--data", str(radians), "--format", "json")
+    _, out_deg, _ = run_cli(capsys, "table", "--data", str(degrees), "--degrees", "--format", "json")
+    rows_rad, rows_deg = json.loads(out_rad)["rows"], json.loads(out_deg)["rows"]
+    assert [(r["pcs_80"], r["pcs_90"]) for r in rows_rad] == [(r["pcs_80"], r["pcs_90"]) for r in rows_deg]
+
+
+@pytest.mark.parametrize("fmt", ["text", "markdown"])
+def test_table_text_formats_list_every_unit(capsys: pytest.CaptureFixture[str], fmt: str) -> None:
+    code, out, _ = run_cli(capsys, "table", "--format", fmt)
+    assert code == 0
+    for unit in STANDARD_UNITS:
+        assert unit.code in out
+
+
+def test_bad_data_file_is_one_line_error_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(",".join(JOINTS) + "\n" + ",".join(["0.1"] * 9 + ["nan"]) + "\n")
+    code, out, err = run_cli(capsys, "table", "--data", str(path))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert "bad.csv" in err and "pinky_pip" in err and "NaN" in err
+
+
+def test_fit_writes_a_database_that_loads(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = tmp_path / "grasps.csv"
+    demo = tmp_path / "demo.csv"
+    np.savetxt(data, grasp_set()[::3], delimiter=",", header=",".join(JOINTS), comments="")
+    np.savetxt(demo, grasp_set()[100:400], delimiter=",", header=",".join(JOINTS), comments="")
+    out_path = tmp_path / "db.yaml"
+    code, out, _ = run_cli(
+        capsys, "fit", "--data", str(data), "--demos", f"mytask={demo}", "-o", str(out_path)
+    )
+    assert code == 0, out
+    database = SynergyDatabase.load(out_path)
+    assert "grasp" in database.names and "task:mytask" in database.names
+    assert all(f"fdms:{u.code}" in database.names for u in STANDARD_UNITS)
+
+
+def test_fit_bad_demo_spec_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_path = tmp_path / "db.yaml"
+    code, _, err = run_cli(capsys, "fit", "--demos", "no-equals-sign", "-o", str(out_path))
+    assert code == 2
+    assert "TASK=FILE" in err
+    assert not out_path.exists() and not out_path.with_suffix(".npz").exists()
+
+
+def test_units_from_kamakura_json_says_how_it_differs(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(capsys, "units", "--from-kamakura", "--format", "json")
+    assert code == 0
+    document = json.loads(out)
+    derived = {d["unit"]: d["frequency"] for d in document["derived"]}
+    assert derived["MFFFF"] == pytest.approx(29.1)
+    assert document["derived_not_in_paper"] == ["FMMFF"]
+    assert document["paper_not_derived"] == ["MMMFF", "MMMMF"]
+
+
+def test_units_default_lists_the_paper_table(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(capsys, "units", "--format", "json")
+    assert code == 0
+    assert [u["unit"] for u in json.loads(out)["units"]] == [u.code for u in STANDARD_UNITS]
+
+
+def test_console_script_help_and_usage_errors_exit_2() -> None:
+    for argv in (["table", "--help"], ["fit", "--help"], ["units", "--help"]):
+        done = subprocess.run([sys.executable, "-m", "app.cli", *argv], capture_output=True, text=True)
+        assert done.returncode == 0 and "usage" in done.stdout
+    done = subprocess.run(
+        [sys.executable, "-m", "app.cli", "table", "--mode", "sideways"], capture_output=True, text=True
+    )
+    assert done.returncode == 2

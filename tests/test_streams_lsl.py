@@ -1,0 +1,130 @@
+"""LSL outlet -> our inlet source, on this machine only.
+
+liblsl reads its configuration once, on first use; the file written here keeps
+discovery on the loopback interface and in a session of its own, so the test neither
+leaves this machine nor sees other people's streams.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+import uuid
+
+_CFG = os.path.join(tempfile.mkdtemp(prefix="fdms-lsl-"), "lsl_api.cfg")
+with open(_CFG, "w") as _f:
+    _f.write(
+        "[ports]\nIPv6 = disable\n"
+        "[multicast]\nResolveScope = machine\n"
+        f"[lab]\nKnownPeers = {{127.0.0.1}}\nSessionID = fdms-test-{os.getpid()}\n"
+    )
+os.environ.setdefault("LSLAPICFG", _CFG)
+
+import numpy as np  # noqa: E402
+import pylsl  # noqa: E402
+
+from app.streams.registry import open_source  # noqa: E402
+from app.streams.sources.lsl import layout_for  # noqa: E402
+from synergies.glove import GLOVE_22  # noqa: E402
+from synergies.hand import JOINTS  # noqa: E402
+
+WAIT = 30.0
+
+
+def wait_for(predicate, timeout=WAIT):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def make_outlet(name: str, labels, unit: str, source_id: str = "") -> pylsl.StreamOutlet:
+    info = pylsl.StreamInfo(name, "Glove", len(labels), 100.0, "float32", source_id or name)
+    channels = info.desc().append_child("channels")
+    for label in labels:
+        ch = channels.append_child("channel")
+        ch.append_child_value("label", label)
+        ch.append_child_value("unit", unit)
+    return pylsl.StreamOutlet(info)
+
+
+def test_lsl_hand_stream_resolved_by_name_with_labels_in_any_order():
+    name = f"fdms-hand-{uuid.uuid4().hex[:8]}"
+    order = list(reversed(JOINTS))
+    outlet = make_outlet(name, order, "radians")
+    with open_source(f"lsl:{name}") as source:
+        q = np.linspace(0.05, 0.5, 10)
+        sent = 0
+
+        def got_some() -> bool:
+            nonlocal sent
+            outlet.push_sample([float(q[JOINTS.index(j)]) for j in order])
+            sent += 1
+            return source.stats().queued >= 5
+
+        assert wait_for(got_some)
+        sample = source.read()
+        assert sample.kind == "hand" and sample.names == JOINTS
+        assert np.allclose(sample.values, q, atol=1e-6)  # float32 on the wire
+        assert not source.lost
+        assert "connected" in source.stats().status
+
+
+def test_lsl_raw_glove_stream_resolved_by_source_id_and_bad_values_counted():
+    name = f"fdms-glove-{uuid.uuid4().hex[:8]}"
+    sid = f"sid-{uuid.uuid4().hex[:8]}"
+    outlet = make_outlet(name, GLOVE_22, "normalized", source_id=sid)
+    with open_source(f"lsl:{sid}") as source:
+
+        def connected() -> bool:
+            outlet.push_sample([0.5] * 22)
+            return source.stats().queued >= 1
+
+        assert wait_for(connected)
+        outlet.push_sample([float("nan")] + [0.5] * 21)
+        outlet.push_sample([2.0] + [0.5] * 21)  # beyond the 0..1 reading range
+        assert wait_for(lambda: source.stats().dropped == {"nan": 1, "out_of_range": 1})
+        sample = source.read()
+        assert sample.kind == "raw" and sample.names == GLOVE_22
+
+
+def test_channel_layouts_without_labels_and_unusable_ones():
+    assert layout_for(("",) * 22, "", 22)[1] == "glove"
+    assert layout_for(("",) * 10, "", 10)[0] == JOINTS
+    assert layout_for(("",) * 7, "", 7).value == "wrong_length"
+    assert layout_for(("a",) * 10, "", 10).value == "unknown_joint_names"
+
+
+def test_project_lsl_output_is_a_labelled_outlet_an_inlet_can_follow():
+    from app.streams.outputs import open_sink
+    from app.streams.pipeline import PipelineOutput
+
+    name = f"fdms-out-{uuid.uuid4().hex[:8]}"
+    sink = open_sink(f"lsl:{name}")
+    try:
+        found = pylsl.resolve_bypred(f"name='{name}'", 1, WAIT)
+        assert found
+        inlet = pylsl.StreamInlet(found[0])
+        labels = []
+        ch = inlet.info(timeout=WAIT).desc().child("channels").child("channel")
+        while not ch.empty():
+            labels.append(ch.child_value("label"))
+            ch = ch.next_sibling("channel")
+        assert tuple(labels) == JOINTS
+        target = np.linspace(0.1, 1.0, 10)
+        out = PipelineOutput(1.0, None, target, target, np.zeros(2), 0.0)
+        got = None
+
+        def received() -> bool:
+            nonlocal got
+            sink.send(out)
+            got, _ = inlet.pull_sample(timeout=0.05)
+            return got is not None
+
+        assert wait_for(received)
+        assert np.allclose(got, target, atol=1e-6)
+    finally:
+        sink.close()

@@ -1,0 +1,101 @@
+"""The shared source syntax and the registry that opens sources."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.streams import registry
+from app.streams.base import QueueSource, StreamError
+from app.streams.spec import SourceSpecError, parse_source_spec
+
+
+@pytest.mark.parametrize(
+    "text, kind, target, host, port",
+    [
+        ("sliders", "sliders", "", "", 0),
+        ("synthetic", "synthetic", "grasps", "", 0),
+        ("synthetic:Switch", "synthetic", "switch", "", 0),
+        ("recording:recordings/a:b.mcap", "recording", "recordings/a:b.mcap", "", 0),
+        ("udp:9000", "udp", "", "127.0.0.1", 9000),
+        ("udp:0.0.0.0:9000", "udp", "", "0.0.0.0", 9000),
+        ("udp:[::1]:9000", "udp", "", "::1", 9000),
+        ("lsl:CyberGlove III", "lsl", "CyberGlove III", "", 0),
+        ("serial:/dev/ttyUSB0", "serial", "/dev/ttyUSB0", "", 0),
+        ("cyberglove-wifi", "cyberglove-wifi", "", "127.0.0.1", 49500),
+        ("cyberglove-wifi:50000", "cyberglove-wifi", "", "127.0.0.1", 50000),
+        ("cyberglove-wifi:192.168.1.5:49500", "cyberglove-wifi", "", "192.168.1.5", 49500),
+    ],
+)
+def test_valid_specs(text, kind, target, host, port):
+    spec = parse_source_spec(text)
+    assert (spec.kind, spec.target, spec.host, spec.port) == (kind, target, host, port)
+    assert str(spec) == text
+    assert spec.is_stream == (kind != "sliders")
+
+
+def test_options_are_parsed_and_checked():
+    spec = parse_source_spec("serial:/dev/ttyUSB0?mode=poll&bits=16")
+    assert spec.target == "/dev/ttyUSB0" and spec.options == {"mode": "poll", "bits": "16"}
+    assert parse_source_spec("synthetic?sensors=18").options == {"sensors": "18"}
+    with pytest.raises(
+        SourceSpecError, match="unknown option 'baud' for serial source; valid: mode"
+    ):
+        parse_source_spec("serial:/dev/x?baud=9600")
+    with pytest.raises(SourceSpecError, match="sensors=17 of synthetic; valid: 18, 22"):
+        registry.open_source("synthetic?sensors=17")
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("", "empty source; valid: sliders, synthetic[:SCENARIO], recording:PATH"),
+        ("tcp:9000", "unknown source kind 'tcp'; valid: sliders, synthetic[:SCENARIO]"),
+        (
+            "synthetic:dance",
+            "unknown synthetic scenario 'dance'; valid: grasps, scissors, switch, spray, pen",
+        ),
+        ("udp", "missing port"),
+        ("udp:70000", "out of range"),
+        ("udp:abc:x", "bad port"),
+        ("lsl:", "missing stream name"),
+        ("lsl:a'b", "quotes"),
+        ("serial:", "missing argument; expected serial:DEVICE"),
+        ("sliders:3", "takes no argument"),
+    ],
+)
+def test_bad_specs_say_what_is_valid(text, message):
+    with pytest.raises(SourceSpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_source_spec(text)
+
+
+def test_recording_kind_needs_its_provider_and_can_be_registered(monkeypatch, tmp_path):
+    monkeypatch.setattr(registry, "_FACTORIES", {})
+    monkeypatch.setattr(registry, "_PROVIDERS", {"recording": "no_such_module_for_test"})
+    with pytest.raises(StreamError, match="recording source not available: "):
+        registry.open_source(f"recording:{tmp_path}/x.mcap")
+
+    class FakeReplay(QueueSource):
+        def _run(self) -> None:
+            self._stop.wait()
+
+    opened = []
+    registry.register_source_kind("recording", lambda spec: opened.append(spec) or FakeReplay("r"))
+    source = registry.open_source(f"recording:{tmp_path}/x.mcap")
+    source.close()
+    assert opened[0].target == f"{tmp_path}/x.mcap"
+    assert "recording" in registry.available_kinds()
+
+
+def test_sliders_is_not_a_stream():
+    with pytest.raises(StreamError, match="sliders"):
+        registry.open_source("sliders")
+
+
+def test_registry_does_not_import_app_recording():
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(registry))
+    imported = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    imported += [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    assert not any(m and m.startswith("app.recording") for m in imported)
