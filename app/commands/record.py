@@ -1,0 +1,154 @@
+"""``fdms record --source SRC [--seconds T] [-o FILE.mcap]``: record a session headless.
+
+The same recorder the dashboard's Record button uses: the glove stream through the
+projection pipeline, every step and every synergy switch, into a crash-safe MCAP file
+(flushed every 50 ms; a killed process loses at most 100 ms). Without ``-o`` the file
+is ``recordings/<UTC timestamp>-<name>.mcap``. Ctrl-C or SIGTERM stops and finishes
+the file; a full disk stops with a one-line error and keeps what was written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import yaml
+
+from app.commands.common import load_database
+from app.recording.errors import RecordingError
+from app.recording.recorder import DEFAULT_DIRECTORY, Recorder
+from app.recording.session import SessionInfo
+from app.streams.calibration import Calibration
+from app.streams.pipeline import Pipeline
+from app.streams.registry import open_source
+from app.streams.retarget import RetargetMap
+from app.streams.spec import parse_source_spec
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+from synergies.switching import SynergySwitcher
+
+POLL_S = 0.01
+FLANGE_BODY = "tool_flange"  # the UR3e body the hand is mounted on  # the live loop's period: the dashboard runs its pipeline at 100 Hz too
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "record",
+        help="record a glove session to a crash-safe MCAP file, headless",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--source", required=True, help="e.g. synthetic:switch, udp:9000, lsl:NAME")
+    p.add_argument("--seconds", type=float, help="stop after T seconds (default: until Ctrl-C)")
+    p.add_argument(
+        "-o", "--output", metavar="FILE.mcap", help="default recordings/<UTC>-<name>.mcap"
+    )
+    p.add_argument("--name", help="session name in the default file name (default: the source)")
+    p.add_argument("--db", help="synergy database file (default: built from the embedded data)")
+    p.add_argument("--synergy", default="grasp", help="grasp | fdms:UNIT | task:NAME")
+    p.add_argument("--pcs", type=int, default=2, help="number of principal components")
+    p.add_argument("--calibration", help="calibration YAML (default: the glove's own)")
+    p.add_argument("--retarget", help="retargeting map YAML (default: the standard map)")
+    p.add_argument(
+        "--scene",
+        help="also run this MuJoCo scene in real time, driven by the targets, and record "
+        "its joint state, the arm pose and task success (bare, switch, scissors)",
+    )
+    p.set_defaults(func=run)
+
+
+class _Stop:
+    """SIGTERM ends the recording like Ctrl-C: the file gets its summary and footer."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+def _yaml(document: dict) -> str:
+    return yaml.safe_dump(document, sort_keys=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = parse_source_spec(args.source)
+    if args.seconds is not None and not args.seconds > 0:
+        raise FdmsError(f"--seconds must be positive, got {args.seconds}")
+    db = load_database(args.db)
+    synergy = db.get(args.synergy)
+    switcher = SynergySwitcher(db, synergy.name, synergy.check_pcs(args.pcs), HAND.flat_posture())
+    calibration = Calibration.load(args.calibration) if args.calibration else None
+    retarget = RetargetMap.load(args.retarget) if args.retarget else None
+    name = args.name or spec.kind + (f"-{spec.target}" if spec.kind == "synthetic" else "")
+    sim = _open_sim(args.scene)
+    source = open_source(spec)
+    try:
+        pipeline = Pipeline.for_source(source, switcher, calibration, retarget)
+        calibration = calibration or source.calibration
+        session = SessionInfo(
+            name=name,
+            source=str(spec),
+            synergy=synergy.name,
+            pcs=switcher.pcs,
+            calibration_yaml=_yaml(calibration.to_dict()) if calibration is not None else None,
+            retarget_yaml=_yaml(retarget.to_dict()) if retarget is not None else None,
+            database=db,
+            database_path=args.db,
+            scene=args.scene or "",
+        )
+        recorder = Recorder()
+        path = recorder.start(
+            Path(args.output) if args.output else None, session, directory=DEFAULT_DIRECTORY
+        )
+        recorder.record_event("source_change", text=str(spec), source=str(spec))
+        _pump(recorder, pipeline, source, args.seconds, sim)
+    finally:
+        source.close()
+        if sim is not None:
+            sim.stop()
+    status = recorder.stop()
+    if status.error:
+        raise RecordingError(f"{status.error}; {path} holds what was written before")
+    print(f"{path}  {status.messages} messages  {status.bytes} bytes  {status.elapsed_s:.1f} s")
+    return 0
+
+
+def _open_sim(scene: str | None) -> Any:
+    if scene is None:
+        return None
+    from app.sim.simulation import Simulation
+
+    sim = Simulation(scene)
+    sim.start(realtime=True)
+    return sim
+
+
+def _pump(
+    recorder: Recorder, pipeline: Pipeline, source: object, seconds: float | None, sim: Any
+) -> None:
+    stop = _Stop()
+    previous = signal.signal(signal.SIGTERM, stop)
+    start = time.perf_counter()
+    flange = sim.body_names.index(FLANGE_BODY) if sim is not None else None
+    try:
+        while not stop.requested and recorder.recording:
+            outputs = recorder.process(pipeline, source)  # type: ignore[arg-type]
+            if sim is not None:
+                if outputs:
+                    sim.set_hand_target(outputs[-1].target)
+                recorder.record_sim(sim.snapshot(), ee_body=flange)
+            if seconds is not None and time.perf_counter() - start >= seconds:
+                break
+            if getattr(source, "playing", True) is False:  # a replayed recording that ended
+                recorder.process(pipeline, source)  # type: ignore[arg-type]
+                break
+            time.sleep(POLL_S)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)

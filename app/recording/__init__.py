@@ -1,0 +1,78 @@
+"""Session recording and replay: crash-safe MCAP files, a replay source, exports.
+
+What the dashboard (and any other caller) uses -- all thread-safe unless noted::
+
+    from app.recording.recorder import Recorder, RecorderStatus, default_recording_path
+    from app.recording.session import SessionInfo
+    from app.recording.reader import load_recording, recording_info, Recording
+    from app.recording.replay import ReplaySource          # source kind "recording"
+    from app.recording.reprojection import reproject       # offline, another synergy
+    from app.recording.export import export_recording      # csv | npz
+    from app.recording.errors import RecordingError, CorruptRecordingError  # FdmsError
+
+Record button
+-------------
+``recorder = Recorder()`` once per server. Start::
+
+    path = recorder.start(None, SessionInfo(name="session", source=str(spec),
+                          scene=scene, synergy=sw.active.name, pcs=sw.pcs,
+                          calibration_yaml=..., retarget_yaml=...,   # optional text
+                          database=db, database_path=args.db))      # None: embedded
+    # path None -> recordings/<UTC timestamp>-<name>.mcap (directory= to change)
+    # raises RecordingError (one line) for an unwritable directory / full disk
+
+In the live loop replace ``pipeline.run(source)`` with
+``recorder.process(pipeline, source)``: identical outputs; while recording it also
+records every raw sample, calibrated glove angles, the retargeted posture (ghost),
+the projected target and the coordinates, plus every switcher event (synergy or
+phase switch, M/F toggle, PC count -- read from ``switcher.events``, nothing to call)
+and each glove layout's calibration and retargeting map. Switch the synergy while
+holding ``pipeline.lock`` (as B's pipeline asks) so switches land in order. Also::
+
+    recorder.record_sim(sim.snapshot(), ee_body=flange_body_id)  # ~30-100 Hz is fine
+    recorder.record_event("source_change", text=str(spec), source=str(spec))
+    recorder.record_event("task_success", text=task.text, task=task.name)
+    recorder.record_event("note", text="anything")          # EVENT_TYPES in schemas.py
+
+Each call costs the live loop a ``time.time_ns()`` and a queue put; the recorder's
+thread encodes and writes, and flushes every 50 ms (kill -9 loses <= 100 ms). All
+``record_*`` are no-ops while not recording. Stop: ``status = recorder.stop()``.
+``recorder.status`` -> ``RecorderStatus(recording, path, started_at_ns, elapsed_s,
+messages, bytes, dropped, error)``; ``status.text`` is a ready status line such as
+``REC 01:23 · 4.2 MB · recordings/...``. ``recorder.error`` is set (and recording
+stops) when the disk fills mid-session; the file stays readable up to the last flush.
+
+Sessions list, download, upload
+-------------------------------
+``from app.recording.sessions import list_sessions, save_upload``.
+``list_sessions("recordings")`` -> newest first ``SessionListing(path, name, bytes,
+modified, messages, start_ns, duration_s, recovered, problem)``; reads no payloads,
+and a damaged file is listed with its one-line ``problem``. Download: serve the file
+bytes as-is (``application/octet-stream``, it is MCAP). Upload:
+``save_upload(data, filename, "recordings")`` -> the stored path, or
+``CorruptRecordingError`` (one line, file not kept) for a foreign/corrupt file.
+``recording_info(path)`` is the ``fdms info --format json`` document.
+
+Replay timeline (Source panel)
+------------------------------
+``src = open_source("recording:PATH")`` (options ``?speed=2&loop=1``) returns a
+``ReplaySource``, a ``QueueSource`` like any other; build its pipeline with
+``Pipeline.for_source(src, switcher, retarget=src.retarget)`` so the recorded
+calibration and map are used, and the current synergy re-projects the recorded
+motion. Controls: ``src.play()``, ``src.pause()``, ``src.playing``,
+``src.seek(seconds)``, ``src.step(n=1)`` (pauses, emits the next/previous sample),
+``src.speed = 0.25..4`` (FdmsError outside), ``src.loop = True``, ``src.position``,
+``src.duration`` (s), ``src.index`` / ``src.n_samples``,
+``src.timeline_events()`` -> ``[(seconds, event)]`` for slider markers,
+``src.recording.recovered`` (show "recovered from a truncated file").
+Ghost hand "as recorded": ``src.recorded_frame()`` -> ``RecordedFrame(index, t,
+target, posture, coords, synergy, pcs)`` for the last emitted sample.
+
+Reading
+-------
+``rec = load_recording(path)``: ``rec.recovered`` / ``rec.problem``,
+``rec[topic]`` -> ``ChannelData`` with ``log_time`` (int64 ns since the Unix epoch),
+``columns`` (numpy per field, vectors as (n, k)), ``messages`` (dicts),
+``dataframe()`` (pandas, optional); ``rec.events``, ``rec.metadata``,
+``rec.attachments``. Topics and schemas: ``app/recording/schemas.py``.
+"""

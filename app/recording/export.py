@@ -1,0 +1,116 @@
+"""Export a recording to CSV (one file per topic) or one NPZ archive.
+
+CSV columns: ``log_time_ns`` then every payload field, vectors split into one column
+per entry named after their labels (``position.thumb_rot``); floats are written with
+``repr`` so they read back bit-identical. NPZ keys are ``<topic>.<field>`` (topic
+without the leading slash, inner slashes as dots: ``glove.raw.position``) holding
+the stacked arrays, with label lists as ``<field>.labels`` and the session metadata
+as JSON under ``_metadata``; it loads with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from app.recording.errors import RecordingError
+from app.recording.reader import ChannelData, Recording
+from synergies.errors import FdmsError
+
+EXPORT_FORMATS = ("csv", "npz")
+
+
+def topic_key(topic: str) -> str:
+    return topic.strip("/").replace("/", ".") or "root"
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if value is None:
+        return ""
+    return str(value)
+
+
+def _text(value: object) -> str:
+    if isinstance(value, dict):
+        return json.dumps(value, sort_keys=True)
+    return "" if value is None else str(value)
+
+
+def write_channel_csv(channel: ChannelData, path: Path) -> None:
+    table = channel.table()
+    headers = list(table)
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(headers)
+        columns = [table[h].tolist() for h in headers]  # plain Python values, exact floats
+        for row in zip(*columns, strict=True):
+            writer.writerow([_cell(value) for value in row])
+
+
+def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]:
+    """One CSV per topic into directory ``out``; or into file ``out`` for a single topic."""
+    if out.suffix == ".csv":
+        if len(topics) != 1:
+            raise FdmsError(
+                f"{out} is one CSV file; pick one topic with --topic or give a directory"
+            )
+        targets = [(recording[topics[0]], out)]
+    else:
+        targets = [(recording[t], out / f"{topic_key(t)}.csv") for t in topics]
+    written = []
+    for channel, path in targets:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_channel_csv(channel, path)
+        written.append(path)
+    return written
+
+
+def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]:
+    arrays: dict[str, np.ndarray] = {
+        "_metadata": np.array(json.dumps({"recovered": recording.recovered, **recording.metadata})),
+    }
+    for topic in topics:
+        channel = recording[topic]
+        key = topic_key(topic)
+        arrays[f"{key}.log_time_ns"] = channel.log_time
+        arrays[f"{key}.publish_time_ns"] = channel.publish_time
+        for name, column in channel.columns.items():
+            if column.dtype != object:
+                arrays[f"{key}.{name}"] = column
+            elif len(column) and isinstance(column[0], tuple):
+                arrays[f"{key}.{name}.labels"] = np.array(column[0], dtype=str)
+            else:
+                arrays[f"{key}.{name}"] = np.array(
+                    [_text(v) for v in column],
+                    dtype=str,
+                )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "wb") as handle:
+        np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]  # numpy stub quirk
+    return [out]
+
+
+def export_recording(
+    recording: Recording, out: str | os.PathLike[str], fmt: str, topics: list[str] | None = None
+) -> list[Path]:
+    """Write ``recording`` as ``fmt``; ``topics`` defaults to every non-empty channel."""
+    if fmt not in EXPORT_FORMATS:
+        raise FdmsError(f"unknown export format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}")
+    chosen = topics or [t for t, c in recording.channels.items() if len(c)]
+    for topic in chosen:
+        recording[topic]  # raises a one-line error for an unknown topic
+    out_path = Path(out)
+    try:
+        if fmt == "csv":
+            return export_csv(recording, out_path, chosen)
+        return export_npz(recording, out_path, chosen)
+    except OSError as err:
+        raise RecordingError(f"cannot write {err.filename or out_path}: {err.strerror}") from None

@@ -1,0 +1,124 @@
+"""Record what the live pipeline does: every step, and every switch of the synergy.
+
+``process_and_record(recorder, pipeline, source)`` is a drop-in for
+``pipeline.run(source)``. Each sample is processed under ``Pipeline.lock`` (the lock the
+GUI holds while it switches synergies), and switcher events that happened since the
+previous sample are recorded before it, so the file holds switches and samples in the
+order the pipeline saw them -- which is what lets a replay with the recorded synergy
+reproduce the recorded hand targets exactly. Each new glove layout's calibration and
+retargeting map are attached the first time it appears.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from app.recording.messages import Step
+
+if TYPE_CHECKING:
+    from app.recording.recorder import Recorder
+    from app.streams.base import QueueSource, Sample
+    from app.streams.pipeline import Pipeline, PipelineOutput
+
+
+def switch_event_type(previous: Any, event: Any) -> str:
+    """Name a ``SwitchEvent`` by what changed since the previous one."""
+    if previous is None:
+        return "synergy_switch"
+    if event.phase != previous.phase and event.phase is not None:
+        return "phase_switch"
+    if event.synergy != previous.synergy:
+        both_fdms = event.synergy.startswith("fdms:") and previous.synergy.startswith("fdms:")
+        return "unit_toggle" if both_fdms else "synergy_switch"
+    if event.pcs != previous.pcs:
+        return "pcs_change"
+    return "synergy_switch"
+
+
+class PipelineTap:
+    """Per-recording memory of what was already recorded from one pipeline."""
+
+    def __init__(self) -> None:
+        self.switcher_id: int | None = None
+        self.events_seen = 0
+        self.layouts_seen: set[tuple[str, ...]] = set()
+
+    def record_switches(self, recorder: Recorder, pipeline: Pipeline) -> None:
+        switcher = pipeline.switcher
+        if id(switcher) != self.switcher_id:
+            # A new recording or a new switcher: its current state is the starting point.
+            self.switcher_id = id(switcher)
+            self.events_seen = len(switcher.events)
+            last = switcher.events[-1] if switcher.events else None
+            recorder.record_event(
+                "synergy_switch",
+                text=switcher.status_line(),
+                t=last.t if last else 0.0,
+                synergy=switcher.active.name,
+                unit=switcher.unit.code,
+                pcs=switcher.pcs,
+                phase=switcher.phase.name if switcher.phase else None,
+                lock=switcher.lock_values,
+                initial=True,
+            )
+            return
+        if len(switcher.events) == self.events_seen:
+            return
+        lock = switcher.lock_values  # the state after the last of these switches
+        for index in range(self.events_seen, len(switcher.events)):
+            event = switcher.events[index]
+            previous = switcher.events[index - 1] if index else None
+            recorder.record_event(
+                switch_event_type(previous, event),
+                text=switcher.status_line(),
+                t=event.t,
+                synergy=event.synergy,
+                unit=event.unit,
+                pcs=event.pcs,
+                phase=event.phase,
+                lock=lock,
+            )
+        self.events_seen = len(switcher.events)
+
+    def record_layout(self, recorder: Recorder, pipeline: Pipeline, sample: Sample) -> None:
+        if sample.names in self.layouts_seen or sample.kind == "hand":
+            return
+        self.layouts_seen.add(sample.names)
+        n = len(sample.names)
+        if sample.kind == "raw":
+            calibration = pipeline.calibration_for(sample.names)
+            if calibration is not None:
+                recorder.record_attachment(
+                    f"calibration-{n}.yaml", "application/yaml", _yaml(calibration.to_dict())
+                )
+        retarget = pipeline.retarget_for(sample.names)
+        if retarget is not None:
+            recorder.record_attachment(
+                f"retarget-{n}.yaml", "application/yaml", _yaml(retarget.to_dict())
+            )
+
+
+def _yaml(document: dict) -> bytes:
+    return yaml.safe_dump(document, sort_keys=False).encode()
+
+
+def process_and_record(
+    recorder: Recorder, pipeline: Pipeline, source: QueueSource, max_items: int | None = None
+) -> list[PipelineOutput]:
+    """``pipeline.run(source)`` that records while ``recorder`` is recording."""
+    if not recorder.recording:
+        return pipeline.run(source, max_items)
+    tap = recorder.pipeline_tap
+    outputs = []
+    for sample in source.drain(max_items):
+        with pipeline.lock:
+            tap.record_switches(recorder, pipeline)
+            tap.record_layout(recorder, pipeline, sample)
+            out = pipeline.process(sample)
+            switcher = pipeline.switcher
+            recorder.record_step(Step(sample, out, switcher.active.name, switcher.pcs))
+        if out is not None:
+            outputs.append(out)
+    return outputs

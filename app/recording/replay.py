@@ -1,0 +1,251 @@
+"""``recording:PATH`` -- replay a recorded glove stream as a live source, with a timeline.
+
+The replayed samples go through whatever pipeline the consumer runs, so the dashboard
+re-projects the recorded motion with the synergy and PC count chosen *now*; the
+recorded hand targets stay available (``recorded_frame``) for the ghost hand. The
+source carries the recorded calibration and retargeting map (``calibration``,
+``retarget``) so ``Pipeline.for_source(src, switcher, retarget=src.retarget)``
+calibrates exactly as the session did.
+
+Timeline: ``play``/``pause``, ``seek(s)``, ``step(n)``, ``speed`` 0.25-4x, ``loop``,
+``position``/``duration`` in seconds from the first sample. Emitted timestamps stay
+monotonic across seeks and loops (the recorded ``t`` plus an offset that grows on
+every jump back), so the source gate and the low-pass filter see a sane clock while
+intervals within a stretch of playback are the recorded ones.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.recording.reader import Recording, load_recording
+from app.recording.reprojection import raw_samples, recorded_calibration, recorded_retarget
+from app.recording.schemas import GLOVE_RAW, HAND_POSTURE, HAND_TARGET, SYNERGY_COORDS
+from app.streams.base import QueueSource
+from app.streams.registry import register_source_kind
+from app.streams.spec import SourceSpec, option_bool, option_float
+from synergies.errors import FdmsError
+
+MIN_SPEED, MAX_SPEED = 0.25, 4.0
+
+
+@dataclass(frozen=True)
+class RecordedFrame:
+    """The hand as recorded at one sample: for the ghost hand and comparisons."""
+
+    index: int
+    t: float
+    target: np.ndarray | None  # projected target as recorded
+    posture: np.ndarray | None  # retargeted posture before projection
+    coords: np.ndarray | None
+    synergy: str | None
+    pcs: int | None
+
+
+def _aligned(recording: Recording, topic: str, raw_log: np.ndarray) -> np.ndarray:
+    """For each raw sample, the index of the message of ``topic`` logged with it, or -1."""
+    channel = recording.channels.get(topic)
+    if channel is None or not len(channel):
+        return np.full(len(raw_log), -1)
+    idx = np.searchsorted(channel.log_time, raw_log, side="right") - 1
+    ok = (idx >= 0) & (channel.log_time[np.maximum(idx, 0)] == raw_log)
+    return np.where(ok, idx, -1)
+
+
+class ReplaySource(QueueSource):
+    def __init__(
+        self, path: str | Path, *, speed: float = 1.0, loop: bool = False, playing: bool = True
+    ) -> None:
+        self.recording = load_recording(path)
+        super().__init__(f"recording:{path}")
+        self._samples = raw_samples(self.recording)
+        raw = self.recording[GLOVE_RAW]
+        self._offsets = (raw.log_time - raw.log_time[0]) / 1e9  # timeline, seconds
+        names = self._samples[0].names
+        self.calibration = recorded_calibration(self.recording, names)
+        self.retarget = recorded_retarget(self.recording, names)
+        self._targets = _aligned(self.recording, HAND_TARGET, raw.log_time)
+        self._postures = _aligned(self.recording, HAND_POSTURE, raw.log_time)
+        self._coords = _aligned(self.recording, SYNERGY_COORDS, raw.log_time)
+        self._control = threading.Condition()
+        self._speed = self._check_speed(speed)
+        self.loop = loop
+        self._playing = playing
+        self._next = 0  # index of the next sample to emit
+        self._anchor_pos = 0.0  # timeline position at _anchor_wall
+        self._anchor_wall = time.perf_counter()
+        self._t_offset = 0.0
+        self._last_t: float | None = None
+        self._last_index = -1
+        note = " (recovered from a truncated file)" if self.recording.recovered else ""
+        self._set_status(f"replaying {Path(path).name}{note}")
+
+    # -- timeline ----------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        return float(self._offsets[-1])
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._samples)
+
+    @property
+    def position(self) -> float:
+        with self._control:
+            return self._position_locked()
+
+    def _position_locked(self) -> float:
+        if not self._playing:
+            return self._anchor_pos
+        elapsed = (time.perf_counter() - self._anchor_wall) * self._speed
+        return min(self._anchor_pos + elapsed, self.duration)
+
+    @property
+    def index(self) -> int:
+        """Index of the last emitted sample (-1 before the first)."""
+        return self._last_index
+
+    @property
+    def playing(self) -> bool:
+        return self._playing
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    @speed.setter
+    def speed(self, value: float) -> None:
+        with self._control:
+            self._anchor_pos, self._anchor_wall = self._position_locked(), time.perf_counter()
+            self._speed = self._check_speed(value)
+            self._control.notify_all()
+
+    @staticmethod
+    def _check_speed(value: float) -> float:
+        value = float(value)
+        if not MIN_SPEED <= value <= MAX_SPEED:
+            raise FdmsError(f"replay speed {value} out of range {MIN_SPEED}..{MAX_SPEED}")
+        return value
+
+    def play(self) -> None:
+        with self._control:
+            if not self._playing:
+                if self._next >= self.n_samples:  # at the end: play again from the start
+                    self._seek_locked(0.0)
+                self._anchor_wall, self._playing = time.perf_counter(), True
+                self._control.notify_all()
+
+    def pause(self) -> None:
+        with self._control:
+            self._anchor_pos, self._playing = self._position_locked(), False
+            self._control.notify_all()
+
+    def seek(self, seconds: float) -> None:
+        """Jump to ``seconds`` from the start; the next sample emitted is the one there."""
+        with self._control:
+            self._seek_locked(seconds)
+            self._control.notify_all()
+
+    def _seek_locked(self, seconds: float) -> None:
+        pos = min(max(float(seconds), 0.0), self.duration)
+        self._next = int(np.searchsorted(self._offsets, pos, side="left"))
+        self._last_index = self._next - 1  # so step(1) emits the sample at the new position
+        self._anchor_pos, self._anchor_wall = pos, time.perf_counter()
+
+    def step(self, n: int = 1) -> None:
+        """Pause and emit the sample ``n`` after (or, negative, before) the current one."""
+        with self._control:
+            self._playing = False
+            target = min(max(self._last_index + n, 0), self.n_samples - 1)
+            self._next = target
+            self._emit_index(target)
+            self._anchor_pos = float(self._offsets[target])
+            self._control.notify_all()
+
+    # -- ghost hand ----------------------------------------------------------------------
+    def recorded_frame(self, index: int | None = None) -> RecordedFrame | None:
+        """The recorded hand at sample ``index`` (default: the last emitted one)."""
+        i = self._last_index if index is None else index
+        if not 0 <= i < self.n_samples:
+            return None
+        target = posture = coords = None
+        synergy = pcs = None
+        if self._targets[i] >= 0:
+            msg = self.recording[HAND_TARGET].messages[self._targets[i]]
+            target = np.asarray(msg["position"], dtype=float)
+            synergy, pcs = msg.get("synergy"), msg.get("pcs")
+        if self._postures[i] >= 0:
+            posture = self.recording[HAND_POSTURE]["position"][self._postures[i]]
+        if self._coords[i] >= 0:
+            coords = np.asarray(
+                self.recording[SYNERGY_COORDS].messages[self._coords[i]]["coords"], dtype=float
+            )
+        return RecordedFrame(i, self._samples[i].t, target, posture, coords, synergy, pcs)
+
+    def timeline_events(self) -> list[tuple[float, dict[str, Any]]]:
+        """(position s, event) of every recorded event, for markers on the slider."""
+        if "/events" not in self.recording.channels:
+            return []
+        events = self.recording["/events"]
+        first = self.recording[GLOVE_RAW].log_time[0]
+        return [
+            ((lt - first) / 1e9, e) for lt, e in zip(events.log_time, events.messages, strict=True)
+        ]
+
+    # -- emitting ----------------------------------------------------------------------
+    def _emit_index(self, i: int) -> None:
+        sample = self._samples[i]
+        t = sample.t + self._t_offset
+        if self._last_t is not None and t <= self._last_t:
+            # A jump back (seek, step back, loop): shift the clock so it keeps increasing.
+            period = float(np.median(np.diff(self._offsets))) if self.n_samples > 1 else 0.01
+            self._t_offset += self._last_t - t + max(period, 1e-6)
+            t = sample.t + self._t_offset
+        self._last_t, self._last_index = t, i
+        self._emit(replace(sample, t=t, received_at=time.perf_counter()))
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            with self._control:
+                if not self._playing:
+                    self._control.wait(0.1)
+                    continue
+                pos = self._position_locked()
+                while self._next < self.n_samples and self._offsets[self._next] <= pos:
+                    self._emit_index(self._next)
+                    self._next += 1
+                if self._next >= self.n_samples:
+                    if self.loop:
+                        self._seek_locked(0.0)
+                        continue
+                    self._anchor_pos, self._playing = self.duration, False
+                    self._set_status("replay ended")
+                    continue
+                due = (self._offsets[self._next] - pos) / self._speed
+                self._control.wait(min(max(due, 0.0), 0.05))
+
+    @property
+    def lost(self) -> bool:
+        """A paused or finished replay is not a lost stream."""
+        return self._playing and super().lost
+
+    def _on_close(self) -> None:
+        with self._control:
+            self._control.notify_all()
+
+
+def open_recording_source(spec: SourceSpec) -> ReplaySource:
+    return ReplaySource(
+        spec.target,
+        speed=option_float(spec, "speed", 1.0, MIN_SPEED, MAX_SPEED),
+        loop=option_bool(spec, "loop", False),
+    )
+
+
+register_source_kind("recording", open_recording_source)

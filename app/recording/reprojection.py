@@ -1,0 +1,151 @@
+"""Re-project a recorded glove stream offline, with the recorded or another synergy.
+
+The paper compares synergies on exactly the same motion: this feeds the recorded raw
+samples through the same ``Pipeline`` the live session used (the recorded
+calibration and retargeting map), with either
+
+* the recorded synergy (``synergy=None``): the switcher starts from the recorded
+  initial state and replays every recorded switch at its place in the stream, which
+  reproduces the recorded hand targets exactly; or
+* any synergy and PC count of the (recorded or given) database, held throughout.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from app.recording.errors import CorruptRecordingError
+from app.recording.reader import Recording
+from app.recording.schemas import EVENTS, GLOVE_RAW
+from app.recording.session import recorded_database
+from app.streams.base import Sample
+from app.streams.calibration import Calibration
+from app.streams.pipeline import Pipeline
+from app.streams.retarget import RetargetMap
+from synergies.database import SynergyDatabase
+from synergies.hand import HAND
+from synergies.switching import SynergySwitcher
+
+SWITCH_EVENTS = ("synergy_switch", "phase_switch", "unit_toggle", "pcs_change")
+
+
+@dataclass(frozen=True)
+class Reprojection:
+    t: np.ndarray  # (n,) sample timestamps of the recorded raw stream
+    accepted: np.ndarray  # (n,) bool: the pipeline produced a target for this sample
+    targets: np.ndarray  # (n, 10), NaN rows where the sample was dropped
+    postures: np.ndarray  # (n, 10) retargeted postures (the ghost hand)
+    coords: list[np.ndarray]  # per sample; k changes with the synergy
+
+
+def recorded_calibration(recording: Recording, names: tuple[str, ...]) -> Calibration | None:
+    data = recording.attachments.get(f"calibration-{len(names)}.yaml")
+    if data is None:
+        data = recording.attachments.get("calibration.yaml")
+    return (
+        None
+        if data is None
+        else Calibration.from_dict(yaml.safe_load(data), "recorded calibration")
+    )
+
+
+def recorded_retarget(recording: Recording, names: tuple[str, ...]) -> RetargetMap | None:
+    data = recording.attachments.get(f"retarget-{len(names)}.yaml")
+    if data is None:
+        data = recording.attachments.get("retarget.yaml")
+    return (
+        None
+        if data is None
+        else RetargetMap.from_dict(yaml.safe_load(data), "recorded retarget map")
+    )
+
+
+def raw_samples(recording: Recording) -> list[Sample]:
+    """The recorded glove samples as ``Sample``s (``received_at`` is now, for latency)."""
+    channel = recording.channels.get(GLOVE_RAW)
+    if channel is None or not len(channel):
+        raise CorruptRecordingError(f"{recording.path}: no glove samples ({GLOVE_RAW}) to replay")
+    now = time.perf_counter()
+    return [
+        Sample(
+            t=float(m["t"]),
+            values=np.array([np.nan if v is None else v for v in m["position"]], dtype=float),
+            names=tuple(m["name"]),
+            kind=str(m.get("kind", "raw")),
+            received_at=now,
+            status=m.get("status"),
+        )
+        for m in channel.messages
+    ]
+
+
+def switch_events(recording: Recording) -> list[tuple[int, dict]]:
+    """(sequence, event) for every recorded synergy switch, in stream order."""
+    channel = recording.channels.get(EVENTS)
+    if channel is None:
+        return []
+    return [
+        (int(seq), event)
+        for seq, event in zip(channel.sequence, channel.messages, strict=True)
+        if event.get("type") in SWITCH_EVENTS and "synergy" in event.get("detail", {})
+    ]
+
+
+def reproject(
+    recording: Recording,
+    *,
+    database: SynergyDatabase | None = None,
+    synergy: str | None = None,
+    pcs: int | None = None,
+) -> Reprojection:
+    db = (
+        database
+        if database is not None
+        else recorded_database(recording.attachments, recording.metadata)
+    )
+    samples = raw_samples(recording)
+    events = switch_events(recording)
+    names = samples[0].names
+    start_lock = HAND.flat_posture()
+    if events:
+        start_lock = np.asarray(events[0][1]["detail"]["lock"], dtype=float)
+    if synergy is None:
+        if not events:
+            raise CorruptRecordingError(f"{recording.path}: no recorded synergy to follow")
+        first = events[0][1]
+        detail = first["detail"]
+        switcher = SynergySwitcher(db, detail["synergy"], detail["pcs"], start_lock, t=first["t"])
+        pending = events[1:]
+    else:
+        switcher = SynergySwitcher(db, synergy, pcs, start_lock, t=samples[0].t)
+        pending = []
+    pipeline = Pipeline(
+        switcher, recorded_calibration(recording, names), recorded_retarget(recording, names)
+    )
+    sequence = recording[GLOVE_RAW].sequence
+    n = len(samples)
+    targets = np.full((n, HAND.n_joints), np.nan)
+    postures = np.full((n, HAND.n_joints), np.nan)
+    accepted = np.zeros(n, dtype=bool)
+    coords: list[np.ndarray] = []
+    k = 0
+    for i, sample in enumerate(samples):
+        while k < len(pending) and pending[k][0] < sequence[i]:
+            event = pending[k][1]
+            detail = event["detail"]
+            lock = np.asarray(detail["lock"], dtype=float)
+            switcher.activate(detail["synergy"], detail["pcs"], lock, event["t"])
+            k += 1
+        out = pipeline.process(sample)
+        if out is None:
+            coords.append(np.zeros(0))
+            continue
+        accepted[i] = True
+        targets[i], postures[i] = out.target, out.q
+        coords.append(out.coords)
+    t = np.array([s.t for s in samples])
+    return Reprojection(t, accepted, targets, postures, coords)

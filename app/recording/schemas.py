@@ -1,0 +1,210 @@
+"""Topics of an fdms recording and the JSON Schema of each.
+
+Every channel is JSON with ``jsonschema`` schema encoding, which Foxglove and the
+``mcap`` CLI decode without our code. Field names follow ROS habits (``name`` /
+``position`` as in ``sensor_msgs/JointState``) so the messages look familiar, and the
+arm pose uses Foxglove's own ``foxglove.PoseInFrame`` layout so its 3D panel can draw it.
+
+``t`` in a payload is the producer's own clock (the glove sample's timestamp, the
+simulation time); the MCAP log time of every message is the wall clock in nanoseconds
+since the Unix epoch at the moment the recorder received it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+SCHEMA_ENCODING = "jsonschema"
+MESSAGE_ENCODING = "json"
+PROFILE = ""  # no MCAP profile: plain JSON channels
+LIBRARY = "fdms-teleop"
+
+GLOVE_RAW = "/glove/raw"
+GLOVE_CALIBRATED = "/glove/calibrated"
+HAND_POSTURE = "/hand/posture"
+HAND_TARGET = "/hand/target"
+SYNERGY_COORDS = "/synergy/coords"
+SIM_JOINT_STATE = "/sim/joint_state"
+ARM_POSE = "/arm/pose"
+EVENTS = "/events"
+
+# Event types on the /events channel; ``detail`` carries the specifics.
+EVENT_TYPES: tuple[str, ...] = (
+    "recording_started",
+    "synergy_switch",  # detail: synergy, pcs
+    "phase_switch",  # detail: plan, phase, index
+    "unit_toggle",  # detail: unit (e.g. "MMFFF"), finger, mode
+    "pcs_change",  # detail: pcs
+    "source_change",  # detail: source
+    "task_success",  # detail: task, text
+    "calibration_change",  # detail: attachment name
+    "stream_lost",
+    "stream_recovered",
+    "note",
+)
+
+_NUMBER_ARRAY = {"type": "array", "items": {"type": ["number", "null"]}}
+_STRING_ARRAY = {"type": "array", "items": {"type": "string"}}
+
+
+def _object(title: str, description: str, properties: dict[str, Any], required: list[str]) -> dict:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": properties,
+        "required": required,
+    }
+
+
+_VECTOR_STAMPED = {
+    "t": {"type": "number", "description": "producer timestamp, seconds"},
+    "name": _STRING_ARRAY,
+    "position": _NUMBER_ARRAY,
+}
+
+SCHEMAS: dict[str, tuple[str, dict]] = {
+    GLOVE_RAW: (
+        "fdms.GloveSample",
+        _object(
+            "fdms.GloveSample",
+            "A glove sample as the source delivered it (sensor counts or radians; "
+            "null marks a non-finite value).",
+            {
+                "t": {"type": "number", "description": "source timestamp, seconds"},
+                "received_at": {"type": "number", "description": "receive time, seconds"},
+                "kind": {"type": "string", "description": "what the values are, e.g. raw"},
+                "source": {"type": "string"},
+                "name": _STRING_ARRAY,
+                "position": _NUMBER_ARRAY,
+            },
+            ["t", "name", "position"],
+        ),
+    ),
+    GLOVE_CALIBRATED: (
+        "fdms.GloveAngles",
+        _object(
+            "fdms.GloveAngles",
+            "Calibrated glove sensor angles, radians.",
+            _VECTOR_STAMPED,
+            ["t", "name", "position"],
+        ),
+    ),
+    HAND_POSTURE: (
+        "fdms.HandPosture",
+        _object(
+            "fdms.HandPosture",
+            "The retargeted hand posture before synergy projection (the ghost hand), radians.",
+            _VECTOR_STAMPED,
+            ["t", "name", "position"],
+        ),
+    ),
+    HAND_TARGET: (
+        "fdms.HandTarget",
+        _object(
+            "fdms.HandTarget",
+            "The synergy-projected hand target sent to the hand, radians.",
+            {
+                **_VECTOR_STAMPED,
+                "synergy": {"type": "string"},
+                "pcs": {"type": "integer"},
+            },
+            ["t", "name", "position", "synergy", "pcs"],
+        ),
+    ),
+    SYNERGY_COORDS: (
+        "fdms.SynergyCoords",
+        _object(
+            "fdms.SynergyCoords",
+            "Synergy coordinates z = S^T (p - center) of the posture, before clamping.",
+            {
+                "t": {"type": "number"},
+                "synergy": {"type": "string"},
+                "pcs": {"type": "integer"},
+                "coords": _NUMBER_ARRAY,
+            },
+            ["t", "synergy", "pcs", "coords"],
+        ),
+    ),
+    SIM_JOINT_STATE: (
+        "fdms.SimJointState",
+        _object(
+            "fdms.SimJointState",
+            "Simulated hand and arm joint positions, radians; t is simulation time.",
+            {
+                "t": {"type": "number"},
+                "hand_name": _STRING_ARRAY,
+                "hand_position": _NUMBER_ARRAY,
+                "arm_name": _STRING_ARRAY,
+                "arm_position": _NUMBER_ARRAY,
+                "task": {"type": "string"},
+                "task_success": {"type": "boolean"},
+            },
+            ["t", "hand_position", "arm_position"],
+        ),
+    ),
+    ARM_POSE: (
+        "foxglove.PoseInFrame",
+        _object(
+            "foxglove.PoseInFrame",
+            "End-effector pose of the arm in the world frame.",
+            {
+                "timestamp": {
+                    "type": "object",
+                    "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
+                },
+                "frame_id": {"type": "string"},
+                "pose": {
+                    "type": "object",
+                    "properties": {
+                        "position": {
+                            "type": "object",
+                            "properties": {k: {"type": "number"} for k in "xyz"},
+                        },
+                        "orientation": {
+                            "type": "object",
+                            "properties": {k: {"type": "number"} for k in "xyzw"},
+                        },
+                    },
+                },
+            },
+            ["timestamp", "frame_id", "pose"],
+        ),
+    ),
+    EVENTS: (
+        "fdms.Event",
+        _object(
+            "fdms.Event",
+            "A discrete session event: synergy or phase switch, M/F toggle, PC count, "
+            "source change, task success.",
+            {
+                "t": {"type": "number"},
+                "type": {"type": "string", "enum": list(EVENT_TYPES)},
+                "text": {"type": "string"},
+                "detail": {"type": "object"},
+            },
+            ["t", "type"],
+        ),
+    ),
+}
+
+TOPICS: tuple[str, ...] = tuple(SCHEMAS)
+
+
+@dataclass(frozen=True)
+class TopicSchema:
+    topic: str
+    name: str
+    schema: dict
+
+    @property
+    def encoded(self) -> bytes:
+        return json.dumps(self.schema, sort_keys=True).encode()
+
+
+def topic_schema(topic: str) -> TopicSchema:
+    name, schema = SCHEMAS[topic]
+    return TopicSchema(topic, name, schema)
