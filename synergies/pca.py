@@ -112,15 +112,21 @@ def fit_pca(postures: np.ndarray, mode: str = "centred") -> PCAFit:
     constant columns) is done by the loaders, which know the file and row to name.
     """
     checked_mode = check_mode(mode)
-    data = np.asarray(postures, dtype=float)
+    # C order: the sums then run in one order whatever the input layout (a column
+    # selection like X[:, J] is Fortran-ordered), so equal data gives bit-equal fits.
+    data = np.ascontiguousarray(postures, dtype=float)
     if data.ndim != 2:
         raise FdmsError(f"posture matrix must be 2-D (n, f), got shape {data.shape}")
     n_samples, n_dims = data.shape
     if n_samples < 2:
         raise FdmsError(f"PCA needs at least 2 postures, got {n_samples}")
-    if not np.all(np.isfinite(data)):
+    # Column means by einsum: several times faster than numpy's axis-0 reduction over a
+    # short last axis, and -- unlike a BLAS mat-vec, which splits long sums over threads
+    # -- the same bits whatever the number of cores. Any NaN or inf reaches the column
+    # sums, so the data itself is scanned only when a sum is not finite.
+    mean = np.einsum("ij->j", data) / n_samples
+    if not np.all(np.isfinite(mean)) and not np.all(np.isfinite(data)):
         raise FdmsError("posture matrix contains NaN or inf")
-    mean = data.mean(axis=0)
     if n_dims == 0:
         empty = np.zeros((0,))
         return PCAFit(checked_mode, mean, empty, np.zeros((0, 0)), n_samples)

@@ -1,0 +1,76 @@
+"""Replay a hand posture sequence in a scene and report the task outcome.
+
+This is what the success-rate evaluation uses: the (possibly synergy-approximated)
+postures of a demonstration become the hand's servo targets at their own times,
+from the scene's start keyframe, with the arm holding its start pose; physics runs
+headless, and the scene's detector says whether the task succeeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.sim.simulation import Simulation
+from app.sim.tasks import TaskStatus
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+
+# After the last posture, physics runs this much longer so a final press or close
+# has time to take effect.
+SETTLE_SECONDS = 0.3
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    status: TaskStatus
+    sim_seconds: float
+    warnings: dict[str, int]
+
+
+def replay_postures(
+    sim: Simulation,
+    t: np.ndarray,
+    postures: np.ndarray,
+    *,
+    settle: float = SETTLE_SECONDS,
+    seconds: float | None = None,
+) -> ReplayResult:
+    """Drive ``sim`` (already at its start) through ``postures`` sampled at ``t``.
+
+    Targets are held piecewise constant between samples (a 100 Hz glove stream is
+    like this). ``seconds`` caps the simulated time.
+    """
+    t = np.asarray(t, dtype=float)
+    postures = np.asarray(postures, dtype=float)
+    if postures.ndim != 2 or postures.shape[1] != HAND.n_joints or len(t) != len(postures):
+        raise FdmsError(
+            f"postures must be (n, {HAND.n_joints}) with n times; got {postures.shape} and {t.shape}"
+        )
+    if len(t) == 0 or np.any(np.diff(t) <= 0):
+        raise FdmsError("posture times must be non-empty and increasing")
+    dt = sim.model.opt.timestep
+    end = float(t[-1] - t[0]) + settle if seconds is None else float(seconds)
+    total = int(round(end / dt))
+    start_time = sim.data.time
+    # Step of each sample's start (relative to t[0]); targets change only there, so
+    # physics runs in chunks between them.
+    change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
+    done = 0
+    for i, begin in enumerate(change_steps):
+        if begin >= total:
+            break
+        stop = total if i + 1 == len(t) else min(total, int(change_steps[i + 1]))
+        sim.set_hand_target(postures[i])
+        sim.step(stop - max(begin, done))
+        done = stop
+    if done < total:
+        sim.step(total - done)
+    return ReplayResult(sim.task, float(sim.data.time - start_time), sim.warnings())
+
+
+def run_posture_sequence(scene: str, t: np.ndarray, postures: np.ndarray) -> TaskStatus:
+    """Fresh ``scene`` from its keyframe, replay ``postures`` at times ``t``, return the status."""
+    with Simulation(scene) as sim:
+        return replay_postures(sim, t, postures).status

@@ -1,0 +1,198 @@
+"""The simulation: one scene, servo targets in, physics stepped, state out.
+
+Thread safety: every access to ``data`` goes through one lock, so the dashboard,
+the stream pipeline and the physics thread can share a ``Simulation``. The physics
+thread is a normal (non-daemon) thread joined by ``stop()``: a daemon thread still
+inside ``mj_step`` at interpreter exit crashes the process.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from app.sim.model import START_KEY, load_model
+from app.sim.tasks import TaskDetector, TaskStatus, make_detector
+from hand_assets.ur3e import ARM_JOINTS
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+
+if TYPE_CHECKING:
+    from app.sim.ik import ArmIK, IKResult
+
+# In real-time mode physics advances in slices of this much simulated time, then the
+# thread sleeps until the wall clock catches up.
+REALTIME_SLICE = 0.01
+
+
+@dataclass(frozen=True)
+class SimState:
+    time: float
+    hand_q: np.ndarray  # (10,) HAND order
+    arm_q: np.ndarray  # (6,)
+    hand_target: np.ndarray  # (10,)
+    arm_target: np.ndarray  # (6,)
+    xpos: np.ndarray  # (nbody, 3)
+    xquat: np.ndarray  # (nbody, 4) w x y z
+    contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
+    task: TaskStatus
+    realtime_factor: float | None
+
+
+class Simulation:
+    def __init__(self, scene: str) -> None:
+        self.scene = scene
+        self.model = load_model(scene)
+        self.data = mujoco.MjData(self.model)
+        self._lock = threading.RLock()
+        self._hand_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in HAND.joints])
+        self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in ARM_JOINTS])
+        self._hand_qadr = np.array([self.model.joint(n).qposadr[0] for n in HAND.joints])
+        self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self._arm_lo = self.model.actuator_ctrlrange[self._arm_ctrl, 0].copy()
+        self._arm_hi = self.model.actuator_ctrlrange[self._arm_ctrl, 1].copy()
+        self.detector: TaskDetector = make_detector(scene, self.model)
+        self._body_names = tuple(self.model.body(i).name for i in range(self.model.nbody))
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._realtime_factor: float | None = None
+        self._ik: ArmIK | None = None
+        self.reset()
+
+    # -- state -----------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the scene's start keyframe, servo targets at the keyframe pose."""
+        with self._lock:
+            key = self.model.key(START_KEY).id
+            mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            mujoco.mj_forward(self.model, self.data)
+            self.detector.reset()
+            self.detector.update(self.data)
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        return self._body_names
+
+    @property
+    def task(self) -> TaskStatus:
+        with self._lock:
+            return self.detector.status()
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far (instability, contact overflow, ...)."""
+        with self._lock:
+            return {
+                mujoco.mjtWarning(i).name: int(w.number)
+                for i, w in enumerate(self.data.warning)
+                if w.number
+            }
+
+    def snapshot(self) -> SimState:
+        with self._lock:
+            d = self.data
+            pairs = []
+            for c in d.contact[: d.ncon]:
+                b1 = self._body_names[self.model.geom_bodyid[c.geom1]]
+                b2 = self._body_names[self.model.geom_bodyid[c.geom2]]
+                pairs.append((b1, b2))
+            return SimState(
+                time=float(d.time),
+                hand_q=d.qpos[self._hand_qadr].copy(),
+                arm_q=d.qpos[self._arm_qadr].copy(),
+                hand_target=d.ctrl[self._hand_ctrl].copy(),
+                arm_target=d.ctrl[self._arm_ctrl].copy(),
+                xpos=d.xpos.copy(),
+                xquat=d.xquat.copy(),
+                contacts=tuple(dict.fromkeys(pairs)),
+                task=self.detector.status(),
+                realtime_factor=self._realtime_factor,
+            )
+
+    # -- targets ---------------------------------------------------------------
+    def set_hand_target(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (HAND.n_joints,) or not np.all(np.isfinite(q)):
+            raise FdmsError(
+                f"hand target must be {HAND.n_joints} finite angles, got shape {q.shape}"
+            )
+        with self._lock:
+            self.data.ctrl[self._hand_ctrl] = HAND.clamp(q)
+
+    def set_arm_target(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (len(ARM_JOINTS),) or not np.all(np.isfinite(q)):
+            raise FdmsError(
+                f"arm target must be {len(ARM_JOINTS)} finite angles, got shape {q.shape}"
+            )
+        with self._lock:
+            self.data.ctrl[self._arm_ctrl] = np.clip(q, self._arm_lo, self._arm_hi)
+
+    def set_ee_target(self, pos: np.ndarray, quat_wxyz: np.ndarray) -> IKResult:
+        """Move the palm to a world pose: mink IK from the current arm target.
+
+        The IK (and mink's import) is set up on first use only.
+        """
+        from app.sim.ik import ArmIK
+
+        if self._ik is None:
+            self._ik = ArmIK()
+        with self._lock:
+            start = self.data.ctrl[self._arm_ctrl].copy()
+        result = self._ik.solve(start, pos, quat_wxyz)
+        self.set_arm_target(result.arm_q)
+        return result
+
+    # -- stepping --------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        with self._lock:
+            for _ in range(n):
+                mujoco.mj_step(self.model, self.data)
+                self.detector.update(self.data)
+
+    def run_for(self, seconds: float) -> None:
+        self.step(int(round(seconds / self.model.opt.timestep)))
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def start(self, realtime: bool = True) -> None:
+        if self.running:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(
+            target=self._loop, args=(realtime,), name=f"sim-{self.scene}"
+        )
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def _loop(self, realtime: bool) -> None:
+        steps = max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+        wall0 = time.perf_counter()
+        sim0 = self.data.time
+        while not self._stop.is_set():
+            self.step(steps)
+            wall = time.perf_counter() - wall0
+            simulated = self.data.time - sim0
+            if wall > 0:
+                self._realtime_factor = simulated / wall
+            if realtime:
+                ahead = simulated - wall
+                if ahead > 0:
+                    self._stop.wait(ahead)
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,224 @@
+"""Task success detectors: each watches the simulation and reports a TaskStatus.
+
+Detectors are stepped after every physics step and latch success: the paper counts
+a trial as a success once the switch was fully pressed, or once the scissors were
+opened and closed three times (here: without the hinge pin leaving its support);
+the spray and pen tasks once the trigger is pulled or the pen clicked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from hand_assets import pen as pen_asset
+from hand_assets import scissors as scissors_asset
+from hand_assets import spray as spray_asset
+from hand_assets import switch as switch_asset
+
+
+@dataclass(frozen=True)
+class TaskStatus:
+    name: str
+    success: bool
+    text: str
+    detail: dict[str, Any] = field(default_factory=dict)
+
+
+class TaskDetector:
+    """No task (bare scene): never succeeds."""
+
+    name = "none"
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, data: mujoco.MjData) -> None:
+        pass
+
+    def status(self) -> TaskStatus:
+        return TaskStatus(self.name, False, "no task", {})
+
+
+class TravelDetector(TaskDetector):
+    """Done once a sprung part's joint travel reaches a fraction of its range.
+
+    Used for the switch button (90%), the spray trigger (80%) and the pen's click
+    button (90%): each is a joint with a rest stop at its lower limit.
+    """
+
+    joint = ""
+    threshold = 0.9
+    done_text = ""
+    progress_text = ""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        super().__init__(model)
+        joint = model.joint(self.joint)
+        self._adr = int(joint.qposadr[0])
+        self._lower = float(joint.range[0])
+        self._travel = float(joint.range[1] - joint.range[0])
+        self.reset()
+
+    def reset(self) -> None:
+        self.fraction = 0.0
+        self.max_fraction = 0.0
+        self.done = False
+
+    def update(self, data: mujoco.MjData) -> None:
+        self.fraction = max(0.0, (float(data.qpos[self._adr]) - self._lower) / self._travel)
+        self.max_fraction = max(self.max_fraction, self.fraction)
+        if self.fraction >= self.threshold:
+            self.done = True
+
+    def status(self) -> TaskStatus:
+        text = self.done_text if self.done else f"{self.progress_text} {self.max_fraction:.0%}"
+        detail = {
+            "travel_fraction": round(self.fraction, 4),
+            "max_travel_fraction": round(self.max_fraction, 4),
+            "threshold_fraction": self.threshold,
+        }
+        return TaskStatus(self.name, self.done, text, detail)
+
+
+class SwitchDetector(TravelDetector):
+    """Pressed once the button travel reaches 90% of its range."""
+
+    name = "switch"
+    joint = "switch_button"
+    threshold = switch_asset.PRESSED_FRACTION
+    done_text = "switch pressed ✓"
+    progress_text = "switch travel"
+
+
+class SprayDetector(TravelDetector):
+    """Pulled once the trigger travel reaches 80% of its range, with the bottle held.
+
+    The bottle is free on the table; if it is knocked more than BOTTLE_TOLERANCE
+    from where it stood, the grasp did not hold and the trial fails.
+    """
+
+    name = "spray"
+    joint = "spray_trigger"
+    threshold = spray_asset.PULLED_FRACTION
+    done_text = "spray trigger pulled ✓"
+    progress_text = "spray trigger"
+    bottle_tolerance = 0.03  # m
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self._bottle = model.body("spray").id
+        self._origin: np.ndarray | None = None
+        super().__init__(model)
+
+    def reset(self) -> None:
+        super().reset()
+        self._origin = None
+        self.max_drift = 0.0
+
+    def update(self, data: mujoco.MjData) -> None:
+        super().update(data)
+        position = data.xpos[self._bottle]
+        if self._origin is None:
+            self._origin = position.copy()
+        self.max_drift = max(self.max_drift, float(np.linalg.norm(position - self._origin)))
+
+    def status(self) -> TaskStatus:
+        status = super().status()
+        knocked = self.max_drift > self.bottle_tolerance
+        detail = {
+            **status.detail,
+            "max_bottle_drift": round(self.max_drift, 5),
+            "bottle_tolerance": self.bottle_tolerance,
+        }
+        if knocked:
+            return TaskStatus(self.name, False, "spray bottle knocked over ✗", detail)
+        return TaskStatus(self.name, status.success, status.text, detail)
+
+
+class PenDetector(TravelDetector):
+    """Clicked once the top button travel reaches 90% of its range."""
+
+    name = "pen"
+    joint = "pen_button"
+    threshold = pen_asset.CLICKED_FRACTION
+    done_text = "pen clicked ✓"
+    progress_text = "pen button"
+
+
+class ScissorsDetector(TaskDetector):
+    """Counts open (angle >= OPEN) then closed (angle <= CLOSED) cycles; 3 succeed.
+
+    The scissors count as dropped, and the trial as failed, if the hinge pin ever
+    leaves its palm support by more than PIVOT_TOLERANCE.
+    """
+
+    name = "scissors"
+    cycles_needed = 3
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        super().__init__(model)
+        self._adr = int(model.joint("scissors_hinge").qposadr[0])
+        self._pivot = model.site("scissors_pivot").id
+        self._support = model.site("tool_support").id
+        self.reset()
+
+    def reset(self) -> None:
+        self.cycles = 0
+        self.is_open = False
+        self.dropped = False
+        self.angle = 0.0
+        self.max_angle = -np.inf
+        self.max_pivot_offset = 0.0
+
+    def update(self, data: mujoco.MjData) -> None:
+        self.angle = float(data.qpos[self._adr])
+        self.max_angle = max(self.max_angle, self.angle)
+        offset = float(np.linalg.norm(data.site_xpos[self._pivot] - data.site_xpos[self._support]))
+        self.max_pivot_offset = max(self.max_pivot_offset, offset)
+        if offset > scissors_asset.PIVOT_TOLERANCE:
+            self.dropped = True
+        if not self.is_open and self.angle >= scissors_asset.OPEN_ANGLE:
+            self.is_open = True
+        elif self.is_open and self.angle <= scissors_asset.CLOSED_ANGLE:
+            self.is_open = False
+            self.cycles += 1
+
+    def status(self) -> TaskStatus:
+        success = self.cycles >= self.cycles_needed and not self.dropped
+        if self.dropped:
+            text = f"scissors dropped ✗ (cycles {min(self.cycles, 3)}/3)"
+        elif success:
+            text = "scissors cycles 3/3 ✓"
+        else:
+            text = f"scissors cycles {self.cycles}/3"
+        detail = {
+            "cycles": self.cycles,
+            "open": self.is_open,
+            "angle": round(self.angle, 4),
+            "max_angle": round(self.max_angle, 4) if np.isfinite(self.max_angle) else None,
+            "open_angle": scissors_asset.OPEN_ANGLE,
+            "closed_angle": scissors_asset.CLOSED_ANGLE,
+            "max_pivot_offset": round(self.max_pivot_offset, 5),
+            "pivot_tolerance": scissors_asset.PIVOT_TOLERANCE,
+            "dropped": self.dropped,
+        }
+        return TaskStatus(self.name, success, text, detail)
+
+
+DETECTORS: dict[str, type[TaskDetector]] = {
+    "bare": TaskDetector,
+    "switch": SwitchDetector,
+    "scissors": ScissorsDetector,
+    "spray": SprayDetector,
+    "pen": PenDetector,
+}
+
+
+def make_detector(scene: str, model: mujoco.MjModel) -> TaskDetector:
+    return DETECTORS.get(scene, TaskDetector)(model)

@@ -1,0 +1,57 @@
+"""The scenes: start poses and task objects, one ``SceneSpec`` each."""
+
+from __future__ import annotations
+
+from hand_assets import pen, scissors, spray, switch
+from hand_assets.scene import SceneSpec
+
+# Arm start pose (solved once with mink for the palm at (0.28, -0.12, 0.15) m, thumb
+# up, fingers pointing along +x): palm vertical beside the task object.
+SIDE_GRASP_ARM_Q = (1.8021, -1.5177, 2.3644, -0.8467, 0.2313, 0.0)
+OPEN_HAND = (0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+# Switch start: open hand around the handle, thumb partly opposed above the button.
+SWITCH_START = (0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+
+# Scissors start: thumb opposed in its loop, index/middle half curled in theirs.
+SCISSORS_START = (1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.3, 0.3, 0.3, 0.3)
+# Pen start: open hand around the barrel, thumb slightly opposed above the top.
+PEN_START = (0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+# Spray start: open hand by the neck, index curled round the trigger, thumb flat
+# beside the head.
+SPRAY_START = (0.05, 0.0, 0.5, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+
+SCENE_SPECS: tuple[SceneSpec, ...] = (
+    SceneSpec("bare", "hand and arm only", SIDE_GRASP_ARM_Q, OPEN_HAND),
+    SceneSpec(
+        "switch",
+        "push switch: grasp the handle, press the chamfer button with the thumb",
+        SIDE_GRASP_ARM_Q,
+        SWITCH_START,
+        build_objects=switch.build,
+        add_sections=switch.add_sections,
+    ),
+    SceneSpec(
+        "scissors",
+        "scissors: open and close three times with thumb and index/middle in the loops",
+        SIDE_GRASP_ARM_Q,
+        SCISSORS_START,
+        build_objects=scissors.build,
+        add_sections=scissors.add_sections,
+    ),
+    SceneSpec(
+        "pen",
+        "click pen: hold the barrel in a fist, click the top with the thumb",
+        SIDE_GRASP_ARM_Q,
+        PEN_START,
+        build_objects=pen.build,
+        add_sections=pen.add_sections,
+    ),
+    SceneSpec(
+        "spray",
+        "spray bottle: hold the neck, pull the trigger with the index finger",
+        SIDE_GRASP_ARM_Q,
+        SPRAY_START,
+        build_objects=spray.build,
+        add_sections=spray.add_sections,
+    ),
+)

@@ -1,0 +1,175 @@
+"""Spray bottle: a bottle standing free on the table, a trigger lever for the index.
+
+The middle, ring and little fingers (and the palm) hold the 32 mm neck; the index
+finger, above the neck, curls round the trigger in front of the pump stem. The
+trigger is modelled as a plate sliding along the index pad's normal (the way the pad
+moves as the finger curls), against a spring of 1 N at rest rising to 2.5 N at its
+10 mm travel; "pulled" is 80% of that travel. The bottle is a free body (0.4 kg,
+low centre of mass): a grasp that lets go lets it slide or tip.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from hand_assets.mjcf import quat_from_matrix, sub
+from hand_assets.scene import TABLE_TOP, PalmFrame
+
+NECK_RADIUS = 0.016
+NECK_AXIS_YZ = (-0.030, 0.078)  # hand frame: across the palm, proximal of the MCP line
+NECK_TOP_X = 0.016  # at the middle finger: the index wraps the trigger above it
+STEM_RADIUS = 0.006  # pump stem between the neck and the head, nearer the palm
+STEM_OFFSET_Y = 0.006
+STEM_TOP_X = 0.047
+NECK_BOTTOM_X = -0.050  # below the little finger
+BODY_RADIUS = 0.036
+HEAD_X = (STEM_TOP_X, 0.078)
+# Trigger: a plate that slides along the index pad's normal at the start pose (the
+# pad then moves that way as the index curls), 1 mm in front of the pad.
+TRIGGER_GAP = 0.001
+TRIGGER_HALF = (0.008, 0.002, 0.009)  # along hand x, along the slide, across
+TRIGGER_TRAVEL = 0.010
+PULLED_FRACTION = 0.8
+TRIGGER_PRELOAD = 1.0  # N
+TRIGGER_FORCE_FULL = 2.5  # N
+TRIGGER_STIFFNESS = (TRIGGER_FORCE_FULL - TRIGGER_PRELOAD) / TRIGGER_TRAVEL
+BOTTLE_MASS = 0.4
+
+
+def add_sections(root: ET.Element, palm: PalmFrame) -> None:
+    asset = sub(root, "asset")
+    sub(asset, "material", name="spray_bottle", rgba="0.3 0.65 0.85 0.9")
+    sub(asset, "material", name="spray_head", rgba="0.95 0.95 0.95 1")
+    sub(asset, "material", name="spray_trigger", rgba="0.9 0.35 0.1 1")
+    default = sub(root, "default")
+    obj = sub(default, "default", class_="spray")
+    sub(
+        obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001", friction="0.8 0.02 0.001"
+    )
+    sub(
+        sub(obj, "default", class_="spray_visual"),
+        "geom",
+        group=2,
+        contype=0,
+        conaffinity=0,
+        density=0,
+    )
+    sub(
+        sub(obj, "default", class_="spray_collision"),
+        "geom",
+        group=3,
+        contype=1,
+        conaffinity=1,
+        density=0,
+    )
+
+
+def build(world: ET.Element, palm: PalmFrame) -> None:
+    y, z = NECK_AXIS_YZ
+    neck_bottom = palm.point((NECK_BOTTOM_X, y, z))
+    body_height = float(neck_bottom[2] - TABLE_TOP)
+    # Bottle frame: hand-aligned, origin on the neck axis at the table top, so the
+    # hand's x is up (the start pose has the palm vertical, thumb up).
+    origin = palm.point((NECK_BOTTOM_X - body_height, y, z))
+    bottle = sub(world, "body", name="spray", pos=origin, quat=palm.quat(), childclass="spray")
+    sub(bottle, "freejoint", name="spray_free")
+    sub(
+        bottle,
+        "inertial",
+        pos=(body_height * 0.4, 0, 0),
+        mass=BOTTLE_MASS,
+        diaginertia=(2.5e-4, 6e-4, 6e-4),
+    )
+
+    def part(name: str, material: str, **geom: object) -> None:
+        sub(bottle, "geom", class_="spray_visual", material=material, **geom)
+        sub(bottle, "geom", class_="spray_collision", name=f"{name}_col", **geom)
+
+    neck_len = NECK_TOP_X - NECK_BOTTOM_X
+    part(
+        "spray_body",
+        "spray_bottle",
+        type="cylinder",
+        size=(BODY_RADIUS, body_height / 2),
+        pos=(body_height / 2, 0, 0),
+        zaxis="1 0 0",
+    )
+    part(
+        "spray_neck",
+        "spray_bottle",
+        type="cylinder",
+        size=(NECK_RADIUS, neck_len / 2),
+        pos=(body_height + neck_len / 2, 0, 0),
+        zaxis="1 0 0",
+    )
+    stem_len = STEM_TOP_X - NECK_TOP_X
+    stem_x = body_height + neck_len + stem_len / 2
+    part(
+        "spray_stem",
+        "spray_head",
+        type="cylinder",
+        size=(STEM_RADIUS, stem_len / 2),
+        pos=(stem_x, STEM_OFFSET_Y, 0),
+        zaxis="1 0 0",
+    )
+    head_len = HEAD_X[1] - HEAD_X[0]
+    head_center_x = body_height + (HEAD_X[0] - NECK_BOTTOM_X) + head_len / 2
+    # Head: a block over the neck running distally to the nozzle.
+    part(
+        "spray_head",
+        "spray_head",
+        type="box",
+        size=(head_len / 2, 0.018, 0.032),
+        pos=(head_center_x, -0.012, 0.018),
+    )
+    sub(
+        bottle,
+        "geom",
+        class_="spray_visual",
+        material="spray_trigger",
+        type="cylinder",
+        size=(0.004, 0.004),
+        pos=(head_center_x, -0.012, 0.052),
+        zaxis="0 0 1",
+    )
+    sub(
+        bottle, "site", name="spray_nozzle", pos=(head_center_x, -0.012, 0.052), size=0.003, group=4
+    )
+
+    # Trigger frame: z along the pad normal (the pull direction), x along hand x.
+    normal = -palm.local_rot["index_distal"][:, 1]
+    center = palm.local_pos["index_pad"] + normal * (TRIGGER_GAP + TRIGGER_HALF[1])
+    rot = np.column_stack([(1.0, 0.0, 0.0), np.cross(normal, (1.0, 0.0, 0.0)), normal])
+    local_center = (body_height + (center[0] - NECK_BOTTOM_X), center[1] - y, center[2] - z)
+    trigger = sub(
+        bottle, "body", name="spray_trigger", pos=local_center, quat=quat_from_matrix(rot)
+    )
+    sub(trigger, "inertial", pos=(0, 0, 0), mass=0.005, diaginertia=(1e-7, 1e-7, 1e-7))
+    sub(
+        trigger,
+        "joint",
+        name="spray_trigger",
+        type="slide",
+        axis="0 0 1",
+        range=(0.0, TRIGGER_TRAVEL),
+        stiffness=TRIGGER_STIFFNESS,
+        springref=-TRIGGER_PRELOAD / TRIGGER_STIFFNESS,
+        damping=0.3,
+        # Light part: extra apparent mass keeps it from sinking into the finger.
+        armature=0.05,
+        solreflimit="0.004 1",
+        solimplimit="0.99 0.999 0.001",
+    )
+    plate = dict(type="box", size=(TRIGGER_HALF[0], TRIGGER_HALF[2], TRIGGER_HALF[1]))
+    sub(trigger, "geom", class_="spray_visual", material="spray_trigger", **plate)
+    sub(trigger, "geom", class_="spray_collision", name="spray_trigger_col", **plate)
+    sub(
+        trigger,
+        "site",
+        name="spray_trigger_face",
+        pos=(0, 0, -TRIGGER_HALF[1]),
+        size=0.002,
+        group=4,
+    )

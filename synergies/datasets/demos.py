@@ -1,0 +1,216 @@
+"""Embedded task demonstrations: 100 Hz trajectories of the ten hand joints.
+
+They stand in for the paper's teleoperated demonstrations (ten per task, for the
+task-specific synergies, plus held-out ones for evaluation). Each is generated from
+a keyframe-to-keyframe script with seeded human-like variability: phase durations
+(±15%), amplitudes (a few hundredths of a radian per joint), a smooth tremor of about
+5 mrad, and rounded (minimum-jerk) transitions. The same name always gives the same
+trajectory.
+
+Every demonstration starts at its scene's start keyframe (``hand_assets/scenes.py``;
+a test checks they agree), so a simulation replays it from that keyframe.
+
+- switch: grasp the handle with all fingers (thumb opposed above the button), then
+  press with the thumb while the others hold. Phases ``grasp``, ``press``.
+- scissors: thumb and index/middle sit in the loops; open and close three times.
+  Phases ``hold``, ``cycle1``, ``cycle2``, ``cycle3``.
+- spray: middle, ring and little fingers close on the neck (index already round the
+  trigger), then the index pulls the trigger. Phases ``grasp``, ``pull``.
+- pen: the four fingers close on the barrel, then the thumb clicks the top.
+  Phases ``grasp``, ``click``.
+
+``broken_demo(name)`` returns the same demonstration with the manipulating digits held
+still (switch and pen: thumb; scissors: index and middle; spray: index), which the
+task must fail.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from synergies.errors import UnknownNameError
+from synergies.hand import HAND
+
+RATE_HZ = 100.0
+TRAIN_COUNT = 10
+EVAL_COUNT = 10
+TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
+
+# Start keyframes of the scenes (hand_assets/scenes.py), in HAND order.
+SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+SCISSORS_START = np.array([1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.3, 0.3, 0.3, 0.3])
+SPRAY_START = np.array([0.05, 0.0, 0.5, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+
+_THUMB = HAND.finger_joint_indices("thumb")
+_INDEX = HAND.finger_joint_indices("index")
+_INDEX_MIDDLE = _INDEX + HAND.finger_joint_indices("middle")
+# Digits each broken variant holds still.
+_BROKEN_HELD: dict[str, tuple[int, ...]] = {
+    "switch": _THUMB,
+    "scissors": _INDEX_MIDDLE,
+    "spray": _INDEX,
+    "pen": _THUMB,
+}
+
+
+@dataclass(frozen=True)
+class Demo:
+    """One demonstration: ``postures[i]`` (radians, HAND order) at time ``t[i]`` (s)."""
+
+    name: str
+    task: str
+    t: np.ndarray  # (n,)
+    postures: np.ndarray  # (n, 10)
+    phases: tuple[tuple[str, int], ...]  # (phase name, first sample index)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def demo_names() -> tuple[str, ...]:
+    names = []
+    for task in TASKS:
+        names += [f"{task}-train-{i}" for i in range(TRAIN_COUNT)]
+        names += [f"{task}-eval-{i}" for i in range(EVAL_COUNT)]
+    return tuple(names)
+
+
+def load_demo(name: str) -> Demo:
+    if name not in demo_names():
+        raise UnknownNameError("demo", name, demo_names())
+    task = name.split("-")[0]
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    keyframes = _SCRIPTS[task](rng)
+    return _render(name, task, keyframes, rng)
+
+
+def broken_demo(name: str) -> Demo:
+    """The demonstration with the task's manipulating digits frozen at their start values."""
+    demo = load_demo(name)
+    held = list(_BROKEN_HELD[demo.task])
+    postures = demo.postures.copy()
+    postures[:, held] = postures[0, held]
+    return Demo(f"{name}:broken", demo.task, demo.t, postures, demo.phases)
+
+
+# A script is a list of (phase or None, duration s, target posture): move to the target
+# in ``duration`` with a minimum-jerk profile; a phase name marks where a phase starts.
+Keyframe = tuple[str | None, float, np.ndarray]
+
+
+def _jitter(rng: np.random.Generator, seconds: float) -> float:
+    return seconds * float(rng.uniform(0.85, 1.15))
+
+
+def _switch_script(rng: np.random.Generator) -> list[Keyframe]:
+    grasp = np.array([1.08, 0.0, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2])
+    grasp += rng.normal(0.0, [0.035, 0.015, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05])
+    press = grasp.copy()
+    press[_THUMB[1]] = float(rng.uniform(0.75, 0.95))
+    release = grasp.copy()
+    return [
+        ("grasp", _jitter(rng, 0.25), SWITCH_START),
+        (None, _jitter(rng, 0.9), grasp),
+        (None, _jitter(rng, 0.3), grasp),
+        ("press", _jitter(rng, 0.6), press),
+        (None, _jitter(rng, 0.3), press),
+        (None, _jitter(rng, 0.5), release),
+    ]
+
+
+def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
+    script: list[Keyframe] = [("hold", _jitter(rng, 0.3), SCISSORS_START)]
+    for cycle in range(3):
+        opened = SCISSORS_START.copy()
+        opened[_THUMB[1]] = float(rng.uniform(0.0, 0.06))
+        for i in _INDEX_MIDDLE:
+            opened[i] = float(rng.uniform(0.0, 0.06))
+        opened[_THUMB[0]] += float(rng.normal(0.0, 0.03))
+        closed = SCISSORS_START + rng.normal(0.0, 0.03, HAND.n_joints)
+        closed[_THUMB[1]] += 0.05
+        script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), opened))
+        script.append((None, _jitter(rng, 0.12), opened))
+        script.append((None, _jitter(rng, 0.5), closed))
+        script.append((None, _jitter(rng, 0.12), closed))
+    return script
+
+
+def _spray_script(rng: np.random.Generator) -> list[Keyframe]:
+    grasp = SPRAY_START.copy()
+    grasp[4:] = np.array([1.5, 1.6, 1.5, 1.6, 1.5, 1.6]) + rng.normal(0.0, 0.05, 6)
+    grasp[:2] += rng.normal(0.0, 0.02, 2)
+    pull = grasp.copy()
+    pull[_INDEX[0]] = float(rng.uniform(0.88, 1.02))
+    pull[_INDEX[1]] = float(rng.uniform(1.45, 1.62))
+    return [
+        ("grasp", _jitter(rng, 0.25), SPRAY_START),
+        (None, _jitter(rng, 0.8), grasp),
+        (None, _jitter(rng, 0.3), grasp),
+        ("pull", _jitter(rng, 0.5), pull),
+        (None, _jitter(rng, 0.3), pull),
+        (None, _jitter(rng, 0.5), grasp),
+    ]
+
+
+def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
+    grasp = PEN_START.copy()
+    grasp[2:] = np.array([1.5, 1.6] * 4) + rng.normal(0.0, 0.05, 8)
+    grasp[_THUMB[0]] = float(rng.normal(0.52, 0.04))
+    grasp[_THUMB[1]] = float(abs(rng.normal(0.0, 0.02)))
+    click = grasp.copy()
+    click[_THUMB[1]] = float(rng.uniform(0.65, 0.85))
+    return [
+        ("grasp", _jitter(rng, 0.25), PEN_START),
+        (None, _jitter(rng, 0.8), grasp),
+        (None, _jitter(rng, 0.3), grasp),
+        ("click", _jitter(rng, 0.45), click),
+        (None, _jitter(rng, 0.25), click),
+        (None, _jitter(rng, 0.45), grasp),
+    ]
+
+
+_SCRIPTS = {
+    "switch": _switch_script,
+    "scissors": _scissors_script,
+    "spray": _spray_script,
+    "pen": _pen_script,
+}
+
+
+def _render(name: str, task: str, script: list[Keyframe], rng: np.random.Generator) -> Demo:
+    dt = 1.0 / RATE_HZ
+    segments = []
+    phases: list[tuple[str, int]] = []
+    current = script[0][2].copy()
+    count = 0
+    for phase, duration, target in script:
+        n = max(2, int(round(duration * RATE_HZ)))
+        if phase is not None:
+            phases.append((phase, count))
+        s = np.arange(1, n + 1) / n
+        blend = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum-jerk profile
+        segments.append(current + np.outer(blend, target - current))
+        current = target.copy()
+        count += n
+    path = np.vstack([script[0][2][None, :], *segments])
+    path[1:] += _tremor(rng, len(path) - 1)
+    path = HAND.clamp(path)
+    t = np.arange(len(path)) * dt
+    # Sample 0 is the start keyframe exactly; phase indices count from sample 1.
+    shifted = tuple((phase, index + 1 if index else 0) for phase, index in phases)
+    return Demo(name, task, t, path, shifted)
+
+
+def _tremor(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Smooth noise of about 5 mrad (white noise through a 150 ms moving average)."""
+    width = 15
+    white = rng.normal(0.0, 0.005 * np.sqrt(width), (n + width - 1, HAND.n_joints))
+    kernel = np.ones(width) / width
+    return np.column_stack(
+        [np.convolve(white[:, j], kernel, mode="valid") for j in range(HAND.n_joints)]
+    )

@@ -1,0 +1,75 @@
+"""``fdms sim`` and ``fdms scenes`` end to end through the dispatcher."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from app.cli import main
+
+
+@pytest.mark.parametrize(
+    ("scene", "demo", "broken", "expected"),
+    [
+        ("switch", "switch-eval-0", False, True),
+        ("switch", "switch-eval-0", True, False),
+        ("scissors", "scissors-eval-0", False, True),
+        ("scissors", "scissors-eval-0", True, False),
+        ("spray", "spray-eval-0", False, True),
+        ("spray", "spray-eval-0", True, False),
+        ("pen", "pen-eval-0", False, True),
+        ("pen", "pen-eval-0", True, False),
+    ],
+)
+def test_sim_json_reports_success(
+    capsys: pytest.CaptureFixture[str], scene: str, demo: str, broken: bool, expected: bool
+) -> None:
+    argv = ["sim", "--scene", scene, "--demo", demo, "--format", "json"] + (
+        ["--broken"] if broken else []
+    )
+    assert main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) >= {
+        "scene",
+        "demo",
+        "sim_seconds",
+        "wall_seconds",
+        "realtime_factor",
+        "success",
+        "task",
+    }
+    assert report["scene"] == scene and report["success"] is expected
+    assert report["sim_seconds"] > 2.0 and report["realtime_factor"] > 0
+
+
+def test_sim_holds_the_keyframe_without_a_demo(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "--scene", "bare", "--seconds", "0.2", "--format", "json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["demo"] is None and report["success"] is False
+    assert report["sim_seconds"] == pytest.approx(0.2, abs=0.003)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sim", "--scene", "nope"],
+        ["sim", "--scene", "switch", "--demo", "nope"],
+        ["sim", "--scene", "switch", "--demo", "scissors-eval-0"],
+        ["sim", "--scene", "switch", "--seconds", "-1"],
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    capsys: pytest.CaptureFixture[str], argv: list[str]
+) -> None:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert len(captured.err.strip().splitlines()) == 1
+
+
+def test_scenes_lists_scenes_and_demos(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["scenes", "--format", "json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    assert set(listing["scenes"]) == {"bare", "switch", "scissors", "spray", "pen"}
+    assert "switch-eval-0" in listing["demos"]

@@ -1,0 +1,79 @@
+"""Embedded demonstrations: names, shapes, limits, determinism, start at the keyframe."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.sim.model import load_model
+from synergies.datasets.demos import broken_demo, demo_names, load_demo
+from synergies.errors import UnknownNameError
+from synergies.hand import HAND
+
+
+def test_names_cover_ten_train_and_ten_eval_per_task() -> None:
+    names = demo_names()
+    for task in ("switch", "scissors", "spray", "pen"):
+        for split in ("train", "eval"):
+            assert [n for n in names if n.startswith(f"{task}-{split}-")] == [
+                f"{task}-{split}-{i}" for i in range(10)
+            ]
+
+
+@pytest.mark.parametrize("name", demo_names())
+def test_demo_is_a_100hz_trajectory_within_the_joint_limits(name: str) -> None:
+    demo = load_demo(name)
+    assert demo.postures.shape == (len(demo.t), HAND.n_joints)
+    np.testing.assert_allclose(np.diff(demo.t), 0.01)
+    assert np.all(demo.postures >= HAND.lower - 1e-12) and np.all(
+        demo.postures <= HAND.upper + 1e-12
+    )
+    indices = [i for _, i in demo.phases]
+    assert indices == sorted(indices) and indices[0] == 0 and indices[-1] < len(demo.t)
+    # Human-like: no jumps between samples (finger joints stay under 6 rad/s).
+    assert np.max(np.abs(np.diff(demo.postures, axis=0))) < 0.06
+
+
+@pytest.mark.parametrize("task", ["switch", "scissors", "spray", "pen"])
+def test_demos_start_at_their_scene_keyframe(task: str) -> None:
+    key_hand = load_model(task).key_ctrl[0][:10]
+    for name in demo_names():
+        if name.startswith(f"{task}-"):
+            np.testing.assert_allclose(load_demo(name).postures[0], key_hand, atol=1e-9)
+
+
+def test_demos_are_deterministic_and_vary_between_names() -> None:
+    a, b = load_demo("switch-eval-0"), load_demo("switch-eval-0")
+    np.testing.assert_array_equal(a.postures, b.postures)
+    c = load_demo("switch-eval-1")
+    assert len(a.t) != len(c.t) or not np.allclose(a.postures, c.postures)
+
+
+def test_switch_phases_and_broken_variant_hold_the_thumb() -> None:
+    demo = load_demo("switch-train-3")
+    assert [p for p, _ in demo.phases] == ["grasp", "press"]
+    broken = broken_demo(demo.name)
+    thumb = list(HAND.finger_joint_indices("thumb"))
+    assert np.ptp(broken.postures[:, thumb], axis=0).max() == 0
+    others = [i for i in range(10) if i not in thumb]
+    np.testing.assert_array_equal(broken.postures[:, others], demo.postures[:, others])
+
+
+def test_scissors_broken_variant_holds_index_and_middle() -> None:
+    broken = broken_demo("scissors-eval-2")
+    held = list(HAND.finger_joint_indices("index") + HAND.finger_joint_indices("middle"))
+    assert np.ptp(broken.postures[:, held], axis=0).max() == 0
+
+
+def test_unknown_demo_lists_valid_names() -> None:
+    with pytest.raises(UnknownNameError, match="switch-train-0"):
+        load_demo("switch-train-99")
+
+
+def test_spray_and_pen_broken_variants_hold_index_and_thumb() -> None:
+    spray = broken_demo("spray-eval-0")
+    assert np.ptp(spray.postures[:, list(HAND.finger_joint_indices("index"))], axis=0).max() == 0
+    pen = broken_demo("pen-eval-0")
+    assert np.ptp(pen.postures[:, list(HAND.finger_joint_indices("thumb"))], axis=0).max() == 0
+    assert [p for p, _ in load_demo("spray-eval-0").phases] == ["grasp", "pull"]
+    assert [p for p, _ in load_demo("pen-eval-0").phases] == ["grasp", "click"]
