@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.units",
     "app.commands.sim",
     "app.commands.project",
+    "app.commands.calibrate",
     "app.commands.record",
     "app.commands.info",
     "app.commands.export",

@@ -32,6 +32,9 @@ from synergies.hand import HAND
 THUMB_JOINTS = ("thumb_rot", "thumb_mcp")
 THUMB_SENSORS = ("ThumbRotate", "ThumbMPJ", "ThumbIJ", "ThumbAb")
 MIN_THUMB_POSES = 5
+# A thumb sensor whose calibrated angle spans less than this over the poses (about 3
+# degrees) only carries sensor noise; fitting a weight to it would amplify the noise.
+MIN_THUMB_SPAN_RAD = 0.05
 
 
 class RetargetError(FdmsError):
@@ -168,12 +171,13 @@ def fit_thumb_rows(retarget: RetargetMap, angles: np.ndarray, postures: np.ndarr
         )
     if not (np.all(np.isfinite(angles)) and np.all(np.isfinite(postures))):
         raise RetargetError("thumb fit: data contain NaN or inf")
-    # A thumb sensor that did not move over the poses carries no information: leave
-    # it out of the fit (weight 0) instead of making the problem singular.
+    # A thumb sensor that did not move over the poses carries no information, only
+    # noise: leave it out of the fit (weight 0) instead of making the problem singular
+    # or giving the noise a large weight.
     cols = [
         retarget.sensors.index(s)
         for s in THUMB_SENSORS
-        if np.ptp(angles[:, retarget.sensors.index(s)]) > 1e-6
+        if np.ptp(angles[:, retarget.sensors.index(s)]) > MIN_THUMB_SPAN_RAD
     ]
     design = np.hstack([angles[:, cols], np.ones((angles.shape[0], 1))])
     if not cols or np.linalg.matrix_rank(design) < design.shape[1]:

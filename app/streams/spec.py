@@ -39,7 +39,7 @@ KIND_SYNTAX: dict[str, str] = {
 # Options each kind accepts after "?"; values are checked by the source that uses them.
 KIND_OPTIONS: dict[str, tuple[str, ...]] = {
     "sliders": (),
-    "synthetic": ("sensors", "rate", "realtime", "seed", "noise", "invalid", "crosstalk"),
+    "synthetic": ("sensors", "rate", "realtime", "seed", "noise", "invalid", "crosstalk", "pose"),
     "recording": ("speed", "loop"),
     "udp": (),
     "lsl": ("timeout",),

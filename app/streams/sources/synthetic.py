@@ -8,26 +8,41 @@ glove's "invalid" byte. ``source.calibration`` is the calibration that undoes it
 
 Options: ``sensors=22|18``, ``rate=100`` (Hz), ``realtime=1`` (0: as fast as the
 consumer takes samples), ``seed``, ``noise`` (std of a reading, 0..1 scale),
-``invalid`` (probability per sample), ``crosstalk`` (leak fraction).
+``invalid`` (probability per sample), ``crosstalk`` (leak fraction), ``pose``
+(``flat`` or ``fist``: hold that pose instead of playing the scenario).
+
+:meth:`SyntheticGlove.hold` makes the simulated wearer hold any hand posture from the
+next sample on (``None``: back to the scenario), the way a user follows the prompts
+of ``fdms calibrate``; the readings keep their noise, cross-talk and invalid bytes.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from app.streams.base import QueueSource, Sample
-from app.streams.calibration import Calibration
+from app.streams.calibration import FIST_POSTURE, Calibration
 from app.streams.cyberglove.protocol import counts_from_normalised
 from app.streams.drops import DropReason
 from app.streams.sources.motions import RETURN_FRAMES, scenario_motion, scenario_phases
-from app.streams.spec import SourceSpec, option_bool, option_float, option_int
+from app.streams.spec import (
+    SourceSpec,
+    SourceSpecError,
+    option_bool,
+    option_choice,
+    option_float,
+    option_int,
+)
 from synergies.datasets.trajectories import RATE_HZ
 from synergies.glove import glove_angles_from_hand, glove_layout
+from synergies.hand import HAND
 
 BATCH = 256
+POSES: tuple[str, ...] = ("flat", "fist")  # what the ``pose`` option can hold
 
 # Where flexion leaks: each abduction / arch sensor picks up the MCP flexion of the
 # fingers on either side of it, as CyberGlove bend sensors do.
@@ -52,6 +67,7 @@ class SyntheticConfig:
     noise: float = 0.002
     invalid_rate: float = 0.002
     crosstalk: float = 0.05
+    pose: str | None = None  # "flat" | "fist": hold it instead of playing the scenario
 
 
 def glove_calibration(n_sensors: int, seed: int) -> Calibration:
@@ -71,6 +87,15 @@ def crosstalk_matrix(layout: tuple[str, ...], leak: float) -> np.ndarray:
     return c
 
 
+def pose_posture(pose: str) -> np.ndarray:
+    """The hand posture of a named pose (the ones the two-pose calibration asks for)."""
+    if pose == "flat":
+        return HAND.flat_posture()
+    if pose == "fist":
+        return FIST_POSTURE.copy()
+    raise SourceSpecError(f"unknown synthetic pose {pose!r}; valid: {', '.join(POSES)}")
+
+
 class SyntheticGlove(QueueSource):
     def __init__(self, config: SyntheticConfig) -> None:
         super().__init__(f"synthetic:{config.scenario}", block_when_full=not config.realtime)
@@ -78,14 +103,45 @@ class SyntheticGlove(QueueSource):
         self.layout = glove_layout(config.sensors)
         self.calibration = glove_calibration(config.sensors, config.seed)
         self.motion = scenario_motion(config.scenario)
-        angles = glove_angles_from_hand(self.motion, self.layout)
-        self.angles = angles @ crosstalk_matrix(self.layout, config.crosstalk).T
+        self._crosstalk = crosstalk_matrix(self.layout, config.crosstalk)
+        self.angles = glove_angles_from_hand(self.motion, self.layout) @ self._crosstalk.T
         self._clean = self.calibration.inverse(self.angles)
         self._rng = np.random.default_rng(config.seed)
-        self._set_status(f"synthetic CyberGlove, {config.sensors} sensors, {config.scenario}")
+        # (version, clean readings of the held posture or None); swapped whole, read by
+        # the generator before every sample so a new pose takes effect at the next one.
+        self._hold_lock = threading.Lock()
+        self._held: tuple[int, np.ndarray | None, np.ndarray | None] = (0, None, None)
+        if config.pose is not None:
+            self.hold(pose_posture(config.pose))
+        what = f"holding {config.pose}" if config.pose else config.scenario
+        self._set_status(f"synthetic CyberGlove, {config.sensors} sensors, {what}")
+
+    def clean_readings(self, postures: np.ndarray) -> np.ndarray:
+        """Noise-free readings (n, s) this glove gives for hand postures (n, 10)."""
+        angles = glove_angles_from_hand(np.atleast_2d(postures), self.layout)
+        return self.calibration.inverse(angles @ self._crosstalk.T)
+
+    def hold(self, posture: np.ndarray | None) -> None:
+        """Hold hand ``posture`` (10,) from the next generated sample on; None resumes
+        the scenario's motion."""
+        if posture is None:
+            clean, held = None, None
+        else:
+            held = np.array(posture, dtype=float)
+            if held.shape != (HAND.n_joints,) or not np.all(np.isfinite(held)):
+                raise ValueError(f"hold: posture must be {HAND.n_joints} finite angles")
+            clean = self.clean_readings(held)[0]
+        with self._hold_lock:
+            self._held = (self._held[0] + 1, clean, held)
+
+    @property
+    def held_posture(self) -> np.ndarray | None:
+        """The posture being held, or None while the scenario plays."""
+        return self._held[2]
 
     def posture_at(self, index: int) -> np.ndarray:
-        """The hand posture the glove was showing at sample ``index``."""
+        """The hand posture the glove was showing at sample ``index`` (the scenario's;
+        while :meth:`hold` is in effect the glove shows :attr:`held_posture`)."""
         return self.motion[index % len(self.motion)]
 
     def phase_at(self, t: float) -> str | None:
@@ -99,12 +155,15 @@ class SyntheticGlove(QueueSource):
         demo_len = len(self.motion) - RETURN_FRAMES
         return current if index < demo_len else None
 
-    def _batch(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def _batch(
+        self, start: int, n: int, held: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Counts (n, s) for samples start..start+n and which of them are invalid."""
-        idx = np.arange(start, start + n) % len(self.motion)
-        readings = self._clean[idx] + self._rng.normal(
-            0.0, self.config.noise, (n, len(self.layout))
-        )
+        if held is None:
+            clean = self._clean[np.arange(start, start + n) % len(self.motion)]
+        else:
+            clean = np.broadcast_to(held, (n, len(self.layout)))
+        readings = clean + self._rng.normal(0.0, self.config.noise, (n, len(self.layout)))
         counts = counts_from_normalised(readings)
         bad = self._rng.random(n) < self.config.invalid_rate
         if bad.any():
@@ -119,12 +178,16 @@ class SyntheticGlove(QueueSource):
         i = 0
         while not self._stop.is_set():
             n = 1 if cfg.realtime else BATCH
-            counts, bad = self._batch(i, n)
+            version, held, _ = self._held
+            counts, bad = self._batch(i, n, held)
             for j in range(n):
                 if cfg.realtime:
                     delay = start_wall + (i + j) * period - time.perf_counter()
                     if delay > 0 and self._stop.wait(delay):
                         return
+                if self._held[0] != version:  # a new pose: regenerate from this sample
+                    n = j
+                    break
                 if bad[j]:
                     self._drop(DropReason.INVALID_BYTE)
                     continue
@@ -147,5 +210,6 @@ def open_synthetic(spec: SourceSpec) -> SyntheticGlove:
         noise=option_float(spec, "noise", 0.002, 0.0, 0.2),
         invalid_rate=option_float(spec, "invalid", 0.002, 0.0, 1.0),
         crosstalk=option_float(spec, "crosstalk", 0.05, 0.0, 0.5),
+        pose=option_choice(spec, "pose", "", ("",) + POSES) or None,
     )
     return SyntheticGlove(config)

@@ -1,0 +1,270 @@
+"""``fdms calibrate``: calibrate a CyberGlove from a flat hand and a fist.
+
+Asks the wearer to hold each pose ("hold FLAT hand, press Enter"; with --no-prompt the
+poses are captured one after the other, SECONDS each), averages the valid raw readings
+of each pose after a short settling time, and writes the per-sensor gain/offset YAML
+that ``fdms project --calibration`` and the dashboard read. Sensors the two poses do
+not move (abduction, palm arch, wrist) keep the base gain (--base, default the
+standard one) and are zeroed at the flat hand.
+
+With --thumb-poses FILE.yaml (or "default", the bundled set), 5-8 thumb poses follow
+and the thumb rows of the retargeting map are refitted by least squares; that map is
+written to --retarget-out (default CALIB.retarget.yaml) for ``fdms project --retarget``.
+
+Progress and prompts go to stderr, the summary to stdout. Bad input (unknown source,
+a pose without valid samples, a sensor that did not move, an unwritable output) is
+one line and exit 2, and nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from app.streams.calibrate_session import (
+    DEFAULT_SECONDS,
+    DEFAULT_SETTLE_S,
+    DEFAULT_TIMEOUT_S,
+    THUMB_POSES_FILE,
+    TWO_POSES,
+    CalibrationResult,
+    Pose,
+    PoseAnnouncer,
+    PoseCapture,
+    calibrate,
+    load_thumb_poses,
+    pose_list,
+)
+from app.streams.calibration import Calibration
+from app.streams.registry import open_source
+from app.streams.retarget import THUMB_JOINTS, RetargetMap
+from app.streams.spec import KIND_OPTIONS, SourceSpec, parse_source_spec
+from synergies.errors import FdmsError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "calibrate",
+        help="calibrate a CyberGlove from a flat hand and a fist (writes calibration YAML)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--source",
+        required=True,
+        help="the glove: serial:DEV, cyberglove-wifi:[HOST:]PORT, udp:PORT, lsl:NAME, synthetic",
+    )
+    p.add_argument(
+        "--sensors",
+        type=int,
+        metavar="22|18",
+        help="glove layout (default: what the glove sends)",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=DEFAULT_SECONDS,
+        help=f"seconds averaged per pose (default {DEFAULT_SECONDS:g})",
+    )
+    p.add_argument(
+        "--settle",
+        type=float,
+        default=DEFAULT_SETTLE_S,
+        help=f"seconds skipped at the start of each pose (default {DEFAULT_SETTLE_S:g})",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        help=f"seconds to wait for a pose's first sample (default {DEFAULT_TIMEOUT_S:g})",
+    )
+    p.add_argument(
+        "--poses",
+        default=",".join(TWO_POSES),
+        help="order of the two calibration poses (default flat,fist)",
+    )
+    p.add_argument(
+        "--thumb-poses",
+        metavar="FILE.yaml",
+        help='5-8 thumb poses for the thumb fit ("default": the bundled set)',
+    )
+    p.add_argument(
+        "--base", metavar="CALIB.yaml", help="calibration whose gains unmoved sensors keep"
+    )
+    p.add_argument(
+        "--retarget",
+        metavar="MAP.yaml",
+        help="retargeting map the thumb fit refines (default: standard)",
+    )
+    p.add_argument("--retarget-out", metavar="MAP.yaml", help="where the thumb-fitted map goes")
+    p.add_argument(
+        "--no-prompt",
+        action="store_true",
+        help="do not wait for Enter: capture the poses one after the other",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="CALIB.yaml", help="calibration file")
+    p.set_defaults(func=run)
+
+
+def _err(text: str) -> None:
+    print(f"fdms calibrate: {text}", file=sys.stderr, flush=True)
+
+
+def check_writable(path: Path) -> None:
+    """Raise unless ``path`` can be (over)written, before any pose is captured."""
+    if path.is_dir():
+        raise FdmsError(f"cannot write {path}: it is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise FdmsError(f"cannot write {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise FdmsError(f"cannot write {path}: permission denied")
+
+
+def write_files(files: list[tuple[Path, Calibration | RetargetMap]]) -> None:
+    """Write every file or none: each goes to a temporary sibling, then all are renamed."""
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for path, obj in files:
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            temps.append((tmp, path))
+            obj.save(tmp)
+        for tmp, path in temps:
+            os.replace(tmp, path)
+    except OSError as err:
+        raise FdmsError(f"cannot write {err.filename or files[0][0]}: {err.strerror}") from None
+    finally:
+        for tmp, _ in temps:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+
+
+def with_sensors(spec: SourceSpec, n_sensors: int | None) -> SourceSpec:
+    """Tell a source that takes a ``sensors`` option (the synthetic glove) the layout."""
+    if n_sensors is None or spec.kind != "synthetic" or "sensors" in spec.options:
+        return spec
+    assert "sensors" in KIND_OPTIONS[spec.kind]
+    return replace(spec, options={**spec.options, "sensors": str(n_sensors)})
+
+
+def _positive(value: float, flag: str, allow_zero: bool = False) -> float:
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise FdmsError(f"{flag} must be {'>= 0' if allow_zero else 'positive'}, got {value:g}")
+    return value
+
+
+def _announcer(prompt: bool, seconds: float, settle: float) -> PoseAnnouncer:
+    def announce(pose: Pose, index: int, count: int) -> None:
+        step = f"[{index + 1}/{count}]"
+        if not prompt:
+            _err(f"{step} hold {pose.describe()}: capturing {settle + seconds:g} s")
+            return
+        print(f"{step} hold {pose.describe()}, press Enter", file=sys.stderr, flush=True)
+        if not sys.stdin.readline():
+            raise FdmsError(
+                f"stdin closed before the {pose.label} pose; use --no-prompt for scripted runs"
+            )
+        _err(f"{step} capturing {pose.label} for {settle + seconds:g} s, hold still")
+
+    return announce
+
+
+def _drops(dropped: dict[str, int]) -> str:
+    return ", ".join(f"{r} {n}" for r, n in dropped.items()) or "none"
+
+
+def _on_capture(cap: PoseCapture) -> None:
+    _err(f"  {cap.pose.label}: {cap.used} samples used, dropped: {_drops(cap.dropped)}")
+    if cap.unsteady:
+        _err(f"  warning: the hand moved during {cap.pose.label} ({', '.join(cap.unsteady)})")
+
+
+def summary_text(
+    result: CalibrationResult, source: str, output: Path, retarget_out: Path | None
+) -> str:
+    cal = result.calibration
+    captures = {c.pose.name: c for c in result.captures[:2]}
+    flat, fist = captures["flat"], captures["fist"]
+    lines = [f"calibration of {source} ({len(cal.sensors)} sensors)", ""]
+    lines.append(f"{'pose':<28}{'used':>6}  dropped")
+    for cap in result.captures:
+        lines.append(f"{cap.pose.label:<28}{cap.used:>6}  {_drops(cap.dropped)}")
+    lines += ["", f"{'sensor':<16}{'gain':>9}{'offset':>9}{'flat':>8}{'fist':>8}"]
+    for i, s in enumerate(cal.sensors):
+        mark = "" if result.moved[i] else "  (base gain: not moved by flat/fist)"
+        lines.append(
+            f"{s:<16}{cal.gain[i]:>9.4f}{cal.offset[i]:>9.4f}"
+            f"{flat.mean[i]:>8.4f}{fist.mean[i]:>8.4f}{mark}"
+        )
+    lines += ["", f"wrote {output}"]
+    if result.retarget is not None and result.thumb_rms is not None:
+        rms = ", ".join(f"{j} {math.degrees(result.thumb_rms[j]):.2f} deg" for j in THUMB_JOINTS)
+        lines.append(f"thumb fit over {len(result.captures) - 2} poses: rms {rms}")
+        lines.append(f"wrote {retarget_out} (use with fdms project --retarget)")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.sensors is not None and args.sensors not in (18, 22):
+        raise FdmsError(f"--sensors must be 22 or 18, got {args.sensors}")
+    seconds = _positive(args.seconds, "--seconds")
+    settle = _positive(args.settle, "--settle", allow_zero=True)
+    timeout = _positive(args.timeout, "--timeout")
+    poses = pose_list(args.poses.split(","))
+    thumb_poses: tuple[Pose, ...] = ()
+    if args.thumb_poses:
+        thumb_file = THUMB_POSES_FILE if args.thumb_poses == "default" else args.thumb_poses
+        thumb_poses = load_thumb_poses(thumb_file)
+    elif args.retarget or args.retarget_out:
+        raise FdmsError("--retarget and --retarget-out apply with --thumb-poses only")
+    base = Calibration.load(args.base) if args.base else None
+    retarget = RetargetMap.load(args.retarget) if args.retarget else None
+    output = Path(args.output)
+    retarget_out: Path | None = None
+    if thumb_poses:
+        retarget_out = (
+            Path(args.retarget_out)
+            if args.retarget_out
+            else output.with_name(f"{output.stem}.retarget.yaml")
+        )
+        if retarget_out.resolve() == output.resolve():
+            raise FdmsError("--retarget-out must differ from the calibration output")
+    for path in (output, retarget_out):
+        if path is not None:
+            check_writable(path)
+    spec = parse_source_spec(args.source)
+    if not spec.is_stream:
+        raise FdmsError("'sliders' is not a glove; calibrate needs a glove stream")
+    n_sensors = args.sensors
+    if n_sensors is None and base is not None:
+        n_sensors = len(base.sensors)
+    source = open_source(with_sensors(spec, n_sensors))
+    try:
+        result = calibrate(
+            source,
+            poses=poses,
+            thumb_poses=thumb_poses,
+            seconds=seconds,
+            settle=settle,
+            timeout=timeout,
+            n_sensors=n_sensors,
+            base=base,
+            retarget=retarget,
+            announce=_announcer(not args.no_prompt, seconds, settle),
+            on_capture=_on_capture,
+        )
+    finally:
+        source.close()
+    files: list[tuple[Path, Calibration | RetargetMap]] = [(output, result.calibration)]
+    if result.retarget is not None and retarget_out is not None:
+        files.append((retarget_out, result.retarget))
+    write_files(files)
+    sys.stdout.write(summary_text(result, str(spec), output, retarget_out))
+    sys.stdout.flush()
+    return 0
