@@ -29,15 +29,16 @@ from synergies.units import ALL_MANIPULATING, FunctionUnit, parse_unit
 Kind = Literal["grasp", "fdms", "task"]
 
 # Batch projection works through the rows in blocks this size so the offset, the lock
-# values and the clamp are applied while the block is still in cache.
-_BATCH_BLOCK = 16384
+# values and the clamp are applied while the block is still in cache (2048 x 10 float64
+# = 160 kB per block, in L2 with its input and the tiled vectors below).
+_BATCH_BLOCK = 2048
 
 
 def data_hash(postures: np.ndarray) -> str:
     """SHA-256 of the float64 C-order bytes and shape: identifies the data a fit used."""
     data = np.ascontiguousarray(postures, dtype=np.float64)
     digest = hashlib.sha256(str(data.shape).encode())
-    digest.update(data.tobytes())
+    digest.update(data.reshape(-1).view(np.uint8).data)  # data.tobytes() without the copy
     return digest.hexdigest()
 
 
@@ -141,24 +142,47 @@ class Synergy:
         self, postures: np.ndarray, k: int, lock_values: np.ndarray, *, clamp: bool = True
     ) -> np.ndarray:
         """Approximate posture(s) with k PCs; F joints take ``lock_values`` exactly."""
-        projector = self._projector(self.check_pcs(k))
+        # Fast path for the per-sample stream: a plain int k with a cached projector
+        # (bool and float must not hit the cache: True == 1, 2.0 == 2).
+        projector = self._projectors.get(k) if type(k) is int else None
+        if projector is None:
+            projector = self._projector(self.check_pcs(k))
         p = np.asarray(postures, dtype=float)
         lock = np.asarray(lock_values, dtype=float)
         # F joints are copied, not computed, so they stay bit-identical to the lock.
+        # (np.maximum / np.minimum clamp exactly like np.clip, without its overhead.)
         base = projector.offset + projector.fixed_mask * lock
         if p.ndim == 1:
-            out = projector.matrix @ p
+            out = np.dot(projector.matrix, p)
             out += base
-            return np.clip(out, HAND.lower, HAND.upper, out=out) if clamp else out
-        out = np.empty_like(p)
-        transposed = projector.matrix.T
-        for start in range(0, p.shape[0], _BATCH_BLOCK):
-            block = out[start : start + _BATCH_BLOCK]
-            np.matmul(p[start : start + _BATCH_BLOCK], transposed, out=block)
-            block += base
             if clamp:
-                np.clip(block, HAND.lower, HAND.upper, out=block)
-        return out
+                np.maximum(out, HAND.lower, out=out)
+                np.minimum(out, HAND.upper, out=out)
+            return out
+        if base.ndim != 1:  # one lock per posture: plain broadcasting
+            out = np.matmul(p, projector.matrix.T)
+            out += base
+            return HAND.clamp(out) if clamp else out
+        rows_in = p.reshape(-1, p.shape[-1])
+        n = rows_in.shape[0]
+        out = np.empty((n, HAND.n_joints))
+        rows = max(1, min(n, _BATCH_BLOCK))
+        # The element-wise steps run on the flattened block against vectors tiled to the
+        # block: numpy's loops over a length-10 last axis with a broadcast (10,) operand
+        # are several times slower than one contiguous loop.
+        tiled_base = np.tile(base, rows)
+        lower, upper = np.tile(HAND.lower, rows), np.tile(HAND.upper, rows)
+        transposed = projector.matrix.T
+        for start in range(0, n, rows):
+            block = out[start : start + rows]
+            np.matmul(rows_in[start : start + rows], transposed, out=block)
+            flat = block.reshape(-1)
+            size = flat.shape[0]
+            np.add(flat, tiled_base[:size], out=flat)
+            if clamp:
+                np.maximum(flat, lower[:size], out=flat)
+                np.minimum(flat, upper[:size], out=flat)
+        return out.reshape(p.shape[:-1] + (HAND.n_joints,))
 
 
 def _check_matrix(postures: np.ndarray, what: str) -> np.ndarray:
@@ -174,7 +198,11 @@ def fit_fdms(
     """FDMS of a unit: PCA over J^sub of the grasp posture set."""
     parsed = parse_unit(unit)
     data = _check_matrix(grasp_postures, "FDMS")
-    pca = fit_pca(data[:, list(parsed.joint_indices)], mode)
+    joints = list(parsed.joint_indices)
+    # All joints: fit the matrix itself, exactly as the grasp synergy does. Otherwise
+    # take() gives the columns C-ordered (X[:, J] is Fortran-ordered, and fit_pca would
+    # have to copy it again, slowly).
+    pca = fit_pca(data if len(joints) == data.shape[1] else data.take(joints, axis=1), mode)
     return Synergy(f"fdms:{parsed.code}", "fdms", parsed, pca, data_hash(data))
 
 

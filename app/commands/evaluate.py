@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from app.evaluation.success import ExperimentResult
 
 # Kept here so `fdms --help` does not import the simulation.
-EVALUATION_TASKS = ("scissors", "switch")
+EVALUATION_TASKS = ("scissors", "switch", "spray", "pen")
 N_EVAL_DEMOS = 10
 
 

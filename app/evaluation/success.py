@@ -7,7 +7,10 @@ The experiments follow the paper's figures:
   task-specific synergy (1..10 PCs);
 * switch -- the Switching Synergy Framework: grasp synergy with k PCs in the
   grasp phase, then FDMS ``MFFFF`` with 1 or 2 PCs from the press phase on; and for
-  comparison the grasp synergy alone and the task-specific synergy alone (1..10 PCs).
+  comparison the grasp synergy alone and the task-specific synergy alone (1..10 PCs);
+* spray and pen -- the paper's practical demonstrations: grasp synergy with k PCs,
+  then FDMS ``FMFFF`` with 1 PC pulls the trigger (spray) or FDMS ``MFFFF`` with 2
+  PCs clicks the pen; against the grasp synergy alone and the task-specific synergy.
 """
 
 from __future__ import annotations
@@ -88,6 +91,24 @@ EXPERIMENTS: dict[str, Experiment] = {
             Line("grasp -> FDMS MFFFF (1 PC)", ALL_PCS, _switch_to("fdms:MFFFF", 1, "press")),
             Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, "press")),
             Line("task-specific synergy", ALL_PCS, _single("task:switch")),
+        ),
+    ),
+    "spray": Experiment(
+        "spray",
+        "spray",
+        (
+            Line("grasp synergy", ALL_PCS, _single("grasp")),
+            Line("grasp -> FDMS FMFFF (1 PC)", ALL_PCS, _switch_to("fdms:FMFFF", 1, "pull")),
+            Line("task-specific synergy", ALL_PCS, _single("task:spray")),
+        ),
+    ),
+    "pen": Experiment(
+        "pen",
+        "pen",
+        (
+            Line("grasp synergy", ALL_PCS, _single("grasp")),
+            Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, "click")),
+            Line("task-specific synergy", ALL_PCS, _single("task:pen")),
         ),
     ),
 }

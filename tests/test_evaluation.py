@@ -1,0 +1,100 @@
+"""The paper's evaluation: approximated demonstrations replayed in the simulation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.commands.evaluate import EVALUATION_TASKS
+from app.evaluation.plot import Series, line_chart_svg
+from app.evaluation.success import EXPERIMENTS
+from synergies.approximation import ScheduleEntry, approximate_sequence
+from synergies.database import SynergyDatabase
+from synergies.datasets.demos import load_demo
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+
+
+@pytest.fixture(scope="module")
+def database() -> SynergyDatabase:
+    return SynergyDatabase.build_default()
+
+
+def test_cli_task_list_matches_the_experiments() -> None:
+    assert tuple(EXPERIMENTS) == EVALUATION_TASKS
+
+
+def test_all_pcs_reproduce_the_demo(database: SynergyDatabase) -> None:
+    demo = load_demo("switch-eval-0")
+    approximated = approximate_sequence(
+        database, demo.t, demo.postures, (ScheduleEntry(0, "grasp", 10),)
+    )
+    np.testing.assert_allclose(approximated, HAND.clamp(demo.postures), atol=1e-12)
+
+
+def test_switching_schedule_locks_the_fixed_fingers_without_a_jump(
+    database: SynergyDatabase,
+) -> None:
+    demo = load_demo("switch-eval-3")
+    press = dict(demo.phases)["press"]
+    schedule = (ScheduleEntry(0, "grasp", 2), ScheduleEntry(press, "fdms:MFFFF", 2))
+    approximated = approximate_sequence(database, demo.t, demo.postures, schedule)
+    # At the switch no joint moves more than the largest step the grasp phase made.
+    steps = np.abs(np.diff(approximated, axis=0))
+    assert steps[press - 1].max() <= steps[: press - 1].max() + 1e-12
+    # From the switch on, index..pinky hold exactly where the hand was at the switch.
+    fixed = list(database.get("fdms:MFFFF").unit.fixed_joint_indices)
+    held = approximated[press:, fixed]
+    assert np.array_equal(held, np.broadcast_to(approximated[press - 1, fixed], held.shape))
+
+
+def test_schedule_must_start_at_zero(database: SynergyDatabase) -> None:
+    demo = load_demo("switch-eval-0")
+    with pytest.raises(FdmsError, match="sample 0"):
+        approximate_sequence(database, demo.t, demo.postures, (ScheduleEntry(5, "grasp", 2),))
+
+
+def test_evaluate_switch_with_all_pcs_succeeds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(
+        ["evaluate", "--task", "switch", "--demos", "1", "--pcs", "10", "--workers", "1",
+         "--format", "json", "-o", str(tmp_path)]
+    )  # fmt: skip
+    assert code == 0
+    document = json.loads(capsys.readouterr().out)
+    (experiment,) = document["experiments"]
+    rates = {line["label"]: line["success_rate"] for line in experiment["lines"]}
+    assert rates["grasp synergy"] == [1.0]
+    assert rates["task-specific synergy"] == [1.0]
+    assert rates["grasp -> FDMS MFFFF (2 PCs)"] == [1.0]
+    assert (tmp_path / "switch.svg").read_text().startswith("<svg")
+    report = (tmp_path / "report.md").read_text()
+    assert "MMMMM" in report and "switch task" in report
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--pcs", "0"],
+        ["evaluate", "--pcs", "two"],
+        ["evaluate", "--demos", "11"],
+        ["evaluate", "--workers", "0"],
+    ],
+)
+def test_evaluate_bad_arguments_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error" in err
+
+
+def test_svg_chart_has_one_polyline_per_series() -> None:
+    svg = line_chart_svg(
+        "t", (Series("a", (1, 2), (0.0, 1.0)), Series("b <&>", (1,), (0.5,))), max_pcs=10
+    )
+    assert svg.count("<polyline") == 2
+    assert "b &lt;&amp;&gt;" in svg
