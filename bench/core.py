@@ -8,9 +8,11 @@ Measured in the same run, on the same data and with the same number of PCs k:
   scikit-learn's ``inverse_transform(transform(x[None]))`` (goal: >= 50x faster);
 * batch projection of 1M postures (n x 10) versus ``inverse_transform(transform(X))``
   (goal: >= 3x faster);
-* FDMS rebuild: ``fit_fdms`` on 10k x 10 postures for each of the 12 standard units
-  (goal: <= 1 ms for the slowest; ``PCA(k).fit`` on the same data is the baseline).
-  The fit itself and the SHA-256 source hash every synergy carries are shown apart.
+* FDMS rebuild: ``fit_fdms`` on 10k x 10 postures for each of the 12 standard units,
+  the way ``SynergyDatabase.fdms`` rebuilds a unit on an M/F toggle -- with the grasp
+  set's SHA-256 computed once per database, not per rebuild (goal: <= 1 ms for the
+  slowest; ``PCA(k).fit`` on the same data is the baseline). A rebuild that hashes
+  the data again is reported too.
 
 Ours is the default call (centred mode, clamped to the joint limits, F joints locked);
 scikit-learn neither clamps nor locks, so the unclamped figure is reported too. The
@@ -165,8 +167,10 @@ def main() -> int:
     # -- FDMS rebuild on 10k postures -----------------------------------------------------------
     data_10k = rng.uniform(HAND.lower, HAND.upper, (10_000, HAND.n_joints))
     codes = [unit.code for unit in STANDARD_UNITS]
+    digest_10k = data_hash(data_10k)
     fit_times = timed(
-        *[lambda code=code: fit_fdms(data_10k, code) for code in codes],
+        *[lambda code=code: fit_fdms(data_10k, code, source_hash=digest_10k) for code in codes],
+        lambda: fit_fdms(data_10k, "MMMMM"),
         lambda: fit_pca(data_10k),
         lambda: data_hash(data_10k),
         lambda: PCA(n_components=k).fit(data_10k),
@@ -174,7 +178,7 @@ def main() -> int:
         repeats=repeats,
     )
     per_unit = dict(zip(codes, fit_times[: len(codes)], strict=True))
-    pca_only, hash_only, fit_sk = fit_times[len(codes) :]
+    with_hash, pca_only, hash_only, fit_sk = fit_times[len(codes) :]
     worst_code = max(per_unit, key=lambda code: per_unit[code][0])
     rebuild = {
         "ours_ms": round(per_unit["MMMMM"][0] * 1e3, 4),
@@ -183,6 +187,7 @@ def main() -> int:
         "worst_unit_ms": round(per_unit[worst_code][0] * 1e3, 4),
         "all_12_units_ms": round(sum(t[0] for t in per_unit.values()) * 1e3, 4),
         "of_which_fit_pca_ms": round(pca_only[0] * 1e3, 4),
+        "rehashing_rebuild_ms": round(with_hash[0] * 1e3, 4),
         "of_which_sha256_ms": round(hash_only[0] * 1e3, 4),
         "sklearn_pca_fit_ms": round(fit_sk[0] * 1e3, 4),
         "speedup": round(fit_sk[0] / per_unit["MMMMM"][0], 2),

@@ -40,6 +40,7 @@ class SynergyDatabase:
     grasp_postures: np.ndarray
     mode: str = "centred"
     synergies: dict[str, Synergy] = field(default_factory=dict)
+    _hash_cache: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
 
     # -- building -------------------------------------------------------------
     @classmethod
@@ -55,7 +56,7 @@ class SynergyDatabase:
         db = cls(np.array(grasp_postures, dtype=float), mode)
         db.add(fit_grasp_synergy(db.grasp_postures, mode))
         for unit in units:
-            db.add(fit_fdms(db.grasp_postures, unit, mode))
+            db.add(fit_fdms(db.grasp_postures, unit, mode, source_hash=db.grasp_hash))
         for task, sequences in (demos or {}).items():
             db.add(fit_task_synergy(task, sequences, mode))
         return db
@@ -66,6 +67,14 @@ class SynergyDatabase:
         from synergies.datasets import default_task_training_sets, grasp_set
 
         return cls.build(grasp_set(), default_task_training_sets(), mode)
+
+    @property
+    def grasp_hash(self) -> str:
+        """SHA-256 of the grasp posture set, computed once."""
+        cached = self._hash_cache.get("grasp")
+        if cached is None:
+            cached = self._hash_cache["grasp"] = data_hash(self.grasp_postures)
+        return cached
 
     def add(self, synergy: Synergy) -> None:
         self.synergies[synergy.name] = synergy
@@ -90,7 +99,7 @@ class SynergyDatabase:
         parsed = parse_unit(unit)
         name = f"fdms:{parsed.code}"
         if name not in self.synergies:
-            self.add(fit_fdms(self.grasp_postures, parsed, self.mode))
+            self.add(fit_fdms(self.grasp_postures, parsed, self.mode, source_hash=self.grasp_hash))
         return self.synergies[name]
 
     # -- persistence ----------------------------------------------------------
@@ -120,7 +129,7 @@ class SynergyDatabase:
             "version": VERSION,
             "mode": self.mode,
             "arrays": npz_path.name,
-            "grasp_postures_hash": data_hash(self.grasp_postures),
+            "grasp_postures_hash": self.grasp_hash,
             "synergies": entries,
         }
         yaml_path.parent.mkdir(parents=True, exist_ok=True)
@@ -150,6 +159,10 @@ class SynergyDatabase:
             raise DatabaseError(f"{npz_path}: cannot read the database arrays ({err})") from None
         try:
             db = cls(arrays["grasp_postures"], check_mode(document["mode"]))
+            if db.grasp_hash != document["grasp_postures_hash"]:
+                raise DatabaseError(
+                    f"{npz_path}: grasp postures do not match the sha256 in {yaml_path.name}"
+                )
             for entry in document["synergies"]:
                 prefix = entry["arrays"]
                 pca = PCAFit(
@@ -159,17 +172,23 @@ class SynergyDatabase:
                     components=arrays[f"{prefix}_components"],
                     n_samples=int(entry["n_samples"]),
                 )
-                db.add(
-                    Synergy(
-                        entry["name"],
-                        entry["kind"],
-                        parse_unit(entry["unit"]),
-                        pca,
-                        entry["source_hash"],
-                    )
+                synergy = Synergy(
+                    entry["name"],
+                    entry["kind"],
+                    parse_unit(entry["unit"]),
+                    pca,
+                    entry["source_hash"],
                 )
+                if synergy.kind in ("grasp", "fdms") and synergy.source_hash != db.grasp_hash:
+                    raise DatabaseError(
+                        f"{yaml_path}: synergy {synergy.name!r} was fitted on other data than "
+                        "the database's grasp postures (sha256 mismatch)"
+                    )
+                db.add(synergy)
         except (KeyError, TypeError) as err:
             raise DatabaseError(f"{yaml_path}: missing or malformed field {err}") from None
+        except DatabaseError:
+            raise
         except FdmsError as err:
             raise DatabaseError(f"{yaml_path}: {err}") from None
         return db

@@ -73,32 +73,33 @@ class PostureData:
     columns: tuple[str, ...]  # the file's columns that were used, as named in the file
 
 
-def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
+    """Header, values, and the file line number of every data row (blank lines skipped)."""
     with open(path, newline="") as handle:
-        rows = list(csv.reader(handle))
-    rows = [row for row in rows if any(cell.strip() for cell in row)]
-    if not rows:
+        reader = csv.reader(handle)
+        numbered = [(reader.line_num, row) for row in reader]
+    numbered = [(line, row) for line, row in numbered if any(cell.strip() for cell in row)]
+    if not numbered:
         raise DataError(str(path), "file is empty")
-    header = [cell.strip() for cell in rows[0]]
-    values = np.empty((len(rows) - 1, len(header)))
-    for index, row in enumerate(rows[1:], start=2):
+    header = [cell.strip() for cell in numbered[0][1]]
+    lines = [line for line, _ in numbered[1:]]
+    values = np.empty((len(lines), len(header)))
+    for index, (line, row) in enumerate(numbered[1:]):
         if len(row) != len(header):
-            raise DataError(
-                str(path), f"has {len(row)} fields, header has {len(header)}", row=index
-            )
+            raise DataError(str(path), f"has {len(row)} fields, header has {len(header)}", row=line)
         for col, cell in enumerate(row):
             try:
-                values[index - 2, col] = float(cell)
+                values[index, col] = float(cell)
             except ValueError:
                 raise DataError(
-                    str(path), f"{cell.strip()!r} is not a number", row=index, column=header[col]
+                    str(path), f"{cell.strip()!r} is not a number", row=line, column=header[col]
                 ) from None
-    return header, values
+    return header, values, lines
 
 
-def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray]:
+def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     if path.suffix.lower() == ".mat":
-        import scipy.io
+        import scipy.io  # only needed for .mat files
 
         try:
             content = scipy.io.loadmat(str(path))
@@ -149,7 +150,7 @@ def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray]:
         names = list(layout)
     if len(names) != matrix.shape[1]:
         raise DataError(str(path), f"{len(names)} names for {matrix.shape[1]} columns")
-    return names, matrix
+    return names, matrix, list(range(1, matrix.shape[0] + 1))
 
 
 def load_postures(
@@ -167,9 +168,9 @@ def load_postures(
         raise DataError(source, "is a directory, expected a posture file")
     column_map = ColumnMap.load(columns) if isinstance(columns, (str, Path)) else columns
     if file.suffix.lower() == ".csv":
-        header, values = _read_csv(file)
+        header, values, row_numbers = _read_csv(file)
     elif file.suffix.lower() in (".mat", ".npz"):
-        header, values = _read_matrix_file(file)
+        header, values, row_numbers = _read_matrix_file(file)
     else:
         raise DataError(source, f"unknown file type {file.suffix!r}; valid: .csv, .mat, .npz")
     degrees = degrees or (column_map.degrees if column_map else False)
@@ -195,9 +196,8 @@ def load_postures(
     names = [name for name in renamed if name is not None]
     data = values[:, used]
     for row, col in zip(*np.nonzero(~np.isfinite(data)), strict=True):
-        offset = 2 if file.suffix.lower() == ".csv" else 1  # CSV rows count the header
         raise DataError(
-            source, "value is NaN or inf", row=int(row) + offset, column=header[used[col]]
+            source, "value is NaN or inf", row=row_numbers[int(row)], column=header[used[col]]
         )
     duplicates = {n for n in names if names.count(n) > 1}
     if duplicates:

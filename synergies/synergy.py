@@ -47,6 +47,11 @@ class _Projector:
     matrix: np.ndarray  # (10, 10): rows of F joints are zero
     offset: np.ndarray  # (10,): c - P c on M joints, 0 on F joints
     fixed_mask: np.ndarray  # (10,) 1.0 on F joints
+    # An F joint's row of the product is all zeros, and 0 * nan = 0 * inf = nan: so
+    # any non-finite input shows up as nan in that one output. Checking it is how a
+    # bad input value is kept from leaking into the locked fingers, at the cost of
+    # one scalar comparison. -1 when there is no F joint (nothing to protect).
+    sentinel: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +120,8 @@ class Synergy:
             matrix[np.ix_(sub, sub)] = sub_projection
             offset[sub] = center - sub_projection @ center
             fixed_mask[sub] = 0.0
-        projector = _Projector(matrix, offset, fixed_mask)
+        fixed = np.flatnonzero(fixed_mask)
+        projector = _Projector(matrix, offset, fixed_mask, int(fixed[0]) if fixed.size else -1)
         self._projectors[k] = projector
         return projector
 
@@ -154,13 +160,16 @@ class Synergy:
         base = projector.offset + projector.fixed_mask * lock
         if p.ndim == 1:
             out = np.dot(projector.matrix, p)
+            sentinel = projector.sentinel
+            if sentinel >= 0 and out[sentinel] != out[sentinel]:
+                out = np.dot(projector.matrix, np.where(projector.fixed_mask > 0, 0.0, p))
             out += base
             if clamp:
                 np.maximum(out, HAND.lower, out=out)
                 np.minimum(out, HAND.upper, out=out)
             return out
         if base.ndim != 1:  # one lock per posture: plain broadcasting
-            out = np.matmul(p, projector.matrix.T)
+            out = np.matmul(_zero_fixed_if_not_finite(p, projector), projector.matrix.T)
             out += base
             return HAND.clamp(out) if clamp else out
         rows_in = p.reshape(-1, p.shape[-1])
@@ -176,6 +185,9 @@ class Synergy:
         for start in range(0, n, rows):
             block = out[start : start + rows]
             np.matmul(rows_in[start : start + rows], transposed, out=block)
+            if projector.sentinel >= 0 and np.isnan(block[:, projector.sentinel]).any():
+                clean = _zero_fixed_if_not_finite(rows_in[start : start + rows], projector)
+                np.matmul(clean, transposed, out=block)
             flat = block.reshape(-1)
             size = flat.shape[0]
             np.add(flat, tiled_base[:size], out=flat)
@@ -183,6 +195,13 @@ class Synergy:
                 np.maximum(flat, lower[:size], out=flat)
                 np.minimum(flat, upper[:size], out=flat)
         return out.reshape(p.shape[:-1] + (HAND.n_joints,))
+
+
+def _zero_fixed_if_not_finite(postures: np.ndarray, projector: _Projector) -> np.ndarray:
+    """The input with its F joints zeroed where any value is not finite (F inputs are unused)."""
+    if projector.sentinel < 0 or np.isfinite(postures).all():
+        return postures
+    return np.where(projector.fixed_mask > 0, 0.0, postures)
 
 
 def _check_matrix(postures: np.ndarray, what: str) -> np.ndarray:
@@ -193,9 +212,17 @@ def _check_matrix(postures: np.ndarray, what: str) -> np.ndarray:
 
 
 def fit_fdms(
-    grasp_postures: np.ndarray, unit: str | FunctionUnit, mode: str = "centred"
+    grasp_postures: np.ndarray,
+    unit: str | FunctionUnit,
+    mode: str = "centred",
+    *,
+    source_hash: str | None = None,
 ) -> Synergy:
-    """FDMS of a unit: PCA over J^sub of the grasp posture set."""
+    """FDMS of a unit: PCA over J^sub of the grasp posture set.
+
+    ``source_hash`` is :func:`data_hash` of ``grasp_postures`` when the caller has it
+    already (hashing is half the cost of a rebuild; the database hashes its set once).
+    """
     parsed = parse_unit(unit)
     data = _check_matrix(grasp_postures, "FDMS")
     joints = list(parsed.joint_indices)
@@ -203,7 +230,8 @@ def fit_fdms(
     # take() gives the columns C-ordered (X[:, J] is Fortran-ordered, and fit_pca would
     # have to copy it again, slowly).
     pca = fit_pca(data if len(joints) == data.shape[1] else data.take(joints, axis=1), mode)
-    return Synergy(f"fdms:{parsed.code}", "fdms", parsed, pca, data_hash(data))
+    digest = source_hash if source_hash is not None else data_hash(data)
+    return Synergy(f"fdms:{parsed.code}", "fdms", parsed, pca, digest)
 
 
 def fit_grasp_synergy(grasp_postures: np.ndarray, mode: str = "centred") -> Synergy:

@@ -213,3 +213,17 @@ def test_load_reports_missing_and_foreign_files(db: SynergyDatabase, tmp_path: P
     (tmp_path / "garbage.npz").write_bytes(b"not a zip file")
     with pytest.raises(DatabaseError, match="cannot read the database arrays"):
         SynergyDatabase.load(write({**document, "arrays": "garbage.npz"}))
+
+
+def test_load_rejects_arrays_that_do_not_match_their_hash(tmp_path: Path) -> None:
+    from synergies.datasets import grasp_set
+
+    database = SynergyDatabase.build(grasp_set()[::4])
+    saved = database.save(tmp_path / "db.yaml")
+    npz = saved.with_suffix(".npz")
+    with np.load(npz) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    arrays["grasp_postures"] = arrays["grasp_postures"] + 1e-9
+    np.savez(npz, **arrays)
+    with pytest.raises(DatabaseError, match="sha256"):
+        SynergyDatabase.load(saved)
