@@ -446,6 +446,7 @@ def test_batch_shapes_empty_and_stacked() -> None:
     )
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_non_finite_input_on_an_f_joint_does_not_leak(bad: float) -> None:
     # The projection of the M joints depends on p_sub only and the F joints are the lock
