@@ -1,0 +1,88 @@
+"""``fdms serve``: the browser dashboard over the MuJoCo simulation.
+
+With no arguments it runs the switch scene, driven by the synthetic CyberGlove on the
+embedded data, on http://127.0.0.1:8080. A busy port is an error (exit 2), never a
+silent move to another port; a non-loopback ``--host`` prints a warning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from app.dashboard.config import (
+    DEFAULT_HOST,
+    DEFAULT_PORT,
+    DEFAULT_SCENE,
+    DEFAULT_SOURCE,
+    DashboardConfig,
+)
+from app.streams.spec import KIND_SYNTAX
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "serve",
+        help="browser dashboard: 3D hand, M/F toggles, PC sliders, live glove projection",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--host",
+        default=DEFAULT_HOST,
+        help=f"address to listen on (default {DEFAULT_HOST}; anything else is reachable from other machines)",
+    )
+    parser.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})"
+    )
+    parser.add_argument(
+        "--scene", default=DEFAULT_SCENE, help=f"simulation scene (default {DEFAULT_SCENE})"
+    )
+    parser.add_argument(
+        "--source",
+        default=DEFAULT_SOURCE,
+        help=f"input at start (default {DEFAULT_SOURCE}); one of: {', '.join(KIND_SYNTAX.values())}",
+    )
+    parser.add_argument(
+        "--db", type=Path, default=None, help="synergy database YAML (default: embedded data)"
+    )
+    parser.add_argument(
+        "--task", type=Path, default=None, help="task plan YAML for 'by task phase'"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from app.dashboard.app import Dashboard
+    from app.dashboard.server import exposure_warning
+
+    config = DashboardConfig(
+        host=args.host,
+        port=args.port,
+        scene=args.scene,
+        source=args.source,
+        db_path=args.db,
+        task_path=args.task,
+    )
+    dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
+    warning = exposure_warning(config.host, config.port)
+    if warning:
+        print(warning, file=sys.stderr)
+    dashboard.start()  # busy port or unavailable source: FdmsError, exit 2
+    print(
+        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}; Ctrl-C to stop)"
+    )
+    sys.stdout.flush()
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        dashboard.stop()
+    return 0

@@ -1,0 +1,297 @@
+"""The dashboard as an object: ``Dashboard(config).start()`` -> port, ``.stop()``.
+
+It wires the stages together: the simulation (own physics thread), the teleop core
+(switcher + source + pipeline), the scene sync, the ghost hand, the arm IK worker, the
+recorder, the control lock and one GUI session per browser tab. The live loop thread
+polls the glove at 100 Hz, sends the scene at 60 Hz and live panel values at 10 Hz.
+Every thread it starts is joined by ``stop()``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections.abc import Callable
+
+import numpy as np
+import viser
+
+from app.dashboard.arm import ArmDriver
+from app.dashboard.config import DashboardConfig
+from app.dashboard.control import ControlLock, ControlState
+from app.dashboard.core import TeleopCore
+from app.dashboard.ghost import GhostHand
+from app.dashboard.meshes import quat_to_matrix
+from app.dashboard.panels.arm import ArmPanel
+from app.dashboard.panels.control import ControlPanel
+from app.dashboard.panels.coordinates import CoordinatesPanel
+from app.dashboard.panels.plots import PlotsPanel
+from app.dashboard.panels.recording import RecordingPanel
+from app.dashboard.panels.replay import ReplayPanel
+from app.dashboard.panels.source import SourcePanel
+from app.dashboard.panels.synergy import SynergyPanel
+from app.dashboard.panels.task import TaskPanel
+from app.dashboard.scene import BodySceneSync
+from app.dashboard.server import start_viser
+from app.dashboard.session import ClientSession, Panel
+from app.dashboard.setup import LoadedInputs, load_inputs
+from app.sim.simulation import Simulation
+from hand_assets.ur3e import ARM_JOINTS
+
+PANELS: list[Callable[[ClientSession], Panel]] = [
+    ControlPanel,
+    SynergyPanel,
+    CoordinatesPanel,
+    SourcePanel,
+    ReplayPanel,
+    PlotsPanel,
+    ArmPanel,
+    TaskPanel,
+    RecordingPanel,
+]
+
+
+class Dashboard:
+    def __init__(self, config: DashboardConfig) -> None:
+        self.config = config
+        # Everything that can be wrong with the arguments fails here, before binding.
+        self.inputs: LoadedInputs = load_inputs(config)
+        self.server: viser.ViserServer | None = None
+        self.sim: Simulation | None = None
+        self.core: TeleopCore | None = None
+        self.lock = ControlLock()
+        self.sessions: dict[int, ClientSession] = {}
+        self._sessions_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._loop_thread: threading.Thread | None = None
+        self.frames_sent = 0
+        self.loop_cpu_s = 0.0
+        self.loop_errors = 0
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def start(self) -> int:
+        """Bind, start physics and the live loop; returns the bound port."""
+        server = start_viser(self.config.host, self.config.port, verbose=self.config.verbose)
+        self.server = server
+        try:
+            self._build(server)
+        except BaseException:
+            self.stop()
+            raise
+        return server.get_port()
+
+    def _build(self, server: viser.ViserServer) -> None:
+        sim = Simulation(self.config.scene)
+        self.sim = sim
+        start_q = sim.snapshot().hand_q
+        core = TeleopCore(self.inputs.database, sim, self.inputs.plan, start_posture=start_q)
+        self.core = core
+        self.recorder = self.inputs.make_recorder()
+        core.recorder = self.recorder
+        self.scene_sync = BodySceneSync(server, sim.model)
+        self.ghost = GhostHand(server, sim.model, tuple(ARM_JOINTS))
+        self.ghost.set_visible(False)
+        self._ghost_wanted = True
+        self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
+        self.arm = ArmDriver(sim)
+        self._palm_id = sim.model.body("palm").id
+        self._task_done = False
+        self._place_camera(server)
+        sim.set_hand_target(core.target)
+        sim.start(realtime=True)
+        core.set_source(self.config.source)
+        core.on_change(self._on_core_change)
+        self.lock.on_change(self._on_control_change)
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(self._on_disconnect)
+        self._loop_thread = threading.Thread(target=self._live_loop, name="fdms-dashboard-loop")
+        self._loop_thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._loop_thread is not None:
+            self._loop_thread.join()
+            self._loop_thread = None
+        if getattr(self, "arm", None) is not None:
+            self.arm.stop()
+            self.arm = None  # type: ignore[assignment]
+        if self.core is not None:
+            self.core.close()
+        if getattr(self, "recorder", None) is not None and self.recorder.recording:
+            self.recorder.stop()
+        if self.sim is not None:
+            self.sim.stop()  # joins the physics thread
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    @property
+    def url(self) -> str:
+        assert self.server is not None
+        host = self.config.host
+        shown = f"[{host}]" if ":" in host else host
+        return f"http://{shown}:{self.server.get_port()}"
+
+    def _place_camera(self, server: viser.ViserServer) -> None:
+        """Look at the palm side of the hand, with the hand left of centre so the
+        control panel on the right does not cover it."""
+        assert self.sim is not None
+        state = self.sim.snapshot()
+        palm = self.sim.model.body("palm").id
+        rotation = quat_to_matrix(state.xquat[palm])
+        distal, palmar = rotation[:, 2], -rotation[:, 1]  # the hand frame's z and -y
+        hand_centre = state.xpos[palm] + 0.06 * distal
+        eye = hand_centre + 0.34 * palmar + 0.2 * np.array([0.0, 0.0, 1.0])
+        screen_right = np.cross(hand_centre - eye, [0.0, 0.0, 1.0])
+        screen_right /= np.linalg.norm(screen_right)
+        look_at = hand_centre + 0.09 * screen_right
+        server.initial_camera.position = tuple(eye + 0.09 * screen_right)
+        server.initial_camera.look_at = tuple(look_at)
+        server.initial_camera.up = (0.0, 0.0, 1.0)
+
+    # ---- clients ----------------------------------------------------------------------
+    def _services(self) -> dict[str, object]:
+        return {
+            "sim": self.sim,
+            "arm": self.arm,
+            "recorder": self.recorder,
+            "inputs": self.inputs,
+            "recordings_dir": self.config.recordings_dir,
+            "set_ghost": self.set_ghost_wanted,
+            "ghost_visible": lambda: self._ghost_wanted,
+            "set_ghost_as_recorded": self.set_ghost_as_recorded,
+            "ghost_as_recorded": lambda: self.ghost_as_recorded,
+            "refresh_all": self.refresh_all,
+        }
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        assert self.core is not None
+        self.lock.connect(client.client_id, f"tab {client.client_id}")
+        session = ClientSession(client, self.core, self.lock, PANELS, self._services())
+        with self._sessions_lock:
+            self.sessions[client.client_id] = session
+        # Control may have been taken while this tab was building its panels.
+        session.apply_control(self.lock.state)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._sessions_lock:
+            self.sessions.pop(client.client_id, None)
+        self.lock.disconnect(client.client_id)
+
+    def _all_sessions(self) -> list[ClientSession]:
+        with self._sessions_lock:
+            return list(self.sessions.values())
+
+    def _on_control_change(self, state: ControlState) -> None:
+        for session in self._all_sessions():
+            session.apply_control(state)
+
+    def _on_core_change(self, what: str) -> None:
+        controller = self.lock.state.controller_id
+        for session in self._all_sessions():
+            if what == "coords":
+                # The controller's sliders already show what it set.
+                if session.client_id != controller:
+                    session.refresh_live()
+            else:
+                session.refresh()
+
+    def refresh_all(self) -> None:
+        for session in self._all_sessions():
+            session.refresh()
+
+    def set_ghost_as_recorded(self, as_recorded: bool) -> None:
+        self.ghost_as_recorded = bool(as_recorded)
+        self.refresh_all()
+
+    def _ghost_posture(self) -> np.ndarray | None:
+        """The unprojected input, or during a replay optionally the hand as recorded."""
+        assert self.core is not None
+        replay = self.core.replay
+        if self.ghost_as_recorded and replay is not None:
+            frame = replay.recorded_frame()
+            return None if frame is None else frame.target
+        return self.core.input_posture
+
+    def set_ghost_wanted(self, wanted: bool) -> None:
+        self._ghost_wanted = bool(wanted)
+        self.refresh_all()
+
+    # ---- the live loop ----------------------------------------------------------------
+    def _live_loop(self) -> None:
+        assert self.core is not None and self.sim is not None
+        periods = {
+            "control": 1.0 / self.config.control_hz,
+            "scene": 1.0 / self.config.scene_hz,
+            "panel": 1.0 / self.config.panel_hz,
+        }
+        due = dict.fromkeys(periods, time.perf_counter())
+        cpu_start = time.thread_time()
+        assert self.server is not None
+        while not self._stop.is_set():
+            try:
+                self._loop_iteration(due, periods, cpu_start)
+            except Exception:
+                # The hand holds its last target; a bug must not freeze every tab.
+                self.loop_errors += 1
+                if self.loop_errors <= 5:
+                    traceback.print_exc()
+                self._stop.wait(0.05)
+        self.loop_cpu_s = time.thread_time() - cpu_start
+
+    def _loop_iteration(
+        self, due: dict[str, float], periods: dict[str, float], cpu_start: float
+    ) -> None:
+        assert self.core is not None and self.server is not None
+        now = time.perf_counter()
+        # A stream is projected as each sample arrives (below); the 100 Hz tick is
+        # for the sliders (and a paused stream), which have no samples to wake us.
+        sample_driven = self.core.source is not None and not self.core.paused
+        if now >= due["control"] and not sample_driven:
+            self.core.control_tick()
+        # One atomic block per frame: the browser applies it at once, and viser
+        # wakes its event loop once instead of once per message.
+        if now >= due["scene"]:
+            with self.server.atomic():
+                self._send_scene()
+        if now >= due["panel"]:
+            with self.server.atomic():
+                for session in self._all_sessions():
+                    session.refresh_live()
+            # thread_time is a system call: read it at the panel rate only.
+            self.loop_cpu_s = time.thread_time() - cpu_start
+        for name, period in periods.items():
+            if now >= due[name]:
+                due[name] += period
+                if due[name] < now:  # after a stall, skip ahead rather than burst
+                    due[name] = now + period
+        deadlines = [due["scene"], due["panel"]] if sample_driven else list(due.values())
+        wait = min(deadlines) - time.perf_counter()
+        if wait > 0:
+            arrived = self.core.wait_for_sample(wait)
+            if arrived is not None:
+                self.core.control_tick(first=arrived)
+
+    def _send_scene(self) -> None:
+        assert self.core is not None and self.sim is not None
+        state = self.sim.snapshot()
+        self.recorder.record_sim(state, ee_body=self._palm_id)
+        if state.task.success and not self._task_done:
+            self.recorder.record_event("task_success", text=state.task.text, task=state.task.name)
+        self._task_done = state.task.success
+        if not self._all_sessions():
+            # Nobody watches: send nothing, and send everything to the next tab.
+            self.scene_sync.invalidate()
+            self.ghost.sync.invalidate()
+            return
+        self.scene_sync.update(state.xpos, state.xquat)
+        ghost_input = self._ghost_posture()
+        show_ghost = self._ghost_wanted and ghost_input is not None
+        if show_ghost != self.ghost.visible:
+            self.ghost.set_visible(show_ghost)
+        # The ghost is a reference, not the robot: a third of the scene rate (20 Hz)
+        # shows the approximation error well and saves the live loop ~2 % of a core.
+        if show_ghost and ghost_input is not None and self.frames_sent % 3 == 0:
+            self.ghost.update(state.arm_q, ghost_input)
+        self.frames_sent += 1

@@ -1,0 +1,30 @@
+"""What ``fdms serve`` was asked to run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+DEFAULT_SCENE = "switch"
+DEFAULT_SOURCE = "synthetic:switch"
+
+SCENE_HZ = 60.0  # browser scene updates; independent of the physics rate
+CONTROL_HZ = 100.0  # glove polling and hand targets, the CyberGlove's rate
+PANEL_HZ = 10.0  # live numbers, slider mirrors and plots
+
+
+@dataclass(frozen=True)
+class DashboardConfig:
+    host: str = DEFAULT_HOST
+    port: int = DEFAULT_PORT  # 0: any free port (tests)
+    scene: str = DEFAULT_SCENE
+    source: str = DEFAULT_SOURCE
+    db_path: Path | None = None  # None: the database built from the embedded data
+    task_path: Path | None = None  # None: the scene's built-in task plan
+    scene_hz: float = SCENE_HZ
+    control_hz: float = CONTROL_HZ
+    panel_hz: float = PANEL_HZ
+    recordings_dir: Path = Path("recordings")
+    verbose: bool = False

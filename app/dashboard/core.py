@@ -1,0 +1,397 @@
+"""The dashboard's shared state and the actions the panels call.
+
+One :class:`TeleopCore` per server: every browser tab shows it, the controlling tab
+changes it. It owns the synergy switcher, the current glove source and its projection
+pipeline, and feeds hand targets to the simulation. It holds no synergy math: switches
+go to :class:`~synergies.switching.SynergySwitcher`, samples to
+:class:`~app.streams.pipeline.Pipeline`.
+
+Threads: the live loop calls :meth:`control_tick` at 100 Hz; GUI callbacks call the
+actions from viser's thread pool. Both take :attr:`lock`, which also serialises every
+use of the switcher (the pipeline projects with it, the actions switch it).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from app.dashboard.traces import TraceBuffer
+from app.streams.base import QueueSource, Sample, SourceStats
+from app.streams.pipeline import Pipeline, PipelineOutput
+from app.streams.registry import open_source
+from app.streams.spec import SourceSpec, parse_source_spec
+from synergies.database import SynergyDatabase
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+from synergies.switching import SynergySwitcher
+from synergies.tasks import TaskPlan
+from synergies.units import STANDARD_UNITS
+
+BY_PHASE = "phase"  # the synergy selection "by task phase"
+DEFAULT_PCS = 2
+
+# Switch time for "before the first sample of a new time base": the blend of the
+# approximation offset is over at once instead of waiting for the new clock to reach
+# the old one. A source change moves the hand to a new input anyway. Finite (not -inf)
+# because switch events are recorded as JSON.
+_NO_BLEND_T = -1e9
+
+
+@dataclass(frozen=True)
+class SynergyView:
+    """What the synergy-related panels draw; a consistent snapshot."""
+
+    selection: str  # "grasp", "fdms:MMFFF", "task:scissors" or BY_PHASE
+    active: str  # the active synergy's name
+    kind: str
+    unit: str
+    n_joints: int
+    pcs: int
+    max_pcs: int
+    coord_ranges: np.ndarray  # (pcs,) = 3 sqrt(lambda)
+    contribution: np.ndarray  # (max_pcs,) contribution ratios
+    cumulative: np.ndarray
+    status: str
+    phase_text: str | None
+    phase_index: int | None
+    n_phases: int
+
+
+@dataclass(frozen=True)
+class SourceView:
+    spec: str
+    is_stream: bool
+    paused: bool
+    stats: SourceStats | None
+    latency_ms: dict[str, float | None]
+    pipeline_drops: dict[str, int]
+    error: str | None
+
+
+class TeleopCore:
+    def __init__(
+        self,
+        database: SynergyDatabase,
+        sim: object,
+        plan: TaskPlan,
+        *,
+        start_posture: np.ndarray | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.lock = threading.RLock()
+        self.db = database
+        self.sim = sim
+        self.plan = plan
+        self._clock = clock
+        start = HAND.flat_posture() if start_posture is None else HAND.clamp(start_posture)
+        self.source_spec: SourceSpec = parse_source_spec("sliders")
+        self.pipeline: Pipeline | None = None
+        self.switcher = SynergySwitcher(database, "grasp", DEFAULT_PCS, start, t=self._now())
+        # The sliders can only show postures of the synergy: blend from the scene's
+        # start posture to its projection instead of jumping there.
+        self.switcher.activate("grasp", DEFAULT_PCS, start, self._now())
+        self.selection = "grasp"
+        self.slider_coords = self.switcher.coords
+        self.source: QueueSource | None = None
+        self.paused = False
+        self._discard_while_paused = False
+        self.source_error: str | None = None
+        self.traces = TraceBuffer()
+        self.input_posture: np.ndarray | None = None  # unprojected, for the ghost hand
+        self.target = self.switcher.last_target
+        self.recorder: Any = None  # app.recording Recorder, when the dashboard records
+        self._listeners: list[Callable[[str], None]] = []
+        self.structure_version = 0  # bumps when sliders must be regenerated
+
+    # ---- listeners ------------------------------------------------------------------
+    def on_change(self, listener: Callable[[str], None]) -> None:
+        """``listener(what)`` after an action: "synergy", "coords", "reset" or "source"."""
+        self._listeners.append(listener)
+
+    def _changed(self, what: str) -> None:
+        for listener in list(self._listeners):
+            listener(what)
+
+    # ---- clocks -----------------------------------------------------------------------
+    def _now(self) -> float:
+        """The switcher's clock: the pipeline projects with sample times, so a switch
+        during a stream is stamped with the last sample's time; sliders use our clock."""
+        if self.source_spec.is_stream:
+            last = self.pipeline.last if self.pipeline is not None else None
+            return last.t if last is not None else _NO_BLEND_T
+        return self._clock()
+
+    # ---- views ----------------------------------------------------------------------
+    def synergy_view(self) -> SynergyView:
+        with self.lock:
+            sw = self.switcher
+            syn = sw.active
+            phase = sw.phase
+            phase_text = None
+            if self.selection == BY_PHASE and phase is not None and sw.phase_index is not None:
+                phase_text = (
+                    f"{self.plan.task} phase {sw.phase_index + 1}/{len(self.plan.phases)}: "
+                    f"{phase.name} ({phase.synergy}, {phase.pcs} PCs)"
+                )
+            fit = syn.pca
+            return SynergyView(
+                selection=self.selection,
+                active=syn.name,
+                kind=syn.kind,
+                unit=syn.unit.code,
+                n_joints=syn.unit.n_joints,
+                pcs=sw.pcs,
+                max_pcs=syn.max_pcs,
+                coord_ranges=syn.coord_ranges(sw.pcs) if sw.pcs else np.zeros(0),
+                contribution=np.asarray(fit.contribution_ratio, dtype=float),
+                cumulative=np.asarray(fit.cumulative_ratio, dtype=float),
+                status=sw.status_line(),
+                phase_text=phase_text,
+                phase_index=sw.phase_index if self.selection == BY_PHASE else None,
+                n_phases=len(self.plan.phases),
+            )
+
+    def source_view(self) -> SourceView:
+        with self.lock:
+            stats = self.source.stats() if self.source is not None else None
+            pipeline = self.pipeline
+            return SourceView(
+                spec=str(self.source_spec),
+                is_stream=self.source_spec.is_stream,
+                paused=self.paused,
+                stats=stats,
+                latency_ms=pipeline.latency.percentiles_ms() if pipeline else {},
+                pipeline_drops=pipeline.drops.snapshot() if pipeline else {},
+                error=self.source_error,
+            )
+
+    def synergy_choices(self) -> tuple[str, ...]:
+        """Grasp, the 12 standard FDMS units, task synergies, then by task phase."""
+        tasks = tuple(n for n in self.db.names if n.startswith("task:"))
+        fdms = tuple(f"fdms:{u.code}" for u in STANDARD_UNITS)
+        return ("grasp", *fdms, *tasks, BY_PHASE)
+
+    # ---- synergy actions --------------------------------------------------------------
+    def _current(self) -> np.ndarray:
+        # Switch from the last commanded target, not the measured joints: the fixed
+        # fingers then lock exactly where they were commanded, with no sag creeping in.
+        return self.switcher.last_target
+
+    def select_synergy(self, selection: str) -> None:
+        with self.lock:
+            now = self._now()
+            if selection == BY_PHASE:
+                self.switcher.start_plan(self.plan, self._current(), now)
+            else:
+                self.switcher.stop_plan()
+                self.switcher.activate(selection, None, self._current(), now)
+            self.selection = selection
+            self._after_switch()
+        self._changed("synergy")
+
+    def set_finger(self, finger: str, function: str) -> None:
+        """M or F for one finger: rebuild the FDMS of the new unit at once."""
+        with self.lock:
+            unit = self.switcher.unit.with_finger(finger, function)
+            self.switcher.stop_plan()
+            self.switcher.set_unit(unit, self._current(), self._now())
+            self.selection = self.switcher.active.name
+            self._after_switch()
+        self._changed("synergy")
+
+    def set_pcs(self, pcs: int) -> None:
+        with self.lock:
+            self.switcher.set_pcs(int(pcs), self._current(), self._now())
+            self._after_switch()
+        self._changed("synergy")
+
+    def advance_phase(self, step: int = 1) -> None:
+        with self.lock:
+            if self.selection != BY_PHASE or self.switcher.phase_index is None:
+                raise FdmsError("choose 'by task phase' first")
+            index = self.switcher.phase_index + step
+            index = max(0, min(index, len(self.plan.phases) - 1))
+            self.switcher.go_to_phase(index, self._current(), self._now())
+            self._after_switch()
+        self._changed("synergy")
+
+    def _after_switch(self) -> None:
+        self.slider_coords = self.switcher.coords
+        self.structure_version += 1
+
+    # ---- coordinates (slider mode) ------------------------------------------------------
+    def set_coord(self, index: int, value: float) -> None:
+        with self.lock:
+            if not 0 <= index < self.switcher.pcs:
+                return  # a slider of a synergy that was just replaced
+            coords = self.slider_coords.copy()
+            coords[index] = float(value)
+            self.slider_coords = coords
+            if not self.source_spec.is_stream:
+                self._command(self.switcher.from_coords(coords, self._now()))
+        self._changed("coords")
+
+    def reset_coords(self) -> None:
+        with self.lock:
+            self.slider_coords = np.zeros(self.switcher.pcs)
+            if not self.source_spec.is_stream:
+                self._command(self.switcher.from_coords(self.slider_coords, self._now()))
+        self._changed("reset")
+
+    # ---- sources ----------------------------------------------------------------------------
+    def set_source(self, text: str) -> None:
+        """Switch to ``sliders`` or open a stream; an unavailable kind raises FdmsError."""
+        spec = parse_source_spec(text)
+        new_source = open_source(spec) if spec.is_stream else None
+        with self.lock:
+            old = self.source
+            self.source = new_source
+            self.pipeline = (
+                # A replay brings the retargeting map it was recorded with.
+                Pipeline.for_source(
+                    new_source, self.switcher, retarget=getattr(new_source, "retarget", None)
+                )
+                if new_source is not None
+                else None
+            )
+            self.source_spec = spec
+            self.source_error = None
+            self.paused = False
+            self._discard_while_paused = False
+            self.traces.clear()
+            self.input_posture = None
+            # A new time base: the blend clock starts over (see _NO_BLEND_T).
+            self.switcher.activate(self.switcher.active, None, self._current(), _NO_BLEND_T)
+            self.slider_coords = self.switcher.coords
+        if old is not None:
+            old.close()
+        if self.recorder is not None:
+            self.recorder.record_event("source_change", text=str(spec), source=str(spec))
+        self._changed("source")
+
+    def set_paused(self, paused: bool) -> None:
+        """Pause or play the stream. A replay pauses its own timeline (and can still be
+        stepped); a live stream keeps arriving and is skipped while paused."""
+        with self.lock:
+            source = self.source
+            own_control = hasattr(source, "pause") and hasattr(source, "play")
+            if own_control:
+                source.pause() if paused else source.play()  # type: ignore[union-attr]
+            self.paused = bool(paused)
+            self._discard_while_paused = bool(paused) and not own_control
+        self._changed("source")
+
+    @property
+    def replay(self) -> Any:
+        """The current source if it is a replay with a timeline, else None."""
+        source = self.source
+        return source if hasattr(source, "seek") and hasattr(source, "duration") else None
+
+    # ---- the loop's work -------------------------------------------------------------------
+    def wait_for_sample(self, timeout: float) -> tuple[QueueSource, Sample] | None:
+        """Block up to ``timeout`` s for the next sample (the loop sleeps here, so a
+        sample is projected the moment it arrives, not at the next 100 Hz tick)."""
+        source = self.source
+        if source is None or self._discard_while_paused:
+            time.sleep(timeout)
+            return None
+        sample = source.read(timeout=timeout)
+        return None if sample is None else (source, sample)
+
+    def control_tick(self, first: tuple[QueueSource, Sample] | None = None) -> int:
+        """Project the queued samples (after ``first``, from :meth:`wait_for_sample`) or,
+        with the sliders, hold their posture; returns the number of targets made."""
+        with self.lock:
+            source, pipeline = self.source, self.pipeline
+            if source is None or pipeline is None:
+                now = self._now()
+                self._command(self.switcher.from_coords(self.slider_coords, now))
+                self._record_slider_step(now)
+                return 0
+            if self._discard_while_paused:
+                source.drain()  # the hand holds; samples that came while paused are skipped
+                return 0
+            batch: Any = source
+            if first is not None and first[0] is source:
+                batch = _FirstThenQueued(first[1], source)
+            if self.recorder is not None:
+                outputs = self.recorder.process(pipeline, batch)
+            else:
+                outputs = pipeline.run(batch)
+            for out in outputs:
+                self._take_output(out)
+            if source.error is not None and self.source_error is None:
+                self.source_error = str(source.error)
+            return len(outputs)
+
+    def _record_slider_step(self, t: float) -> None:
+        """While recording with the sliders: switches, hand target and coordinates on the
+        same topics a stream's steps use (a stream's come from ``Recorder.process``)."""
+        recorder = self.recorder
+        if recorder is None or not recorder.recording:
+            return
+        from app.recording.schemas import HAND_TARGET, SYNERGY_COORDS
+
+        recorder.pipeline_tap.record_switches(recorder, SimpleNamespace(switcher=self.switcher))
+        synergy, pcs = self.switcher.active.name, self.switcher.pcs
+        recorder.record(
+            HAND_TARGET,
+            {
+                "t": t,
+                "name": list(HAND.joints),
+                "position": [float(v) for v in self.target],
+                "synergy": synergy,
+                "pcs": pcs,
+            },
+        )
+        recorder.record(
+            SYNERGY_COORDS,
+            {
+                "t": t,
+                "synergy": synergy,
+                "pcs": pcs,
+                "coords": [float(v) for v in self.slider_coords],
+            },
+        )
+
+    def _take_output(self, out: PipelineOutput) -> None:
+        self.input_posture = out.q
+        self.slider_coords = out.coords
+        self.traces.append(out.t, out.q, out.target)
+        self._command(out.target)
+
+    def _command(self, target: np.ndarray) -> None:
+        self.target = np.asarray(target, dtype=float)
+        self.sim.set_hand_target(self.target)  # type: ignore[attr-defined]
+
+    def close(self) -> None:
+        with self.lock:
+            source, self.source = self.source, None
+            self.pipeline = None
+        if source is not None:
+            source.close()
+
+
+class _FirstThenQueued:
+    """A sample already read from ``source``, then whatever it has queued: what
+    ``Pipeline.run`` / ``Recorder.process`` drain, so both see every sample once."""
+
+    def __init__(self, first: Sample, source: QueueSource) -> None:
+        self._first: Sample | None = first
+        self._source = source
+
+    def drain(self, max_items: int | None = None) -> list[Sample]:
+        head = [self._first] if self._first is not None else []
+        self._first = None
+        rest = self._source.drain(None if max_items is None else max(max_items - len(head), 0))
+        return head + rest
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._source, name)

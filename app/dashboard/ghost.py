@@ -1,0 +1,81 @@
+"""The translucent ghost hand: where the *unprojected* glove posture would put the fingers.
+
+Drawn over the simulated (synergy-projected) hand so the approximation error is
+visible. Its poses come from forward kinematics of the same model (no physics): the
+arm at its simulated angles, the ten hand joints at the input posture, and the
+coupled joints (DIP from PIP, thumb IP from MCP) following the model's own joint
+equalities, so the ghost bends exactly as the real hand would.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import viser
+
+from app.dashboard.meshes import subtree_body_ids
+from app.dashboard.scene import BodySceneSync, KinematicPoser
+from synergies.hand import HAND
+
+
+def joint_couplings(model: mujoco.MjModel) -> list[tuple[int, int, np.ndarray]]:
+    """``(qpos address of joint1, of joint2, polycoef (5,))`` of each joint equality.
+
+    MuJoCo's joint equality holds ``y - y0 = a0 + a1 (x - x0) + a2 (x - x0)^2 + ...``
+    with y joint1, x joint2 and ``y0``, ``x0`` their reference positions (qpos0).
+    """
+    couplings = []
+    for eq in range(model.neq):
+        if int(model.eq_type[eq]) != mujoco.mjtEq.mjEQ_JOINT or int(model.eq_obj2id[eq]) < 0:
+            continue
+        j1, j2 = int(model.eq_obj1id[eq]), int(model.eq_obj2id[eq])
+        couplings.append(
+            (
+                int(model.jnt_qposadr[j1]),
+                int(model.jnt_qposadr[j2]),
+                np.array(model.eq_data[eq][:5]),
+            )
+        )
+    return couplings
+
+
+def apply_couplings(
+    qpos: np.ndarray, qpos0: np.ndarray, couplings: list[tuple[int, int, np.ndarray]]
+) -> None:
+    for y_adr, x_adr, coef in couplings:
+        dx = qpos[x_adr] - qpos0[x_adr]
+        qpos[y_adr] = qpos0[y_adr] + float(np.polyval(coef[::-1], dx))
+
+
+class GhostHand:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        model: mujoco.MjModel,
+        arm_joints: tuple[str, ...],
+        hand_root_body: str = "palm",
+    ) -> None:
+        self._model = model
+        self._poser = KinematicPoser(model)
+        self._qpos = model.qpos0.copy()
+        self._hand_qadr = np.array([model.joint(n).qposadr[0] for n in HAND.joints])
+        self._arm_qadr = np.array([model.joint(n).qposadr[0] for n in arm_joints])
+        self._couplings = joint_couplings(model)
+        root = model.body(hand_root_body).id
+        self.sync = BodySceneSync(
+            server, model, root="/ghost", body_ids=subtree_body_ids(model, root), ghost=True
+        )
+        self.visible = True
+
+    def set_visible(self, visible: bool) -> None:
+        self.visible = bool(visible)
+        self.sync.set_visible(self.visible)
+
+    def update(self, arm_q: np.ndarray, hand_posture: np.ndarray) -> int:
+        if not self.visible:
+            return 0
+        self._qpos[self._arm_qadr] = arm_q
+        self._qpos[self._hand_qadr] = hand_posture
+        apply_couplings(self._qpos, self._model.qpos0, self._couplings)
+        xpos, xquat = self._poser.poses(self._qpos)
+        return self.sync.update(xpos, xquat)

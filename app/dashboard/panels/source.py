@@ -1,0 +1,135 @@
+"""Source panel: sliders, the synthetic glove, a recording or a live glove; play/pause;
+live rate, dropped-sample counters, latency and the stream-lost flag.
+
+Opening a source goes through ``app.streams.registry.open_source``; a kind that is not
+available (not landed, no device) is refused there with a one-line message, which this
+panel shows as a notification.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import viser
+
+from app.dashboard.core import SourceView
+from app.dashboard.session import ClientSession
+from app.streams.spec import SCENARIOS
+
+# Live inputs offered with their usual defaults; "Custom" takes any spec.
+LIVE_EXAMPLES: tuple[str, ...] = (
+    "udp:9000",
+    "lsl:CyberGlove",
+    "serial:/dev/ttyUSB0",
+    "cyberglove-wifi:49500",
+)
+
+
+def source_choices(recordings_dir: Path, current: str) -> list[str]:
+    choices = ["sliders", *(f"synthetic:{s}" for s in SCENARIOS)]
+    if recordings_dir.is_dir():
+        choices += [f"recording:{p}" for p in sorted(recordings_dir.glob("*.mcap"))]
+    choices += list(LIVE_EXAMPLES)
+    if current not in choices:
+        choices.append(current)
+    return choices
+
+
+def stats_text(view: SourceView) -> str:
+    """The live line under the source picker."""
+    if not view.is_stream:
+        return "Source: **sliders** (the PC sliders drive the hand)."
+    if view.error:
+        return f"**Source stopped:** {view.error}"
+    stats = view.stats
+    if stats is None:
+        return "Opening…"
+    drops = {**stats.dropped}
+    for reason, n in view.pipeline_drops.items():
+        drops[reason] = drops.get(reason, 0) + n
+    dropped = sum(drops.values())
+    reasons = ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v) or "none"
+    state = (
+        "⏸ paused" if view.paused else ("**⚠ STREAM LOST, holding**" if stats.lost else "● live")
+    )
+    latency = view.latency_ms.get("p50")
+    latency_text = (
+        f"latency p50 {latency:.2f} ms · p99 {view.latency_ms.get('p99') or 0:.2f} ms"
+        if latency is not None
+        else "latency -"
+    )
+    return (
+        f"{state} · {stats.rate_hz:.0f} Hz  \n"
+        f"received {stats.received} · dropped {dropped} ({reasons})  \n"
+        f"{latency_text}"
+    )
+
+
+class SourcePanel:
+    def __init__(self, session: ClientSession) -> None:
+        self.session = session
+        core = session.core
+        gui = session.gui
+        self._recordings_dir = Path(session.services.get("recordings_dir", "recordings"))
+        with gui.add_folder("Source"):
+            self.gui_source = gui.add_dropdown(
+                "Source", source_choices(self._recordings_dir, str(core.source_spec))
+            )
+            self.gui_custom = gui.add_text(
+                "Custom", initial_value="", hint="any source spec, e.g. udp:127.0.0.1:9001"
+            )
+            self.gui_open = gui.add_button("Open custom source", icon=viser.Icon.PLUG)
+            self.gui_play = gui.add_button_group("Stream", ("▶ Play", "⏸ Pause"))
+            self.gui_stats = gui.add_markdown("")
+            self.gui_ghost = gui.add_checkbox(
+                "Ghost hand", initial_value=True, hint="translucent hand at the unprojected input"
+            )
+
+        @self.gui_source.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event) and self.gui_source.value != str(core.source_spec):
+                spec = self.gui_source.value
+                session.run_action(lambda: core.set_source(spec))
+
+        @self.gui_open.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event) and self.gui_custom.value.strip():
+                spec = self.gui_custom.value.strip()
+                session.run_action(lambda: core.set_source(spec))
+
+        @self.gui_play.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event):
+                paused = self.gui_play.value.startswith("⏸")
+                session.run_action(lambda: core.set_paused(paused))
+
+        @self.gui_ghost.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event):
+                session.run_action(lambda: session.services["set_ghost"](self.gui_ghost.value))
+
+        self.refresh()
+
+    def refresh(self) -> None:
+        core = self.session.core
+        current = str(core.source_spec)
+        options = source_choices(self._recordings_dir, current)
+        if tuple(options) != tuple(self.gui_source.options):
+            self.gui_source.options = options
+        self.gui_source.value = current
+        ghost_visible = self.session.services.get("ghost_visible")
+        if callable(ghost_visible):
+            self.gui_ghost.value = bool(ghost_visible())
+        self.refresh_live()
+
+    def refresh_live(self) -> None:
+        self.gui_stats.content = stats_text(self.session.core.source_view())
+
+    def set_enabled(self, enabled: bool) -> None:
+        streaming = self.session.core.source_spec.is_stream
+        self.gui_source.disabled = not enabled
+        self.gui_custom.disabled = not enabled
+        self.gui_open.disabled = not enabled
+        # viser button groups cannot be disabled: a viewer does not get them at all.
+        self.gui_play.visible = enabled and streaming
+        self.gui_ghost.disabled = not enabled

@@ -1,0 +1,133 @@
+"""Synergy panel: which synergy drives the hand, the M/F role of each finger, the PC count.
+
+Every change goes to the core, which asks the switcher to rebuild the FDMS of the new
+unit from the grasp posture set and switch to it bumplessly; this module only maps
+widgets to those actions and draws the core's state.
+"""
+
+from __future__ import annotations
+
+import viser
+
+from app.dashboard.core import BY_PHASE
+from app.dashboard.session import ClientSession
+from synergies.hand import HAND
+
+FINGER_LABELS: dict[str, str] = {
+    "thumb": "Thumb",
+    "index": "Index",
+    "middle": "Middle",
+    "ring": "Ring",
+    "pinky": "Pinky",
+}
+ROLE_OPTIONS = ("M", "F")
+
+
+def synergy_label(name: str) -> str:
+    """Dropdown text of a synergy selection."""
+    if name == "grasp":
+        return "Grasp synergy (MMMMM)"
+    if name == BY_PHASE:
+        return "By task phase (switching)"
+    if name.startswith("fdms:"):
+        return f"FDMS {name[5:]}"
+    if name.startswith("task:"):
+        return f"Task synergy: {name[5:]}"
+    return name
+
+
+class SynergyPanel:
+    def __init__(self, session: ClientSession) -> None:
+        self.session = session
+        core = session.core
+        gui = session.gui
+        self._in_plan = False
+        self._max_pcs = 0
+        self._choices = list(core.synergy_choices())
+        self._by_label = {synergy_label(n): n for n in self._choices}
+        with gui.add_folder("Synergy"):
+            self.gui_status = gui.add_markdown("")
+            self.gui_synergy = gui.add_dropdown(
+                "Synergy",
+                [synergy_label(n) for n in self._choices],
+                hint="Grasp synergy, one of the FDMS units, a task synergy, or switch by task phase",
+            )
+            self.gui_fingers = {
+                finger: gui.add_dropdown(
+                    FINGER_LABELS[finger],
+                    ROLE_OPTIONS,
+                    hint=f"{FINGER_LABELS[finger]}: M manipulates (in the synergy), F holds its posture",
+                )
+                for finger in HAND.fingers
+            }
+            self.gui_pcs = gui.add_slider("PCs", min=1, max=2, step=1, initial_value=1)
+            self.gui_phase = gui.add_markdown("", visible=False)
+            self.gui_phase_buttons = gui.add_button_group(
+                "Phase", ("◀ Previous", "Next ▶"), visible=False
+            )
+
+        @self.gui_synergy.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event):
+                name = self._by_label.get(self.gui_synergy.value)
+                if name is not None and name != core.selection:
+                    session.run_action(lambda: core.select_synergy(name))
+
+        for finger, handle in self.gui_fingers.items():
+            self._bind_finger(finger, handle)
+
+        @self.gui_pcs.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event) and int(self.gui_pcs.value) != core.switcher.pcs:
+                session.run_action(lambda: core.set_pcs(int(self.gui_pcs.value)))
+
+        @self.gui_phase_buttons.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event):
+                step = -1 if self.gui_phase_buttons.value.startswith("◀") else 1
+                session.run_action(lambda: core.advance_phase(step))
+
+        self.refresh()
+
+    def _bind_finger(self, finger: str, handle: viser.GuiDropdownHandle) -> None:
+        session, core = self.session, self.session.core
+
+        @handle.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if session.accepts(event):
+                role = handle.value
+                session.run_action(lambda: core.set_finger(finger, role))
+
+    def refresh(self) -> None:
+        view = self.session.core.synergy_view()
+        self.gui_status.content = f"**{view.status}**"
+        if view.selection not in self._by_label.values():
+            # A unit outside the paper's twelve, built by the finger toggles.
+            self._choices.insert(-1, view.selection)
+            self._by_label = {synergy_label(n): n for n in self._choices}
+            self.gui_synergy.options = [synergy_label(n) for n in self._choices]
+        self.gui_synergy.value = synergy_label(view.selection)
+        for finger, letter in zip(HAND.fingers, view.unit, strict=True):
+            self.gui_fingers[finger].value = letter
+        # A slider needs min < max; with one PC (or none, FFFFF) it is shown disabled.
+        self.gui_pcs.max = max(view.max_pcs, 2)
+        self.gui_pcs.value = max(view.pcs, 1)
+        in_plan = view.phase_text is not None
+        self._in_plan = in_plan
+        self.gui_phase.visible = in_plan
+        self.gui_phase_buttons.visible = in_plan and self.session.controlling
+        if in_plan:
+            self.gui_phase.content = view.phase_text or ""
+        self._max_pcs = view.max_pcs
+
+    def refresh_live(self) -> None:
+        pass
+
+    def set_enabled(self, enabled: bool) -> None:
+        self.gui_synergy.disabled = not enabled
+        for handle in self.gui_fingers.values():
+            handle.disabled = not enabled
+        # One PC only (or none, FFFFF): nothing to choose.
+        self.gui_pcs.disabled = not enabled or self._max_pcs <= 1
+        # viser button groups cannot be disabled: a viewer does not get them at all.
+        self.gui_phase_buttons.visible = enabled and self._in_plan

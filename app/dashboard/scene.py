@@ -1,0 +1,280 @@
+"""The 3D scene in the browser, kept in step with the simulation.
+
+Nodes are created once; each frame only poses are sent, inside ``server.atomic()`` so a
+browser never draws half a frame. One node per body (all its visual geoms merged) is the
+design: on this machine one batched node updated ~1,600 frames/s against ~180 for one
+node per geom. ``PerGeomSceneSync`` exists only so ``bench/dashboard.py`` can measure
+that difference on the same model in the same run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import mujoco
+import numpy as np
+import viser
+from viser import _messages
+
+from app.dashboard.meshes import (
+    DEFAULT_VISUAL_GROUPS,
+    body_meshes,
+    geom_mesh_in_geom_frame,
+    quat_multiply,
+    quat_multiply_many,
+    quat_to_matrices,
+    quat_to_matrix,
+    visual_geoms_by_body,
+)
+
+# A pose change smaller than this is not sent (10 micrometres; 1e-5 in a unit
+# quaternion is ~20 microradians): invisible in the browser, and it keeps the physics'
+# sub-micron jitter of a held arm from costing a message per body per frame.
+POSITION_EPSILON_M = 1e-5
+QUATERNION_EPSILON = 1e-5
+
+GHOST_RGB = (80, 170, 255)
+GHOST_OPACITY = 0.3
+
+
+class PoseWriter:
+    """Sets node poses after our own change detection, as cheaply as viser allows.
+
+    ``handle.position = ...`` costs ~50 us in viser 1.1 (vector cast, ``np.allclose``
+    against the old value, message): with ~30 moving bodies at 60 Hz that alone is ~9 %
+    of a core. We already know which poses changed, so when viser exposes the pieces
+    of that setter (checked once, here) we do its two effective steps ourselves: store
+    the value in the handle's state and queue the same message through the same
+    scene-API method (~14 us). Any other viser falls back to the public setters.
+    """
+
+    def __init__(self, handles: list[viser.SceneNodeHandle]) -> None:
+        self._handles = handles
+        self._direct = all(_has_direct_pose_path(h) for h in handles)
+
+    def position(self, i: int, value: np.ndarray) -> None:
+        handle = self._handles[i]
+        if not self._direct:
+            handle.position = value
+            return
+        vector = (float(value[0]), float(value[1]), float(value[2]))
+        impl = handle._impl  # noqa: SLF001 - see class docstring
+        impl.position[:] = vector
+        impl.api._queue_scene_message(_messages.SetPositionMessage(impl.name, vector))
+
+    def wxyz(self, i: int, value: np.ndarray) -> None:
+        handle = self._handles[i]
+        if not self._direct:
+            handle.wxyz = value
+            return
+        vector = (float(value[0]), float(value[1]), float(value[2]), float(value[3]))
+        impl = handle._impl  # noqa: SLF001 - see class docstring
+        impl.wxyz[:] = vector
+        impl.api._queue_scene_message(_messages.SetOrientationMessage(impl.name, vector))
+
+
+def _has_direct_pose_path(handle: object) -> bool:
+    impl = getattr(handle, "_impl", None)
+    return (
+        impl is not None
+        and isinstance(getattr(impl, "position", None), np.ndarray)
+        and isinstance(getattr(impl, "wxyz", None), np.ndarray)
+        and isinstance(getattr(impl, "name", None), str)
+        and callable(getattr(getattr(impl, "api", None), "_queue_scene_message", None))
+        and hasattr(_messages, "SetPositionMessage")
+        and hasattr(_messages, "SetOrientationMessage")
+    )
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "_-" else "_" for c in name)
+
+
+class BodySceneSync:
+    """One scene node per body with visual geoms; ``update`` sends the poses that changed.
+
+    Nodes form the model's kinematic tree (a body's node is the child of its nearest
+    drawn ancestor's node) and carry poses *relative* to that parent. A hinge joint
+    then changes one orientation and nothing below it, and the welded parts (flange,
+    mount) or an arm held still never travel again: the browser gets a handful of
+    messages per frame instead of two per geom.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        model: mujoco.MjModel,
+        *,
+        root: str = "/sim",
+        groups: Iterable[int] = DEFAULT_VISUAL_GROUPS,
+        body_ids: Iterable[int] | None = None,
+        ghost: bool = False,
+    ) -> None:
+        self._server = server
+        self.meshes = body_meshes(model, groups, body_ids)
+        self.body_ids = np.array([m.body_id for m in self.meshes], dtype=int)
+        drawn = {int(b): i for i, b in enumerate(self.body_ids)}
+        # Index (into self.body_ids) of each node's parent node, -1 for the root.
+        self.parent_index = np.full(len(self.meshes), -1, dtype=int)
+        paths: list[str] = []
+        self._root = server.scene.add_frame(root, show_axes=False)
+        self.handles: list[viser.SceneNodeHandle] = []
+        for i, body in enumerate(self.meshes):
+            ancestor = int(model.body_parentid[body.body_id]) if body.body_id else -1
+            while ancestor > 0 and ancestor not in drawn:
+                ancestor = int(model.body_parentid[ancestor])
+            if ancestor in drawn and ancestor != body.body_id:
+                self.parent_index[i] = drawn[ancestor]
+            parent_path = root if self.parent_index[i] < 0 else paths[self.parent_index[i]]
+            name = f"{parent_path}/{_safe(body.name)}"
+            paths.append(name)
+            if ghost or body.opacity < 1.0:
+                colour = GHOST_RGB if ghost else _mean_rgb(body.mesh)
+                handle: viser.SceneNodeHandle = server.scene.add_mesh_simple(
+                    name,
+                    vertices=np.asarray(body.mesh.vertices),
+                    faces=np.asarray(body.mesh.faces),
+                    color=colour,
+                    opacity=GHOST_OPACITY if ghost else body.opacity,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
+            else:
+                handle = server.scene.add_mesh_trimesh(name, body.mesh)
+            self.handles.append(handle)
+        self.paths = tuple(paths)
+        self._writer = PoseWriter(self.handles)
+        n = len(self.handles)
+        self._sent_pos = np.full((n, 3), np.nan)
+        self._sent_quat = np.full((n, 4), np.nan)
+        self.messages_sent = 0
+
+    @property
+    def node_count(self) -> int:
+        return len(self.handles)
+
+    def relative_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each node's pose in its parent node's frame, from world poses (nbody, 3/4)."""
+        pos = np.array(np.asarray(xpos)[self.body_ids], dtype=float)
+        quat = np.array(np.asarray(xquat)[self.body_ids], dtype=float)
+        has_parent = np.flatnonzero(self.parent_index >= 0)
+        if has_parent.size:
+            parent = self.parent_index[has_parent]
+            parent_pos, parent_quat = pos[parent], quat[parent]
+            rot_t = np.transpose(quat_to_matrices(parent_quat), (0, 2, 1))
+            local_pos = np.einsum("nij,nj->ni", rot_t, pos[has_parent] - parent_pos)
+            conj = parent_quat * np.array([1.0, -1.0, -1.0, -1.0])
+            local_quat = quat_multiply_many(conj, quat[has_parent])
+            pos[has_parent] = local_pos
+            quat[has_parent] = local_quat
+        # q and -q are one rotation; keep w >= 0 so a sign flip is not a "change".
+        quat[quat[:, 0] < 0] *= -1.0
+        return pos, quat
+
+    def update(self, xpos: np.ndarray, xquat: np.ndarray) -> int:
+        """Send the changed relative poses; returns the number of messages queued."""
+        pos, quat = self.relative_poses(xpos, xquat)
+        moved_pos = np.flatnonzero(
+            ~(np.abs(pos - self._sent_pos).max(axis=1) <= POSITION_EPSILON_M)
+        )
+        moved_quat = np.flatnonzero(
+            ~(np.abs(quat - self._sent_quat).max(axis=1) <= QUATERNION_EPSILON)
+        )
+        if moved_pos.size == 0 and moved_quat.size == 0:
+            return 0
+        with self._server.atomic():
+            for i in moved_pos.tolist():
+                self._writer.position(i, pos[i])
+            for i in moved_quat.tolist():
+                self._writer.wxyz(i, quat[i])
+        self._sent_pos[moved_pos] = pos[moved_pos]
+        self._sent_quat[moved_quat] = quat[moved_quat]
+        sent = int(moved_pos.size + moved_quat.size)
+        self.messages_sent += sent
+        return sent
+
+    def invalidate(self) -> None:
+        """Forget what was sent: the next ``update`` sends every pose again."""
+        self._sent_pos[:] = np.nan
+        self._sent_quat[:] = np.nan
+
+    def set_visible(self, visible: bool) -> None:
+        self._root.visible = visible
+
+    def remove(self) -> None:
+        self._root.remove()  # removes the whole tree of nodes below it
+        self.handles.clear()
+
+
+class PerGeomSceneSync:
+    """One scene node per visual geom: the slow baseline measured by the benchmark."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        model: mujoco.MjModel,
+        *,
+        root: str = "/sim_per_geom",
+        groups: Iterable[int] = DEFAULT_VISUAL_GROUPS,
+    ) -> None:
+        self._server = server
+        self.handles: list[viser.SceneNodeHandle] = []
+        geom_ids: list[int] = []
+        for geom_list in visual_geoms_by_body(model, groups).values():
+            for geom_id in geom_list:
+                mesh = geom_mesh_in_geom_frame(model, geom_id)
+                if mesh is None:
+                    continue
+                self.handles.append(server.scene.add_mesh_trimesh(f"{root}/g{geom_id:04d}", mesh))
+                geom_ids.append(geom_id)
+        self.geom_ids = np.array(geom_ids, dtype=int)
+        self.body_of_geom = np.asarray(model.geom_bodyid)[self.geom_ids]
+        self.local_pos = np.asarray(model.geom_pos)[self.geom_ids]
+        self.local_quat = np.asarray(model.geom_quat)[self.geom_ids]
+
+    @property
+    def node_count(self) -> int:
+        return len(self.handles)
+
+    def update(self, xpos: np.ndarray, xquat: np.ndarray) -> int:
+        """Send every geom's world pose (body pose composed with the geom's local pose)."""
+        with self._server.atomic():
+            for i, handle in enumerate(self.handles):
+                body = self.body_of_geom[i]
+                body_quat = xquat[body]
+                handle.position = xpos[body] + quat_to_matrix(body_quat) @ self.local_pos[i]
+                handle.wxyz = quat_multiply(body_quat, self.local_quat[i])
+        return len(self.handles)
+
+    def remove(self) -> None:
+        for handle in self.handles:
+            handle.remove()
+        self.handles.clear()
+
+
+class KinematicPoser:
+    """Body poses of the model for given joint positions, by forward kinematics only.
+
+    The ghost hand shows where the *unprojected* glove target would put the fingers;
+    that needs body poses for a posture the physics never reaches, so we run
+    ``mj_kinematics`` on a private ``MjData`` (no dynamics, no contact).
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self._model = model
+        self._data = mujoco.MjData(model)
+
+    def poses(
+        self, qpos: np.ndarray, mocap_pos: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        self._data.qpos[:] = qpos
+        if mocap_pos is not None and self._model.nmocap:
+            self._data.mocap_pos[:] = mocap_pos
+        mujoco.mj_kinematics(self._model, self._data)
+        return self._data.xpos, self._data.xquat
+
+
+def _mean_rgb(mesh: object) -> tuple[int, int, int]:
+    colours = np.asarray(mesh.visual.vertex_colors)[:, :3]  # type: ignore[attr-defined]
+    mean = colours.mean(axis=0) if len(colours) else np.array([128, 128, 128])
+    return (int(mean[0]), int(mean[1]), int(mean[2]))

@@ -1,0 +1,102 @@
+"""Starting the viser server safely: loopback by default, no silent port hopping, no tunnel.
+
+viser binds 0.0.0.0 by default and, when the port is taken, silently tries port+1,
+port+2, ...; a teleop dashboard that can move a robot hand must do neither. We check
+the port ourselves before viser sees it, and check again what viser bound.
+"""
+
+from __future__ import annotations
+
+import errno
+import ipaddress
+import socket
+import sys
+
+import viser
+
+from synergies.errors import FdmsError
+
+
+class PortInUseError(FdmsError):
+    """The requested dashboard port is already taken."""
+
+
+class ServerBindError(FdmsError):
+    """The dashboard could not bind where it was asked to."""
+
+
+def is_loopback_host(host: str) -> bool:
+    """True when ``host`` only accepts connections from this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    try:
+        infos = socket.getaddrinfo(host, None)
+    except socket.gaierror:
+        return False
+    return bool(infos) and all(ipaddress.ip_address(info[4][0]).is_loopback for info in infos)
+
+
+def exposure_warning(host: str, port: int) -> str | None:
+    """The warning to print for a host reachable from other machines, or None."""
+    if is_loopback_host(host):
+        return None
+    return (
+        f"warning: the dashboard listens on {host}:{port}; anyone who can reach this "
+        "port can take control and move the hand and arm. Use --host 127.0.0.1 to keep it local."
+    )
+
+
+def ensure_port_free(host: str, port: int) -> None:
+    """Raise ``PortInUseError`` if a server already listens on ``host:port``.
+
+    We bind with SO_REUSEADDR like asyncio's server does, so a port in TIME_WAIT after
+    a previous run counts as free (viser would bind it) while a listening one does not.
+    Port 0 (ask the OS for a free port) is always fine.
+    """
+    if port == 0:
+        return
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as err:
+        raise ServerBindError(f"cannot resolve host {host!r}: {err.strerror}") from None
+    for family, kind, proto, _, address in infos:
+        with socket.socket(family, kind, proto) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind(address)
+            except OSError as err:
+                if err.errno == errno.EADDRINUSE:
+                    raise PortInUseError(
+                        f"port {port} on {host} is already in use; stop the other server "
+                        f"or pick another port with --port"
+                    ) from None
+                raise ServerBindError(f"cannot bind {host}:{port}: {err.strerror}") from None
+
+
+def start_viser(host: str, port: int, *, verbose: bool = False) -> viser.ViserServer:
+    """A viser server bound exactly to ``host:port``, share button hidden.
+
+    Raises ``PortInUseError`` when the port is taken (before or while starting).
+    """
+    ensure_port_free(host, port)
+    server = viser.ViserServer(host=host, port=port, verbose=verbose)
+    bound = server.get_port()
+    if port != 0 and bound != port:
+        # Someone took the port between our check and viser's bind: viser moved on.
+        server.stop()
+        raise PortInUseError(
+            f"port {port} on {host} is already in use (viser fell back to {bound})"
+        )
+    # The share button opens a public tunnel to this machine; never offer it.
+    server.gui.configure_theme(show_share_button=False, control_width="medium")
+    return server
+
+
+def print_exposure_warning(host: str, port: int) -> None:
+    warning = exposure_warning(host, port)
+    if warning:
+        print(warning, file=sys.stderr)

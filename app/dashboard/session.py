@@ -1,0 +1,105 @@
+"""One browser tab: its own panels, enabled only while it holds control.
+
+Every tab gets its own GUI widgets (``client.gui``) so that the controlling tab's
+inputs are live while the other tabs' are disabled. All tabs mirror the one shared
+:class:`~app.dashboard.core.TeleopCore`: after any action the dashboard refreshes
+every session. A callback runs only for a real user input from the controlling tab;
+values we set ourselves (mirroring) arrive with ``client_id`` None and are ignored.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import viser
+
+from app.dashboard.control import ControlLock, ControlState
+from app.dashboard.core import TeleopCore
+from synergies.errors import FdmsError
+
+
+class Panel(Protocol):
+    def refresh(self) -> None:
+        """Redraw from the core's state (structure and values)."""
+
+    def refresh_live(self) -> None:
+        """Update fast-changing values (called at the panel rate)."""
+
+    def set_enabled(self, enabled: bool) -> None:
+        """Enable the panel's inputs for the controller, disable them for viewers."""
+
+
+class ClientSession:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        core: TeleopCore,
+        lock: ControlLock,
+        panel_factories: list[Callable[[ClientSession], Panel]],
+        services: dict[str, Any] | None = None,
+    ) -> None:
+        self.client = client
+        self.core = core
+        self.lock = lock
+        self.services = services or {}
+        self._refresh_lock = threading.RLock()
+        self.controlling = lock.is_controller(client.client_id)
+        with self._refresh_lock:
+            self.panels: list[Panel] = [factory(self) for factory in panel_factories]
+        self.apply_control(lock.state)
+
+    @property
+    def client_id(self) -> int:
+        return self.client.client_id
+
+    @property
+    def gui(self) -> viser.GuiApi:
+        return self.client.gui
+
+    # ---- guarding inputs ---------------------------------------------------------------
+    def accepts(self, event: viser.GuiEvent) -> bool:
+        """True for a user input from the controlling tab; mirrors and viewers are ignored."""
+        if event.client_id is None:
+            return False
+        if not self.lock.is_controller(event.client_id):
+            # A viewer's widget is disabled, but a click can race a control change:
+            # put the viewer's widgets back to the shared state.
+            self.refresh()
+            return False
+        return True
+
+    def run_action(self, action: Callable[[], object]) -> None:
+        """Run a core action; a bad input becomes a notification in this tab."""
+        try:
+            action()
+        except FdmsError as err:
+            self.notify("Not possible", str(err), error=True)
+            self.refresh()
+
+    def notify(self, title: str, body: str, *, error: bool = False) -> None:
+        self.client.add_notification(
+            title=title, body=body, color="red" if error else None, auto_close_seconds=6.0
+        )
+
+    # ---- refreshing ------------------------------------------------------------------------
+    def refresh(self) -> None:
+        with self._refresh_lock:
+            for panel in self.panels:
+                panel.refresh()
+            self._apply_enabled()
+
+    def refresh_live(self) -> None:
+        with self._refresh_lock:
+            for panel in self.panels:
+                panel.refresh_live()
+
+    def apply_control(self, state: ControlState) -> None:
+        with self._refresh_lock:
+            self.controlling = state.is_controller(self.client_id)
+            self._apply_enabled()
+
+    def _apply_enabled(self) -> None:
+        for panel in self.panels:
+            panel.set_enabled(self.controlling)

@@ -1,0 +1,252 @@
+"""Benchmark of the browser dashboard; prints ONE JSON line.
+
+    python bench/dashboard.py [--seconds 10] [--frames 600]
+
+Measured in one run on this machine:
+
+* ``live_loop_cpu_percent``: CPU of the dashboard's live-loop thread (``time.thread_time``
+  inside the loop) while the synthetic CyberGlove streams at 100 Hz, the scene is sent at
+  60 Hz and one real headless Chromium tab is connected, as % of one core (goal <= 10).
+  ``process_cpu_percent`` is the whole Python process over the same window (physics
+  thread, viser's event loop and websocket, the glove's reader thread) for context.
+* ``scene_sync``: frames/s of pushing the poses of a moving hand + arm to one connected
+  client, our sync (one node per body, poses relative to the parent body, only changed
+  poses) against one node per visual geom with world poses (the naive way), same model,
+  same motion, same server (goal >= 5x). ``per_body_public_setters_fps`` is our sync
+  through viser's public pose setters, to show what batching alone buys.
+* ``toggle_ms``: an M/F toggle to the rebuilt, active FDMS (``TeleopCore.set_finger``):
+  ``cold`` fits a unit not cached yet (a unit outside the paper's twelve), ``cached``
+  one fitted before; medians over repeats.
+
+A benchmark, not a test: nothing here fails on a slow machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from app.dashboard.app import Dashboard  # noqa: E402
+from app.dashboard.config import DashboardConfig  # noqa: E402
+from app.dashboard.core import TeleopCore  # noqa: E402
+from app.dashboard.scene import BodySceneSync, PerGeomSceneSync, PoseWriter  # noqa: E402
+from app.dashboard.server import start_viser  # noqa: E402
+from app.sim.model import load_model  # noqa: E402
+from app.sim.simulation import Simulation  # noqa: E402
+from synergies.database import SynergyDatabase  # noqa: E402
+from synergies.hand import HAND  # noqa: E402
+from synergies.tasks import TaskPlan  # noqa: E402
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--no-default-browser-check",
+]
+
+
+class BrowserTab:
+    """One real Chromium tab on ``url`` in its own thread (playwright is not thread-safe)."""
+
+    def __init__(self, url: str, ready_text: str) -> None:
+        self._url, self._ready_text = url, ready_text
+        self.ready = threading.Event()
+        self._close = threading.Event()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="bench-chromium")
+        self._thread.start()
+        while not self.ready.wait(0.5):
+            if not self._thread.is_alive():
+                raise RuntimeError(f"browser failed: {self.error}")
+
+    def _run(self) -> None:
+        from playwright.sync_api import sync_playwright
+
+        try:
+            with (
+                tempfile.TemporaryDirectory(prefix="fdms-bench-") as profile,
+                sync_playwright() as pw,
+            ):
+                context = pw.chromium.launch_persistent_context(
+                    profile,
+                    executable_path=shutil.which("chromium"),
+                    headless=True,
+                    args=CHROMIUM_ARGS,
+                    viewport={"width": 800, "height": 600},
+                )
+                page = context.new_page()
+                page.goto(self._url)
+                page.get_by_text(self._ready_text).first.wait_for(timeout=120_000)
+                self.ready.set()
+                while not self._close.is_set():
+                    page.wait_for_timeout(200)
+                context.close()
+        except BaseException as err:  # reported by the constructor / close
+            self.error = err
+            self.ready.set()
+
+    def close(self) -> None:
+        self._close.set()
+        self._thread.join()
+
+
+def live_loop_cpu(seconds: float) -> dict[str, Any]:
+    app = Dashboard(DashboardConfig(port=0, scene="switch", source="synthetic:grasps"))
+    port = app.start()
+    tab = BrowserTab(f"http://127.0.0.1:{port}", "You control the hand")
+    try:
+        time.sleep(2.0)  # let the tab finish building before the window opens
+        wall0, proc0, loop0 = time.perf_counter(), time.process_time(), app.loop_cpu_s
+        frames0 = app.frames_sent
+        time.sleep(seconds)
+        wall = time.perf_counter() - wall0
+        assert app.core is not None
+        stats = app.core.source_view()
+        return {
+            "live_loop_cpu_percent": round(100 * (app.loop_cpu_s - loop0) / wall, 2),
+            "process_cpu_percent": round(100 * (time.process_time() - proc0) / wall, 2),
+            "scene_hz": round((app.frames_sent - frames0) / wall, 1),
+            "glove_hz": round(stats.stats.rate_hz, 1) if stats.stats else None,
+            "clients": len(app.sessions),
+            "sample_to_target_latency_ms": stats.latency_ms,
+            "window_s": round(wall, 2),
+        }
+    finally:
+        tab.close()
+        app.stop()
+
+
+def motion(model: mujoco.MjModel, frames: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Body poses of a hand closing and opening while the arm sways, by FK."""
+    data = mujoco.MjData(model)
+    hand = np.array([model.joint(n).qposadr[0] for n in HAND.joints])
+    arm = np.array([model.joint(n).qposadr[0] for n in ("shoulder_pan", "elbow", "wrist_2")])
+    key = model.key("start").id
+    poses = []
+    for i in range(frames):
+        phase = 2 * np.pi * i / 120
+        data.qpos[:] = model.key_qpos[key]
+        data.qpos[hand] = HAND.lower + (HAND.upper - HAND.lower) * (0.5 - 0.4 * np.cos(phase))
+        data.qpos[arm] += 0.2 * np.sin(phase)
+        mujoco.mj_kinematics(model, data)
+        poses.append((data.xpos.copy(), data.xquat.copy()))
+    return poses
+
+
+def frames_per_second(sync: Any, poses: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    sync.update(*poses[-1])
+    start = time.perf_counter()
+    for xpos, xquat in poses:
+        sync.update(xpos, xquat)
+    return len(poses) / (time.perf_counter() - start)
+
+
+def scene_sync(frames: int) -> dict[str, Any]:
+    model = load_model("switch")
+    poses = motion(model, frames)
+    server = start_viser("127.0.0.1", 0)
+    tab = BrowserTab(f"http://127.0.0.1:{server.get_port()}", "Connected")
+    try:
+        batched = BodySceneSync(server, model, root="/bench_body")
+        per_geom = PerGeomSceneSync(server, model, root="/bench_geom")
+        public = BodySceneSync(server, model, root="/bench_body_public")
+        public._writer = PoseWriter([])  # no direct path: viser's public setters
+        public._writer._handles = public.handles
+        fps = {
+            "per_body": frames_per_second(batched, poses),
+            "per_geom": frames_per_second(per_geom, poses),
+            "per_body_public_setters": frames_per_second(public, poses),
+        }
+        return {
+            "per_body_fps": round(fps["per_body"], 1),
+            "per_geom_fps": round(fps["per_geom"], 1),
+            "per_body_public_setters_fps": round(fps["per_body_public_setters"], 1),
+            "speedup": round(fps["per_body"] / fps["per_geom"], 2),
+            "body_nodes": batched.node_count,
+            "geom_nodes": per_geom.node_count,
+            "messages_per_frame_per_body": round(batched.messages_sent / (frames + 1), 1),
+            "messages_per_frame_per_geom": 2 * per_geom.node_count,
+            "frames": frames,
+        }
+    finally:
+        tab.close()
+        server.stop()
+
+
+def toggle_times(repeats: int) -> dict[str, Any]:
+    database = SynergyDatabase.build_default()
+    sim = Simulation("bare")
+    core = TeleopCore(
+        database, sim, TaskPlan.builtin("switch"), start_posture=sim.snapshot().hand_q
+    )
+    cold: list[float] = []
+    cached: list[float] = []
+    # Units outside the paper's twelve are not in the database: each is fitted on demand.
+    fresh_units = ["MFMFM", "FMFMF", "MFFMF", "FMFFM", "MFMMF", "FFMFM", "MMFMF", "FMMFM"]
+    for unit in fresh_units[:repeats]:
+        for finger, letter in zip(HAND.fingers, unit, strict=True):
+            code = list(core.switcher.unit.code)
+            if code[HAND.fingers.index(finger)] == letter:
+                continue
+            code[HAND.fingers.index(finger)] = letter
+            fitted_before = f"fdms:{''.join(code)}" in database.synergies
+            start = time.perf_counter()
+            core.set_finger(finger, letter)
+            (cached if fitted_before else cold).append(time.perf_counter() - start)
+    for _ in range(repeats):  # back and forth between two cached units
+        start = time.perf_counter()
+        core.set_finger("ring", "F" if core.switcher.unit.code[3] == "M" else "M")
+        cached.append(time.perf_counter() - start)
+    core.close()
+    return {
+        "cold_ms": round(1e3 * statistics.median(cold), 3) if cold else None,
+        "cached_ms": round(1e3 * statistics.median(cached), 3),
+        "cold_samples": len(cold),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="live-loop CPU window")
+    parser.add_argument("--frames", type=int, default=600, help="scene-sync frames per mode")
+    parser.add_argument("--repeats", type=int, default=8, help="toggle repeats")
+    args = parser.parse_args()
+    result = {
+        "bench": "dashboard",
+        "machine": {
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            # Other work on the machine inflates every CPU figure; here is how much.
+            "loadavg_1min_at_end": None,
+        },
+        "live": live_loop_cpu(args.seconds),
+        "scene_sync": scene_sync(args.frames),
+        "toggle_ms": toggle_times(args.repeats),
+        "goals": {"live_loop_cpu_percent_max": 10, "scene_sync_speedup_min": 5},
+    }
+    result["machine"]["loadavg_1min_at_end"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
