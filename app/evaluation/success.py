@@ -20,10 +20,9 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
-from synergies.datasets.demos import Demo, load_demo
-
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.database import SynergyDatabase
+from synergies.datasets.demos import Demo, load_demo
 from synergies.errors import UnknownNameError
 
 N_EVAL_DEMOS = 10
