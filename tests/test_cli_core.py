@@ -32,7 +32,9 @@ def test_table_json_has_the_twelve_rows_in_paper_order(capsys: pytest.CaptureFix
     assert [row["unit"] for row in document["rows"]] == [u.code for u in STANDARD_UNITS]
     for row in document["rows"]:
         cumulative = row["cumulative"]
-        assert row["n_joints"] == len(row["joints"]) == len(cumulative) == 2 * row["unit"].count("M")
+        assert (
+            row["n_joints"] == len(row["joints"]) == len(cumulative) == 2 * row["unit"].count("M")
+        )
         assert all(b >= a for a, b in zip(cumulative, cumulative[1:], strict=False))
         assert cumulative[-1] == 1.0
         # pcs_80 / pcs_90 are the smallest k reaching the threshold.
@@ -65,9 +67,13 @@ def test_table_degrees_flag_gives_the_same_table(
     np.savetxt(radians, data, delimiter=",", header=",".join(JOINTS), comments="")
     np.savetxt(degrees, np.rad2deg(data), delimiter=",", header=",".join(JOINTS), comments="")
     _, out_rad, _ = run_cli(capsys, "table", "--data", str(radians), "--format", "json")
-    _, out_deg, _ = run_cli(capsys, "table", "--data", str(degrees), "--degrees", "--format", "json")
+    _, out_deg, _ = run_cli(
+        capsys, "table", "--data", str(degrees), "--degrees", "--format", "json"
+    )
     rows_rad, rows_deg = json.loads(out_rad)["rows"], json.loads(out_deg)["rows"]
-    assert [(r["pcs_80"], r["pcs_90"]) for r in rows_rad] == [(r["pcs_80"], r["pcs_90"]) for r in rows_deg]
+    assert [(r["pcs_80"], r["pcs_90"]) for r in rows_rad] == [
+        (r["pcs_80"], r["pcs_90"]) for r in rows_deg
+    ]
 
 
 @pytest.mark.parametrize("fmt", ["text", "markdown"])
@@ -90,7 +96,9 @@ def test_bad_data_file_is_one_line_error_exit_2(
     assert "bad.csv" in err and "pinky_pip" in err and "NaN" in err
 
 
-def test_fit_writes_a_database_that_loads(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_fit_writes_a_database_that_loads(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     data = tmp_path / "grasps.csv"
     demo = tmp_path / "demo.csv"
     np.savetxt(data, grasp_set()[::3], delimiter=",", header=",".join(JOINTS), comments="")
@@ -105,7 +113,9 @@ def test_fit_writes_a_database_that_loads(tmp_path: Path, capsys: pytest.Capture
     assert all(f"fdms:{u.code}" in database.names for u in STANDARD_UNITS)
 
 
-def test_fit_bad_demo_spec_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_fit_bad_demo_spec_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out_path = tmp_path / "db.yaml"
     code, _, err = run_cli(capsys, "fit", "--demos", "no-equals-sign", "-o", str(out_path))
     assert code == 2
@@ -131,9 +141,13 @@ def test_units_default_lists_the_paper_table(capsys: pytest.CaptureFixture[str])
 
 def test_console_script_help_and_usage_errors_exit_2() -> None:
     for argv in (["table", "--help"], ["fit", "--help"], ["units", "--help"]):
-        done = subprocess.run([sys.executable, "-m", "app.cli", *argv], capture_output=True, text=True)
+        done = subprocess.run(
+            [sys.executable, "-m", "app.cli", *argv], capture_output=True, text=True
+        )
         assert done.returncode == 0 and "usage" in done.stdout
     done = subprocess.run(
-        [sys.executable, "-m", "app.cli", "table", "--mode", "sideways"], capture_output=True, text=True
+        [sys.executable, "-m", "app.cli", "table", "--mode", "sideways"],
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 2
