@@ -13,6 +13,7 @@ YAML stays small and readable.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,10 +133,23 @@ class SynergyDatabase:
             "grasp_postures_hash": self.grasp_hash,
             "synergies": entries,
         }
-        yaml_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(npz_path, "wb") as handle:
-            np.savez(handle, **arrays)  # type: ignore[arg-type]
-        yaml_path.write_text(yaml.safe_dump(document, sort_keys=False))
+        # Both files are written under temporary names and renamed at the end, so a
+        # failure leaves no half-written database, and the error names the -o path.
+        temporaries = (
+            npz_path.with_name(f".{npz_path.name}.tmp"),
+            yaml_path.with_name(f".{yaml_path.name}.tmp"),
+        )
+        try:
+            yaml_path.parent.mkdir(parents=True, exist_ok=True)
+            with open(temporaries[0], "wb") as handle:
+                np.savez(handle, **arrays)  # type: ignore[arg-type]
+            temporaries[1].write_text(yaml.safe_dump(document, sort_keys=False))
+            os.replace(temporaries[0], npz_path)
+            os.replace(temporaries[1], yaml_path)
+        except OSError as err:
+            for temporary in temporaries:
+                temporary.unlink(missing_ok=True)
+            raise DatabaseError(f"cannot write {yaml_path}: {err.strerror or err}") from None
         return yaml_path
 
     @classmethod

@@ -75,7 +75,8 @@ class PostureData:
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     """Header, values, and the file line number of every data row (blank lines skipped)."""
-    with open(path, newline="") as handle:
+    # utf-8-sig: spreadsheet programs start CSV files with a byte-order mark.
+    with open(path, newline="", encoding="utf-8-sig") as handle:
         reader = csv.reader(handle)
         numbered = [(reader.line_num, row) for row in reader]
     numbered = [(line, row) for line, row in numbered if any(cell.strip() for cell in row)]

@@ -25,7 +25,13 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--columns", metavar="MAP.yaml", help="YAML map of file columns to joints")
     parser.add_argument("--degrees", action="store_true", help="the file's angles are in degrees")
-    parser.add_argument("--mode", choices=MODES, default="centred", help="PCA mode (see docs)")
+    parser.add_argument(
+        "--mode",
+        choices=MODES,
+        default="centred",
+        help="centred: p_hat = mu + S S^T (p - mu) (default); paper: p_hat = S S^T p as the "
+        "paper writes it. Both share S and the eigenvalues, so contribution ratios agree",
+    )
 
 
 def load_grasp_data(args: argparse.Namespace) -> tuple[str, np.ndarray]:

@@ -72,6 +72,20 @@ def success_table_markdown(result: ExperimentResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+def success_table_text(result: ExperimentResult) -> str:
+    all_pcs = sorted({k for line in result.lines for k in line.pcs})
+    label_width = max(len(line.label) for line in result.lines)
+    rows = [
+        f"{result.task} task, {len(result.demos)} evaluation demos: success rate [%] by number of PCs",
+        " " * label_width + "".join(f"{k:>5}" for k in all_pcs),
+    ]
+    for line in result.lines:
+        rates = dict(zip(line.pcs, line.success_rate, strict=True))
+        cells = "".join(f"{100 * rates[k]:>5.0f}" if k in rates else f"{'-':>5}" for k in all_pcs)
+        rows.append(f"{line.label:<{label_width}}{cells}")
+    return "\n".join(rows) + "\n"
+
+
 def _contribution_table() -> str:
     from app.commands import table
 
@@ -132,8 +146,9 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         print_json(document)
     else:
+        render = success_table_markdown if args.format == "markdown" else success_table_text
         for result in results:
-            print(success_table_markdown(result))
+            print(render(result))
         if output is not None:
             print(f"wrote {output / 'report.md'}, results.json and SVG figures")
     return 0

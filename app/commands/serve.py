@@ -21,14 +21,18 @@ from app.dashboard.config import (
     DashboardConfig,
 )
 from app.streams.spec import KIND_SYNTAX
+from synergies.errors import FdmsError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "serve",
         help="browser dashboard: 3D hand, M/F toggles, PC sliders, live glove projection",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Start the browser dashboard: the hand and arm in 3D, per-finger M/F "
+        "toggles that rebuild the FDMS live, PC sliders, and glove streams projected in "
+        "real time. With no arguments: the switch scene and the synthetic glove on the "
+        "embedded data, on http://127.0.0.1:8080. A busy port is an error (exit 2), never "
+        "a silent move to another port; a non-loopback --host prints a warning.",
     )
     parser.add_argument(
         "--host",
@@ -56,6 +60,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not 0 <= args.port <= 65535:
+        raise FdmsError(f"--port {args.port}: must be in 0..65535 (0 picks a free port)")
     from app.dashboard.app import Dashboard
     from app.dashboard.server import exposure_warning
 

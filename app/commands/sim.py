@@ -17,11 +17,16 @@ from synergies.datasets.demos import Demo, broken_demo, demo_names, load_demo
 from synergies.errors import FdmsError, UnknownNameError
 
 DEFAULT_HOLD_SECONDS = 2.0
+MAX_SECONDS = 3600.0  # an hour of physics; also keeps inf / 1e308 out of the step count
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     sim = subparsers.add_parser(
-        "sim", help="run a scene headless, optionally replaying a demonstration"
+        "sim",
+        help="run a scene headless, optionally replaying a demonstration",
+        description="Run a MuJoCo scene headless from its start keyframe, replaying one of "
+        "the embedded demonstrations (or holding the start pose), and report the task "
+        "detector's verdict, simulated and wall time.",
     )
     sim.add_argument("--scene", required=True, help=f"one of: {', '.join(SCENES)}")
     sim.add_argument("--demo", help="embedded demonstration to replay (see `fdms scenes`)")
@@ -39,7 +44,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim.add_argument("--format", choices=("text", "json"), default="text")
     sim.set_defaults(func=run)
     scenes = subparsers.add_parser(
-        "scenes", help="list simulation scenes and embedded demonstrations"
+        "scenes",
+        help="list simulation scenes and embedded demonstrations",
+        description="List the simulation scenes and the embedded demonstrations of each task.",
     )
     scenes.add_argument("--format", choices=("text", "json"), default="text")
     scenes.set_defaults(func=run_scenes)
@@ -48,8 +55,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.scene not in SCENES:
         raise UnknownNameError("scene", args.scene, SCENES)
-    if args.seconds is not None and not args.seconds > 0:
-        raise FdmsError(f"--seconds must be positive, got {args.seconds}")
+    if args.seconds is not None and not 0 < args.seconds <= MAX_SECONDS:
+        raise FdmsError(
+            f"--seconds {args.seconds}: must be in (0, {MAX_SECONDS:g}] simulated seconds"
+        )
     if args.broken and not args.demo:
         raise FdmsError("--broken needs --demo")
     demo = None
@@ -123,6 +132,7 @@ def run_scenes(args: argparse.Namespace) -> int:
         print(f"  {name:10s} {description}")
     print("demos:")
     for task in dict.fromkeys(n.split("-")[0] for n in demos):
-        names = [n for n in demos if n.startswith(f"{task}-")]
-        print(f"  {task}: {names[0]} .. {names[-1]} ({len(names)})")
+        for split in dict.fromkeys(n.split("-")[1] for n in demos if n.startswith(f"{task}-")):
+            indices = [n.rsplit("-", 1)[1] for n in demos if n.startswith(f"{task}-{split}-")]
+            print(f"  {task}-{split}-{{{indices[0]}..{indices[-1]}}}  ({len(indices)} demos)")
     return 0

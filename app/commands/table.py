@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="PCs to reach 80%% / 90%% cumulative contribution for the 12 FDMS units",
         description="Reproduce the paper's table: for each of the 12 standard FDMS units "
         "(J1..J12), the number of PCs whose cumulative contribution ratio reaches "
-        "80%% and 90%%, on the given grasp data (default: the embedded Feix grasps).",
+        "80% and 90%, on the given grasp data (default: the embedded Feix grasps).",
     )
     add_data_arguments(parser)
     parser.add_argument("--format", choices=("text", "markdown", "json"), default="text")
