@@ -151,3 +151,36 @@ def test_console_script_help_and_usage_errors_exit_2() -> None:
         text=True,
     )
     assert done.returncode == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["serve", "--port", "99999"], "--port 99999"),
+        (["serve", "--port", "-1"], "--port -1"),
+        (["sim", "--scene", "switch", "--seconds", "inf"], "--seconds inf"),
+        (["sim", "--scene", "switch", "--seconds", "1e308"], "--seconds"),
+        (["fit", "-o", "/proc/fdms-db.yaml"], "/proc/fdms-db.yaml"),
+    ],
+)
+def test_out_of_range_options_are_one_line_errors(
+    argv: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and needle in err
+
+
+def test_csv_with_byte_order_mark_loads(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "excel.csv"
+    rows = "\n".join(",".join(repr(float(v)) for v in row) for row in grasp_set()[::9])
+    path.write_text(",".join(JOINTS) + "\n" + rows + "\n", encoding="utf-8-sig")
+    assert main(["table", "--data", str(path), "--format", "json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["rows"]) == 12
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.startswith("fdms ")
