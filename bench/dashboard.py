@@ -169,8 +169,7 @@ def scene_sync(frames: int) -> dict[str, Any]:
         batched = BodySceneSync(server, model, root="/bench_body")
         per_geom = PerGeomSceneSync(server, model, root="/bench_geom")
         public = BodySceneSync(server, model, root="/bench_body_public")
-        public._writer = PoseWriter([])  # no direct path: viser's public setters
-        public._writer._handles = public.handles
+        public._writer = PoseWriter(public.handles, direct=False)  # viser's public setters
         fps = {
             "per_body": frames_per_second(batched, poses),
             "per_geom": frames_per_second(per_geom, poses),
@@ -230,12 +229,14 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=600, help="scene-sync frames per mode")
     parser.add_argument("--repeats", type=int, default=8, help="toggle repeats")
     args = parser.parse_args()
+    load_at_start = round(os.getloadavg()[0], 2)
     result = {
         "bench": "dashboard",
         "machine": {
             "python": platform.python_version(),
             "cpus": os.cpu_count(),
             # Other work on the machine inflates every CPU figure; here is how much.
+            "loadavg_1min_at_start": load_at_start,
             "loadavg_1min_at_end": None,
         },
         "live": live_loop_cpu(args.seconds),

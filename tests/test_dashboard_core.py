@@ -187,3 +187,17 @@ def test_recording_with_the_sliders_keeps_targets_and_toggles(core: TeleopCore, 
     kinds = [e.get("type") for e in recording.events]
     # The state at the start, then the thumb's toggle to F.
     assert kinds.count("synergy_switch") + kinds.count("mf_toggle") >= 2, kinds
+
+
+def test_the_scene_frames_light_poses_record_like_a_snapshot() -> None:
+    """The live loop records ``Simulation.poses()`` each frame: same payloads as a full
+    ``snapshot()`` of the same step (the recorder never needed the contacts)."""
+    from app.recording.messages import SimSnapshot, from_sim_state
+
+    sim = Simulation("switch")
+    sim.set_hand_target(HAND.lower + 0.7 * (HAND.upper - HAND.lower))
+    sim.run_for(0.3)
+    palm = sim.model.body("palm").id
+    from_poses = from_sim_state(SimSnapshot(sim.poses(), palm))
+    from_snapshot = from_sim_state(SimSnapshot(sim.snapshot(), palm))
+    assert from_poses == from_snapshot

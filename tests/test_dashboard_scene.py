@@ -10,8 +10,9 @@ import pytest
 import viser
 from test_dashboard_meshes import MJCF
 
-from app.dashboard.meshes import quat_multiply, quat_to_matrix
-from app.dashboard.scene import BodySceneSync, KinematicPoser, PerGeomSceneSync
+from app.dashboard.ghost import CouplingTable, apply_couplings
+from app.dashboard.meshes import quat_multiply, quat_multiply_many, quat_to_matrices, quat_to_matrix
+from app.dashboard.scene import BodySceneSync, KinematicPoser, PerGeomSceneSync, PoseWriter
 from app.dashboard.server import start_viser
 
 
@@ -108,3 +109,71 @@ def test_pose_updates_reach_a_client(server: viser.ViserServer, model) -> None:
     )
     np.testing.assert_allclose(message["wxyz"], [np.cos(0.55), 0, np.sin(0.55), 0], atol=1e-9)
     sync.remove()
+
+
+def _reference_relative_poses(sync: BodySceneSync, xpos: np.ndarray, xquat: np.ndarray) -> tuple:
+    """The relative poses written out with rotation matrices (the sync's first version)."""
+    pos, quat = np.array(xpos[sync.body_ids]), np.array(xquat[sync.body_ids])
+    child = np.flatnonzero(sync.parent_index >= 0)
+    parent = sync.parent_index[child]
+    rot_t = np.transpose(quat_to_matrices(quat[parent]), (0, 2, 1))
+    local_pos = np.einsum("nij,nj->ni", rot_t, pos[child] - pos[parent])
+    local_quat = quat_multiply_many(quat[parent] * [1.0, -1.0, -1.0, -1.0], quat[child])
+    pos[child], quat[child] = local_pos, local_quat
+    quat[quat[:, 0] < 0] *= -1.0
+    return pos, quat
+
+
+def test_relative_poses_match_rotation_matrix_formula(server: viser.ViserServer) -> None:
+    from app.sim.model import load_model
+
+    model = load_model("switch")  # the real tree: arm, hand, undrawn bodies between
+    sync = BodySceneSync(server, model, root="/t_formula")
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        data.qpos[:] = model.qpos0 + rng.uniform(-0.5, 0.5, model.nq)
+        mujoco.mj_kinematics(model, data)
+        pos, quat = sync.relative_poses(data.xpos, data.xquat)
+        ref_pos, ref_quat = _reference_relative_poses(sync, data.xpos, data.xquat)
+        np.testing.assert_allclose(pos, ref_pos, atol=1e-12)
+        np.testing.assert_allclose(quat, ref_quat, atol=1e-12)
+        assert np.all(quat[:, 0] >= 0)
+    # The caller's arrays are its own: the next frame does not overwrite them.
+    held = pos.copy()
+    sync.relative_poses(data.xpos * 2.0, data.xquat)
+    np.testing.assert_array_equal(pos, held)
+    sync.remove()
+
+
+def test_public_setter_writer_sets_the_same_poses(server: viser.ViserServer, model) -> None:
+    direct = BodySceneSync(server, model, root="/t_direct")
+    public = BodySceneSync(server, model, root="/t_public")
+    public._writer = PoseWriter(public.handles, direct=False)
+    assert PoseWriter([])._direct is False  # no handles: nothing claims the direct path
+    data = mujoco.MjData(model)
+    data.qpos[0] = 0.7
+    mujoco.mj_forward(model, data)
+    assert direct.update(data.xpos, data.xquat) == public.update(data.xpos, data.xquat)
+    for a, b in zip(direct.handles, public.handles, strict=True):
+        np.testing.assert_allclose(a.position, b.position, atol=1e-12)
+        np.testing.assert_allclose(a.wxyz, b.wxyz, atol=1e-12)
+    direct.remove()
+    public.remove()
+
+
+def test_coupling_table_equals_the_loop() -> None:
+    qpos0 = np.array([0.1, 0.0, 0.2, -0.1])
+    couplings = [
+        (1, 0, np.array([0.0, 0.9, 0.0, 0.0, 0.0])),
+        (3, 2, np.array([0.05, -0.4, 0.3, 0.0, 0.01])),
+    ]
+    chained = [*couplings, (0, 3, np.array([0.0, 1.0, 0.0, 0.0, 0.0]))]
+    rng = np.random.default_rng(5)
+    for table in (couplings, chained, []):
+        for _ in range(10):
+            qpos = rng.normal(size=4)
+            expected = qpos.copy()
+            apply_couplings(expected, qpos0, table)
+            CouplingTable(table).apply(qpos, qpos0)
+            np.testing.assert_array_equal(qpos, expected)

@@ -97,6 +97,26 @@ def test_snapshot_exposes_state_the_rest_needs() -> None:
     np.testing.assert_allclose(state.hand_q, sim.model.key_ctrl[0][:10], atol=1e-6)
 
 
+def test_poses_match_the_snapshot_of_the_same_step() -> None:
+    sim = Simulation("switch")
+    sim.set_hand_target(HAND.lower + 0.6 * (HAND.upper - HAND.lower))
+    sim.run_for(0.3)
+    poses, state = sim.poses(), sim.snapshot()
+    assert poses.time == state.time
+    np.testing.assert_array_equal(poses.xpos, state.xpos)
+    np.testing.assert_array_equal(poses.xquat, state.xquat)
+    np.testing.assert_array_equal(poses.hand_q, state.hand_q)
+    np.testing.assert_array_equal(poses.arm_q, state.arm_q)
+    assert poses.task == state.task
+    # Copies: stepping on does not change what the caller holds.
+    held = poses.xpos.copy(), poses.arm_q.copy()
+    sim.set_arm_target(state.arm_q + 0.05)
+    sim.run_for(0.1)
+    np.testing.assert_array_equal(poses.xpos, held[0])
+    np.testing.assert_array_equal(poses.arm_q, held[1])
+    assert not np.array_equal(sim.poses().xpos, held[0])
+
+
 def test_bad_targets_and_names_raise_fdms_errors() -> None:
     sim = Simulation("bare")
     with pytest.raises(FdmsError):

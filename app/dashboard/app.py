@@ -251,14 +251,17 @@ class Dashboard:
         if now >= due["control"] and not sample_driven:
             self.core.control_tick()
         # One atomic block per frame: the browser applies it at once, and viser
-        # wakes its event loop once instead of once per message.
-        if now >= due["scene"]:
+        # wakes its event loop once instead of once per message. A panel tick that
+        # falls due with a scene frame shares its block (one wake, not two).
+        scene_due, panel_due = now >= due["scene"], now >= due["panel"]
+        if scene_due or panel_due:
             with self.server.atomic():
-                self._send_scene()
-        if now >= due["panel"]:
-            with self.server.atomic():
-                for session in self._all_sessions():
-                    session.refresh_live()
+                if scene_due:
+                    self._send_scene()
+                if panel_due:
+                    for session in self._all_sessions():
+                        session.refresh_live()
+        if panel_due:
             # thread_time is a system call: read it at the panel rate only.
             self.loop_cpu_s = time.thread_time() - cpu_start
         for name, period in periods.items():
@@ -275,11 +278,16 @@ class Dashboard:
 
     def _send_scene(self) -> None:
         assert self.core is not None and self.sim is not None
-        state = self.sim.snapshot()
-        self.recorder.record_sim(state, ee_body=self._palm_id)
-        if state.task.success and not self._task_done:
-            self.recorder.record_event("task_success", text=state.task.text, task=state.task.name)
-        self._task_done = state.task.success
+        recorder = self.recorder
+        # Not snapshot(): it also turns every MuJoCo contact into body names, most of
+        # its cost (~0.4 ms a frame under load, ~2.5 % of a core), and neither the
+        # scene nor the recording (time, joints, task, end-effector pose) uses them.
+        state = self.sim.poses()
+        recorder.record_sim(state, ee_body=self._palm_id)
+        task = state.task
+        if task.success and not self._task_done:
+            recorder.record_event("task_success", text=task.text, task=task.name)
+        self._task_done = task.success
         if not self._all_sessions():
             # Nobody watches: send nothing, and send everything to the next tab.
             self.scene_sync.invalidate()

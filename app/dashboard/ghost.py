@@ -47,6 +47,40 @@ def apply_couplings(
         qpos[y_adr] = qpos0[y_adr] + float(np.polyval(coef[::-1], dx))
 
 
+class CouplingTable:
+    """``apply_couplings`` for all equalities at once, for the ghost's 20 Hz update.
+
+    One ``np.polyval`` per coupling costs ~10 us each; the same Horner steps on arrays
+    give the same numbers (same operations, same order). Only valid when no coupled
+    joint drives another coupling (a chain must be applied in order): then this falls
+    back to the loop.
+    """
+
+    def __init__(self, couplings: list[tuple[int, int, np.ndarray]]) -> None:
+        self._couplings = couplings
+        self._y = np.array([y for y, _, _ in couplings], dtype=int)
+        self._x = np.array([x for _, x, _ in couplings], dtype=int)
+        # Horner order: highest power first, as np.polyval(coef[::-1], ...) takes them.
+        self._coef = (
+            np.array([c[::-1] for _, _, c in couplings], dtype=float)
+            if couplings
+            else np.zeros((0, 0))
+        )
+        self._chained = bool(set(self._y.tolist()) & set(self._x.tolist()))
+
+    def apply(self, qpos: np.ndarray, qpos0: np.ndarray) -> None:
+        if self._chained:
+            apply_couplings(qpos, qpos0, self._couplings)
+            return
+        if not self._couplings:
+            return
+        dx = qpos[self._x] - qpos0[self._x]
+        y = np.zeros_like(dx)
+        for column in self._coef.T:
+            y = y * dx + column
+        qpos[self._y] = qpos0[self._y] + y
+
+
 class GhostHand:
     def __init__(
         self,
@@ -60,7 +94,7 @@ class GhostHand:
         self._qpos = model.qpos0.copy()
         self._hand_qadr = np.array([model.joint(n).qposadr[0] for n in HAND.joints])
         self._arm_qadr = np.array([model.joint(n).qposadr[0] for n in arm_joints])
-        self._couplings = joint_couplings(model)
+        self._couplings = CouplingTable(joint_couplings(model))
         root = model.body(hand_root_body).id
         self.sync = BodySceneSync(
             server, model, root="/ghost", body_ids=subtree_body_ids(model, root), ghost=True
@@ -76,6 +110,6 @@ class GhostHand:
             return 0
         self._qpos[self._arm_qadr] = arm_q
         self._qpos[self._hand_qadr] = hand_posture
-        apply_couplings(self._qpos, self._model.qpos0, self._couplings)
+        self._couplings.apply(self._qpos, self._model.qpos0)
         xpos, xquat = self._poser.poses(self._qpos)
         return self.sync.update(xpos, xquat)

@@ -9,7 +9,7 @@ that difference on the same model in the same run.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import mujoco
 import numpy as np
@@ -21,7 +21,6 @@ from app.dashboard.meshes import (
     body_meshes,
     geom_mesh_in_geom_frame,
     quat_multiply,
-    quat_multiply_many,
     quat_to_matrices,
     quat_to_matrix,
     visual_geoms_by_body,
@@ -32,6 +31,38 @@ from app.dashboard.meshes import (
 # sub-micron jitter of a held arm from costing a message per body per frame.
 POSITION_EPSILON_M = 1e-5
 QUATERNION_EPSILON = 1e-5
+
+
+def _rotation_transpose_coefficients() -> np.ndarray:
+    """(48, 3) table T with ``R(q)^T d - d = [q_j q_k d_b]_(j,k,b) @ T``.
+
+    ``quat_to_matrices(q) - I`` is a homogeneous quadratic in q; its coefficients are
+    read off the helper itself (polarisation on basis quaternions), so this table gives
+    the same rotation as the matrices used everywhere else, for any q.
+    """
+    eye4 = np.eye(4)
+
+    def quadratic(q: np.ndarray) -> np.ndarray:
+        return quat_to_matrices(q[None])[0] - np.eye(3)
+
+    coef = np.zeros((4, 4, 3, 3))  # [j, k, b (row of R), a (column of R)]
+    for j in range(4):
+        coef[j, j] = quadratic(eye4[j])
+        for k in range(j + 1, 4):
+            coef[j, k] = quadratic(eye4[j] + eye4[k]) - coef[j, j] - quadratic(eye4[k])
+    # (R^T d)_a = sum_b R_ba d_b: the row index b of R pairs with d_b.
+    return coef.reshape(48, 3)
+
+
+def _conjugate_product_coefficients() -> np.ndarray:
+    """(16, 4) table C with ``conj(p) * q = [p_j q_k]_(j,k) @ C`` (Hamilton product)."""
+    eye4 = np.eye(4)
+    conj = np.array([1.0, -1.0, -1.0, -1.0])
+    return np.array([quat_multiply(conj * eye4[j], eye4[k]) for j in range(4) for k in range(4)])
+
+
+_ROT_T_COEF = _rotation_transpose_coefficients()
+_CONJ_MUL_COEF = _conjugate_product_coefficients()
 
 GHOST_RGB = (80, 170, 255)
 GHOST_OPACITY = 0.3
@@ -45,32 +76,64 @@ class PoseWriter:
     of a core. We already know which poses changed, so when viser exposes the pieces
     of that setter (checked once, here) we do its two effective steps ourselves: store
     the value in the handle's state and queue the same message through the same
-    scene-API method (~14 us). Any other viser falls back to the public setters.
+    scene-API method (~14 us). Any other viser falls back to the public setters, as
+    does ``direct=False`` (the benchmark's comparison).
     """
 
-    def __init__(self, handles: list[viser.SceneNodeHandle]) -> None:
+    def __init__(self, handles: list[viser.SceneNodeHandle], *, direct: bool = True) -> None:
         self._handles = handles
-        self._direct = all(_has_direct_pose_path(h) for h in handles)
+        # all() of no handles is True: an empty writer would claim the direct path.
+        self._direct = direct and bool(handles) and all(_has_direct_pose_path(h) for h in handles)
+        # Looked up once, not per message: inside an atomic block a message costs only
+        # ~5 us, so the attribute chain was a visible share of it.
+        self._impls = [h._impl for h in handles] if self._direct else []  # noqa: SLF001
 
-    def position(self, i: int, value: np.ndarray) -> None:
-        handle = self._handles[i]
-        if not self._direct:
-            handle.position = value
-            return
+    def position(self, i: int, value: Sequence[float]) -> None:
         vector = (float(value[0]), float(value[1]), float(value[2]))
-        impl = handle._impl  # noqa: SLF001 - see class docstring
+        if not self._direct:
+            self._handles[i].position = vector
+            return
+        impl = self._impls[i]
         impl.position[:] = vector
         impl.api._queue_scene_message(_messages.SetPositionMessage(impl.name, vector))
 
-    def wxyz(self, i: int, value: np.ndarray) -> None:
-        handle = self._handles[i]
-        if not self._direct:
-            handle.wxyz = value
-            return
+    def wxyz(self, i: int, value: Sequence[float]) -> None:
         vector = (float(value[0]), float(value[1]), float(value[2]), float(value[3]))
-        impl = handle._impl  # noqa: SLF001 - see class docstring
+        if not self._direct:
+            self._handles[i].wxyz = vector
+            return
+        impl = self._impls[i]
         impl.wxyz[:] = vector
         impl.api._queue_scene_message(_messages.SetOrientationMessage(impl.name, vector))
+
+    def write(
+        self,
+        pos_nodes: list[int],
+        positions: list[list[float]],
+        quat_nodes: list[int],
+        quats: list[list[float]],
+    ) -> None:
+        """Many poses at once (rows of Python floats, from ``ndarray.tolist``): what
+        ``position`` / ``wxyz`` do, with the per-call overhead paid once per frame."""
+        if not self._direct:
+            for i, row in zip(pos_nodes, positions, strict=True):
+                self.position(i, row)
+            for i, row in zip(quat_nodes, quats, strict=True):
+                self.wxyz(i, row)
+            return
+        impls = self._impls
+        set_position, set_orientation = (
+            _messages.SetPositionMessage,
+            _messages.SetOrientationMessage,
+        )
+        for i, row in zip(pos_nodes, positions, strict=True):
+            impl, vector = impls[i], tuple(row)
+            impl.position[:] = vector
+            impl.api._queue_scene_message(set_position(impl.name, vector))
+        for i, row in zip(quat_nodes, quats, strict=True):
+            impl, vector = impls[i], tuple(row)
+            impl.wxyz[:] = vector
+            impl.api._queue_scene_message(set_orientation(impl.name, vector))
 
 
 def _has_direct_pose_path(handle: object) -> bool:
@@ -145,6 +208,15 @@ class BodySceneSync:
         self.paths = tuple(paths)
         self._writer = PoseWriter(self.handles)
         n = len(self.handles)
+        # Index arrays of relative_poses, fixed by the tree: nodes without a parent node
+        # keep their world pose; the others get it in their parent's frame.
+        self._roots = np.flatnonzero(self.parent_index < 0)
+        self._root_bodies = self.body_ids[self._roots]
+        self._children = np.flatnonzero(self.parent_index >= 0)
+        self._child_bodies = self.body_ids[self._children]
+        self._parent_bodies = self.body_ids[self.parent_index[self._children]]
+        self._pos = np.empty((n, 3))
+        self._quat = np.empty((n, 4))
         self._sent_pos = np.full((n, 3), np.nan)
         self._sent_quat = np.full((n, 4), np.nan)
         self.messages_sent = 0
@@ -154,26 +226,40 @@ class BodySceneSync:
         return len(self.handles)
 
     def relative_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each node's pose in its parent node's frame, from world poses (nbody, 3/4)."""
-        pos = np.array(np.asarray(xpos)[self.body_ids], dtype=float)
-        quat = np.array(np.asarray(xquat)[self.body_ids], dtype=float)
-        has_parent = np.flatnonzero(self.parent_index >= 0)
-        if has_parent.size:
-            parent = self.parent_index[has_parent]
-            parent_pos, parent_quat = pos[parent], quat[parent]
-            rot_t = np.transpose(quat_to_matrices(parent_quat), (0, 2, 1))
-            local_pos = np.einsum("nij,nj->ni", rot_t, pos[has_parent] - parent_pos)
-            conj = parent_quat * np.array([1.0, -1.0, -1.0, -1.0])
-            local_quat = quat_multiply_many(conj, quat[has_parent])
-            pos[has_parent] = local_pos
-            quat[has_parent] = local_quat
+        """Each node's pose in its parent node's frame, from world poses (nbody, 3/4).
+
+        Runs at the scene rate for the robot and again for the ghost, so it is written
+        as a few whole-array products with constant coefficient tables (see
+        ``_ROT_T_COEF``) instead of building rotation matrices element by element:
+        ~31 us against ~69 us for the 28 robot nodes on this machine, same numbers.
+        """
+        pos, quat = self._relative_poses(xpos, xquat)
+        return pos.copy(), quat.copy()
+
+    def _relative_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``relative_poses`` into buffers that the next call overwrites."""
+        xpos, xquat = np.asarray(xpos, dtype=float), np.asarray(xquat, dtype=float)
+        pos, quat = self._pos, self._quat
+        pos[self._roots] = xpos[self._root_bodies]
+        quat[self._roots] = xquat[self._root_bodies]
+        if self._children.size:
+            m = self._children.size
+            parent_quat = xquat[self._parent_bodies]
+            delta = xpos[self._child_bodies] - xpos[self._parent_bodies]
+            # R(p)^T d = d + (quadratic part of R(p))^T d: terms p_j p_k d_b.
+            pp = (parent_quat[:, :, None] * parent_quat[:, None, :]).reshape(m, 16)
+            terms = (pp[:, :, None] * delta[:, None, :]).reshape(m, 48)
+            pos[self._children] = delta + terms @ _ROT_T_COEF
+            # conj(p) * q: terms p_j q_k.
+            pq = parent_quat[:, :, None] * xquat[self._child_bodies][:, None, :]
+            quat[self._children] = pq.reshape(m, 16) @ _CONJ_MUL_COEF
         # q and -q are one rotation; keep w >= 0 so a sign flip is not a "change".
-        quat[quat[:, 0] < 0] *= -1.0
+        quat *= np.where(quat[:, :1] < 0, -1.0, 1.0)
         return pos, quat
 
     def update(self, xpos: np.ndarray, xquat: np.ndarray) -> int:
         """Send the changed relative poses; returns the number of messages queued."""
-        pos, quat = self.relative_poses(xpos, xquat)
+        pos, quat = self._relative_poses(xpos, xquat)
         moved_pos = np.flatnonzero(
             ~(np.abs(pos - self._sent_pos).max(axis=1) <= POSITION_EPSILON_M)
         )
@@ -183,10 +269,13 @@ class BodySceneSync:
         if moved_pos.size == 0 and moved_quat.size == 0:
             return 0
         with self._server.atomic():
-            for i in moved_pos.tolist():
-                self._writer.position(i, pos[i])
-            for i in moved_quat.tolist():
-                self._writer.wxyz(i, quat[i])
+            # Python floats once per frame (tolist), not per element in the writer.
+            self._writer.write(
+                moved_pos.tolist(),
+                pos[moved_pos].tolist(),
+                moved_quat.tolist(),
+                quat[moved_quat].tolist(),
+            )
         self._sent_pos[moved_pos] = pos[moved_pos]
         self._sent_quat[moved_quat] = quat[moved_quat]
         sent = int(moved_pos.size + moved_quat.size)

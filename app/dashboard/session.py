@@ -20,6 +20,23 @@ from app.dashboard.core import TeleopCore
 from synergies.errors import FdmsError
 
 
+def set_content(handle: viser.GuiMarkdownHandle, text: str) -> None:
+    """Set a markdown's text only when it changed.
+
+    viser drops an unchanged value too, but only after re-parsing the markdown and
+    resolving its props' type hints (~35 us); panels set their texts at 10 Hz per
+    tab and most of those texts rarely change.
+    """
+    if handle.content != text:
+        handle.content = text
+
+
+def set_visible(handle: Any, visible: bool) -> None:
+    """``handle.visible = visible`` only when it changes (same reason, ~30 us)."""
+    if handle.visible != visible:
+        handle.visible = visible
+
+
 class Panel(Protocol):
     def refresh(self) -> None:
         """Redraw from the core's state (structure and values)."""
@@ -91,7 +108,10 @@ class ClientSession:
             self._apply_enabled()
 
     def refresh_live(self) -> None:
-        with self._refresh_lock:
+        # The widgets are this tab's own: their messages go to the tab's buffer, which
+        # the server-wide atomic() does not cover. Grouped here, viser wakes its event
+        # loop once per refresh instead of once per changed widget.
+        with self._refresh_lock, self.client.atomic():
             for panel in self.panels:
                 panel.refresh_live()
 

@@ -44,6 +44,21 @@ class SimState:
     realtime_factor: float | None
 
 
+@dataclass(frozen=True)
+class SimPoses:
+    """What a viewer draws (and records) each frame: body poses, the joint angles (the
+    dashboard's ghost hand rides on the simulated arm) and the task status. A subset of
+    ``SimState``; above all it leaves out the contacts' body names, which cost more
+    than the rest together and are neither drawn nor recorded."""
+
+    time: float
+    hand_q: np.ndarray  # (10,) HAND order
+    arm_q: np.ndarray  # (6,)
+    xpos: np.ndarray  # (nbody, 3)
+    xquat: np.ndarray  # (nbody, 4) w x y z
+    task: TaskStatus
+
+
 class Simulation:
     def __init__(self, scene: str) -> None:
         self.scene = scene
@@ -111,6 +126,25 @@ class Simulation:
                 contacts=tuple(dict.fromkeys(pairs)),
                 task=self.detector.status(),
                 realtime_factor=self._realtime_factor,
+            )
+
+    def poses(self) -> SimPoses:
+        """The light per-frame read for a 3D view: ~5 us, against ~140 us for
+        ``snapshot`` with a dozen contacts (it builds one Python object per contact).
+
+        Same lock, so the poses, arm angles and task status are of one physics step;
+        the arrays are copies the caller may keep.
+        """
+        with self._lock:
+            d = self.data
+            return SimPoses(
+                time=float(d.time),
+                # Fancy indexing already copies.
+                hand_q=d.qpos[self._hand_qadr],
+                arm_q=d.qpos[self._arm_qadr],
+                xpos=d.xpos.copy(),
+                xquat=d.xquat.copy(),
+                task=self.detector.status(),
             )
 
     # -- targets ---------------------------------------------------------------

@@ -14,7 +14,7 @@ import viser
 from viser._messages import HotkeyKey
 
 from app.dashboard.arm import JOG_STEP_M, ArmDriver
-from app.dashboard.session import ClientSession
+from app.dashboard.session import ClientSession, set_content
 
 JOGS: dict[str, tuple[str, np.ndarray]] = {
     # label: (hotkey, world-frame step direction)
@@ -106,7 +106,7 @@ class ArmPanel:
 
     def refresh_live(self) -> None:
         error = self.arm.last_error
-        self.gui_status.content = f"IK: {error}" if error else f"IK solves: {self.arm.solves}"
+        set_content(self.gui_status, f"IK: {error}" if error else f"IK solves: {self.arm.solves}")
 
     def set_enabled(self, enabled: bool) -> None:
         self.gui_jog.visible = enabled  # button groups cannot be disabled

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import viser
 
-from app.dashboard.session import ClientSession
+from app.dashboard.session import ClientSession, set_content, set_visible
 from synergies.errors import FdmsError
 
 NO_SESSIONS = "(no recordings yet)"
@@ -118,9 +118,9 @@ class RecordingPanel:
 
     def refresh_live(self) -> None:
         status = self.recorder.status
-        self.gui_status.content = status.text
-        self.gui_record.visible = not status.recording
-        self.gui_stop.visible = status.recording
+        set_content(self.gui_status, status.text)
+        set_visible(self.gui_record, not status.recording)
+        set_visible(self.gui_stop, status.recording)
 
     def set_enabled(self, enabled: bool) -> None:
         for handle in (self.gui_record, self.gui_stop, self.gui_replay, self.gui_upload):

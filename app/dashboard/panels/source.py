@@ -13,7 +13,7 @@ from pathlib import Path
 import viser
 
 from app.dashboard.core import SourceView
-from app.dashboard.session import ClientSession
+from app.dashboard.session import ClientSession, set_content
 from app.streams.spec import SCENARIOS
 
 # Live inputs offered with their usual defaults; "Custom" takes any spec.
@@ -123,7 +123,7 @@ class SourcePanel:
         self.refresh_live()
 
     def refresh_live(self) -> None:
-        self.gui_stats.content = stats_text(self.session.core.source_view())
+        set_content(self.gui_stats, stats_text(self.session.core.source_view()))
 
     def set_enabled(self, enabled: bool) -> None:
         streaming = self.session.core.source_spec.is_stream

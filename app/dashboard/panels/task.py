@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import viser
 
-from app.dashboard.session import ClientSession
+from app.dashboard.session import ClientSession, set_content
 
 
 class TaskPanel:
@@ -30,10 +30,10 @@ class TaskPanel:
     def refresh_live(self) -> None:
         task = self.sim.task
         if task.name == "none":
-            self.gui_status.content = f"Scene **{self.sim.scene}**: no task to detect."
+            set_content(self.gui_status, f"Scene **{self.sim.scene}**: no task to detect.")
         else:
             mark = "**" if task.success else ""
-            self.gui_status.content = f"Task **{task.name}**: {mark}{task.text}{mark}"
+            set_content(self.gui_status, f"Task **{task.name}**: {mark}{task.text}{mark}")
 
     def set_enabled(self, enabled: bool) -> None:
         self.gui_reset.disabled = not enabled
