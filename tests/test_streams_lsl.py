@@ -8,6 +8,8 @@ leaves this machine nor sees other people's streams.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import tempfile
 import time
 import uuid
@@ -23,7 +25,9 @@ os.environ.setdefault("LSLAPICFG", _CFG)
 
 import numpy as np  # noqa: E402
 import pylsl  # noqa: E402
+import pytest  # noqa: E402
 
+from app.streams.base import StreamError  # noqa: E402
 from app.streams.registry import open_source  # noqa: E402
 from app.streams.sources.lsl import layout_for  # noqa: E402
 from synergies.glove import GLOVE_22  # noqa: E402
@@ -71,6 +75,7 @@ def test_lsl_hand_stream_resolved_by_name_with_labels_in_any_order():
         assert np.allclose(sample.values, q, atol=1e-6)  # float32 on the wire
         assert not source.lost
         assert "connected" in source.stats().status
+        assert source.nominal_rate_hz == 100.0  # from the stream info, for --lowpass
 
 
 def test_lsl_raw_glove_stream_resolved_by_source_id_and_bad_values_counted():
@@ -128,3 +133,52 @@ def test_project_lsl_output_is_a_labelled_outlet_an_inlet_can_follow():
         assert np.allclose(got, target, atol=1e-6)
     finally:
         sink.close()
+
+
+# ---- QA: a stream that is not there, and liblsl's log line ------------------------------
+
+
+def test_unknown_stream_is_a_clear_error_when_opened():
+    name = f"fdms-nosuch-{uuid.uuid4().hex[:8]}"
+    with pytest.raises(StreamError, match=f"no LSL stream named '{name}' found within 0.5 s"):
+        open_source(f"lsl:{name}?timeout=0.5")
+
+
+def test_project_on_an_unknown_stream_exits_2_before_any_output(capsys):
+    from app.cli import main
+
+    name = f"fdms-nosuch-{uuid.uuid4().hex[:8]}"
+    assert main(["project", "--source", f"lsl:{name}?timeout=0.5", "--seconds", "2"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.strip() == err.strip().splitlines()[0]  # one line
+    assert err.startswith(f"fdms project: error: no LSL stream named '{name}' found within")
+
+
+def test_timeout_0_waits_for_the_stream_in_the_background():
+    name = f"fdms-later-{uuid.uuid4().hex[:8]}"
+    with open_source(f"lsl:{name}?timeout=0") as source:
+        assert source.lost and "resolving" in source.stats().status
+        outlet = make_outlet(name, JOINTS, "radians")  # the outlet appears afterwards
+
+        def got_one() -> bool:
+            outlet.push_sample([0.2] * 10)
+            return source.stats().queued >= 1
+
+        assert wait_for(got_one)
+
+
+def test_liblsl_info_log_line_is_silenced():
+    # A fresh process with this module's loopback-only configuration (no [log] section).
+    env = {**os.environ, "LSLAPICFG": os.environ["LSLAPICFG"]}
+    name = f"fdms-nosuch-{uuid.uuid4().hex[:8]}"
+    result = subprocess.run(
+        [sys.executable, "-m", "app.cli", "project", "--source", f"lsl:{name}?timeout=0.3"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=WAIT,
+    )
+    assert result.returncode == 2
+    assert "INFO|" not in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr

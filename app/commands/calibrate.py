@@ -23,6 +23,7 @@ import contextlib
 import math
 import os
 import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,12 +47,31 @@ from app.streams.retarget import THUMB_JOINTS, RetargetMap
 from app.streams.spec import KIND_OPTIONS, SourceSpec, parse_source_spec
 from synergies.errors import FdmsError
 
+DESCRIPTION = """\
+Calibrate a CyberGlove from a flat hand and a fist.
+
+Asks the wearer to hold each pose ("hold FLAT hand, press Enter"; with --no-prompt the
+poses are captured one after the other, SECONDS each), averages the valid raw readings
+of each pose after a short settling time, and writes the per-sensor gain/offset YAML
+that "fdms project --calibration" and the dashboard read. Sensors the two poses do
+not move (abduction, palm arch, wrist) keep the base gain (--base, default the
+standard one) and are zeroed at the flat hand.
+
+With --thumb-poses FILE.yaml (or "default", the bundled set), 5-8 thumb poses follow
+and the thumb rows of the retargeting map are refitted by least squares; that map is
+written to --retarget-out (default CALIB.retarget.yaml) for "fdms project --retarget".
+
+Progress and prompts go to stderr, the summary to stdout. Bad input (unknown source,
+a pose without valid samples, a sensor that did not move, an unwritable output) is
+one line and exit 2, and nothing is written; outputs are checked before any pose.
+"""
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "calibrate",
         help="calibrate a CyberGlove from a flat hand and a fist (writes calibration YAML)",
-        description=__doc__,
+        description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
@@ -116,28 +136,45 @@ def _err(text: str) -> None:
 
 
 def check_writable(path: Path) -> None:
-    """Raise unless ``path`` can be (over)written, before any pose is captured."""
+    """Raise unless ``path`` can be (over)written, before any pose is captured.
+
+    Permission bits do not tell (root, read-only or virtual file systems such as
+    /proc), so a temporary file is created and removed next to ``path``, the way
+    :func:`write_files` will write it; the error names ``path``, not the probe."""
     if path.is_dir():
         raise FdmsError(f"cannot write {path}: it is a directory")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FdmsError(f"cannot write {path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+    if path.exists() and not os.access(path, os.W_OK):
         raise FdmsError(f"cannot write {path}: permission denied")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+    except OSError as err:
+        raise FdmsError(
+            f"cannot write {path}: cannot create files in {parent} ({err.strerror})"
+        ) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
 
 
 def write_files(files: list[tuple[Path, Calibration | RetargetMap]]) -> None:
-    """Write every file or none: each goes to a temporary sibling, then all are renamed."""
+    """Write every file or none: each goes to a temporary sibling, then all are renamed.
+    An error names the user's path, never the temporary one."""
     temps: list[tuple[Path, Path]] = []
+    current = files[0][0]
     try:
         for path, obj in files:
+            current = path
             tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
             temps.append((tmp, path))
             obj.save(tmp)
         for tmp, path in temps:
+            current = path
             os.replace(tmp, path)
     except OSError as err:
-        raise FdmsError(f"cannot write {err.filename or files[0][0]}: {err.strerror}") from None
+        raise FdmsError(f"cannot write {current}: {err.strerror}") from None
     finally:
         for tmp, _ in temps:
             with contextlib.suppress(OSError):
@@ -245,6 +282,8 @@ def run(args: argparse.Namespace) -> int:
     if n_sensors is None and base is not None:
         n_sensors = len(base.sensors)
     source = open_source(with_sensors(spec, n_sensors))
+    if source.listen_address:
+        _err(f"listening on {source.listen_address}")
     try:
         result = calibrate(
             source,

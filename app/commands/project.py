@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
 from app.streams.base import QueueSource
 from app.streams.calibration import Calibration
+from app.streams.filters import check_cutoff
 from app.streams.outputs import OUTPUT_SYNTAX, JsonlSink, TargetSink, open_sink
 from app.streams.pipeline import Pipeline
 from app.streams.registry import open_source
@@ -24,32 +26,65 @@ from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
+from synergies.synergy import Synergy
+
+DESCRIPTION = """\
+Project a glove stream onto a synergy, headless: every sample is calibrated,
+retargeted to the 10 hand joints, (optionally low-pass filtered) and projected onto
+the active synergy's first K PCs, the fixed fingers locked.
+
+Output: one JSON line per target {"t", "target": {joint: rad}, "coords": [...]} (or
+the same as JointState datagrams / an LSL outlet with --out), then one summary line
+{"summary": {"received", "accepted", "dropped": {reason: n}, "latency_ms"}}. Stream
+lost / recovered is reported on stderr; bad input never stops the pipe.
+
+The run ends after --seconds, at Ctrl-C (exit 130), or when a finite source ends
+(a recording replayed without loop); the summary is printed in every case.
+"""
+
+SECONDS_HELP = (
+    "stop after T seconds of wall-clock time (a replay included, at any speed); for an "
+    "as-fast-as-possible source (synthetic:...?realtime=0), after T seconds of stream "
+    "time. Default: until Ctrl-C or the end of a recording"
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "project",
         help="project a glove stream onto a synergy, headless (JSON lines)",
-        description=__doc__,
+        description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "--source",
         default="synthetic",
-        help="sliders excluded; e.g. synthetic:switch, udp:9000, lsl:NAME, serial:DEV, cyberglove-wifi:49500",
+        help="sliders excluded; e.g. synthetic:switch, udp:9000, lsl:NAME, serial:DEV, "
+        "cyberglove-wifi:49500, recording:FILE.mcap",
     )
     p.add_argument("--db", help="synergy database file (default: built from the embedded data)")
     p.add_argument(
         "--synergy", default="grasp", help="grasp | fdms:UNIT | task:NAME (default grasp)"
     )
-    p.add_argument("--pcs", type=int, default=2, help="number of principal components (default 2)")
+    p.add_argument(
+        "--pcs",
+        type=int,
+        default=2,
+        help="number of principal components, 1..the synergy's PCs (default 2)",
+    )
     p.add_argument("--out", default="jsonl", help=f"where targets go: {OUTPUT_SYNTAX}")
-    p.add_argument("--seconds", type=float, help="stop after T seconds (default: until Ctrl-C)")
+    p.add_argument("--seconds", type=float, metavar="T", help=SECONDS_HELP)
     p.add_argument(
         "--calibration", help="calibration YAML (default: the glove's own or the default)"
     )
     p.add_argument("--retarget", help="retargeting map YAML (default: the standard map)")
-    p.add_argument("--lowpass", type=float, help="low-pass cutoff on the retargeted posture, Hz")
+    p.add_argument(
+        "--lowpass",
+        type=float,
+        metavar="HZ",
+        help="low-pass cutoff on the retargeted posture, Hz: above 0 and below half the "
+        "stream's sample rate (default: the map's lowpass_hz, else none)",
+    )
     p.set_defaults(func=run)
 
 
@@ -64,19 +99,29 @@ def _report(text: str) -> None:
 
 
 def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: float | None) -> None:
-    """Project samples until ``seconds`` of wall time or of stream time have passed."""
+    """Project samples until ``seconds`` have passed or the source has finished.
+
+    ``seconds`` is wall-clock time for every source paced by the wall clock (live
+    gloves, UDP, LSL, replays); a sender's timestamps never shorten or lengthen a run.
+    Only an as-fast-as-possible source (``source.realtime`` false) is measured by its
+    own stream clock, which it produces itself (``t = i / rate``)."""
     start = time.perf_counter()
+    deadline = None if seconds is None or not source.realtime else start + seconds
     first_t: float | None = None
     seen_any = announced_lost = False
     while True:
-        sample = source.read(timeout=0.05)
+        wait = 0.05 if deadline is None else min(0.05, max(deadline - time.perf_counter(), 0.0))
+        sample = source.read(timeout=wait)
         if sample is not None:
             out = pipeline.process(sample)
             if out is not None:
                 sink.send(out)
-                first_t = out.t if first_t is None else first_t
-                if seconds is not None and out.t - first_t >= seconds - 1e-9:
+            if deadline is None and seconds is not None:  # stream time, ends inclusive
+                first_t = sample.t if first_t is None else first_t
+                if sample.t - first_t >= seconds - 1e-9:
                     return
+        elif source.finished:
+            return
         lost = source.lost
         if not lost:
             if announced_lost:
@@ -85,23 +130,45 @@ def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: flo
         elif seen_any and not announced_lost:
             _report("stream lost, holding the last posture")
             announced_lost = True
-        if seconds is not None and time.perf_counter() - start >= seconds:
+        if deadline is not None and time.perf_counter() >= deadline:
             return
+
+
+def check_pcs(synergy: Synergy, pcs: int) -> int:
+    """A synergy with joints projects onto 1..max_pcs PCs (0 would output the mean)."""
+    if synergy.max_pcs < 1 or not 1 <= pcs <= synergy.max_pcs:
+        raise FdmsError(
+            f"--pcs must be in 1..{synergy.max_pcs} for synergy {synergy.name!r} "
+            f"({synergy.max_pcs} PCs), got {pcs}"
+        )
+    return synergy.check_pcs(pcs)
 
 
 def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
-    if args.seconds is not None and not args.seconds > 0:
-        raise FdmsError(f"--seconds must be positive, got {args.seconds}")
+    if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise FdmsError(f"--seconds must be a positive number, got {args.seconds:g}")
+    if args.lowpass is not None:
+        check_cutoff(args.lowpass, what="--lowpass")
     db = load_database(args.db)
     synergy = db.get(args.synergy)
-    pcs = synergy.check_pcs(args.pcs)
+    pcs = check_pcs(synergy, args.pcs)
     switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=HAND.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     sink = open_sink(args.out)
     source = open_source(spec)
-    pipeline = Pipeline.for_source(source, switcher, calibration, retarget, lowpass_hz=args.lowpass)
+    try:
+        # The cutoff against the stream's rate (Nyquist), known once the source is open.
+        pipeline = Pipeline.for_source(
+            source, switcher, calibration, retarget, lowpass_hz=args.lowpass
+        )
+    except FdmsError:
+        source.close()
+        sink.close()
+        raise
+    if source.listen_address:
+        _report(f"listening on {source.listen_address}")
     interrupted = False
     try:
         pump(source, pipeline, sink, args.seconds)

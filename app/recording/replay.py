@@ -11,7 +11,9 @@ Timeline: ``play``/``pause``, ``seek(s)``, ``step(n)``, ``speed`` 0.25-4x, ``loo
 ``position``/``duration`` in seconds from the first sample. Emitted timestamps stay
 monotonic across seeks and loops (the recorded ``t`` plus an offset that grows on
 every jump back), so the source gate and the low-pass filter see a sane clock while
-intervals within a stretch of playback are the recorded ones.
+intervals within a stretch of playback are the recorded ones. At the end of a replay
+without ``loop`` the source is ``finished`` (``fdms project`` stops there) until
+``play`` starts it again.
 """
 
 from __future__ import annotations
@@ -67,6 +69,8 @@ class ReplaySource(QueueSource):
         self._samples = raw_samples(self.recording)
         raw = self.recording[GLOVE_RAW]
         self._offsets = (raw.log_time - raw.log_time[0]) / 1e9  # timeline, seconds
+        if len(self._offsets) > 1 and self._offsets[-1] > 0:
+            self.nominal_rate_hz = (len(self._offsets) - 1) / float(self._offsets[-1])
         names = self._samples[0].names
         self.calibration = recorded_calibration(self.recording, names)
         self.retarget = recorded_retarget(self.recording, names)
@@ -138,6 +142,7 @@ class ReplaySource(QueueSource):
             if not self._playing:
                 if self._next >= self.n_samples:  # at the end: play again from the start
                     self._seek_locked(0.0)
+                self._finish(False)  # playing again: the stream goes on
                 self._anchor_wall, self._playing = time.perf_counter(), True
                 self._control.notify_all()
 
@@ -226,6 +231,7 @@ class ReplaySource(QueueSource):
                         continue
                     self._anchor_pos, self._playing = self.duration, False
                     self._set_status("replay ended")
+                    self._finish()  # end of stream: consumers may stop (see .finished)
                     continue
                 due = (self._offsets[self._next] - pos) / self._speed
                 self._control.wait(min(max(due, 0.0), 0.05))

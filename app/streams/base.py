@@ -10,6 +10,15 @@ Counters hold ``received == accepted + sum(dropped) + queued`` at any instant:
 thousands of samples) the *oldest* is dropped as ``burst_overflow``, so the consumer
 always works on the freshest posture. ``lost`` turns true after 200 ms without a good
 sample and clears by itself when samples return.
+
+A *finite* source (a recording replayed without ``loop``) marks the end of its stream
+with :meth:`QueueSource._finish`; :attr:`QueueSource.finished` turns true once that
+mark is set and the consumer has taken every queued sample, so ``fdms project`` and
+other consumers can stop on their own. Live sources and the synthetic glove (whose
+scenarios repeat) never finish. ``realtime`` is false for a source that produces as
+fast as the consumer takes samples (its stream clock, not the wall clock, is then the
+measure of a run); ``nominal_rate_hz`` is the sample rate when the source knows it;
+``listen_address`` says where a source that waits for a sender is listening.
 """
 
 from __future__ import annotations
@@ -46,6 +55,9 @@ class Sample:
     kind: str  # "raw" (normalised 0..1), "glove" (rad) or "hand" (10 joints, rad)
     received_at: float
     status: int | None = None  # CyberGlove status byte (bit 0: wrist switch) when sent
+    # False when the sender gave no timestamp and ``t`` is our receive time
+    # (``time.perf_counter()``); the gate keeps the two clocks apart (see SampleGate).
+    stamped: bool = True
 
 
 @dataclass(frozen=True)
@@ -75,6 +87,8 @@ class Source(Protocol):
     def stats(self) -> SourceStats: ...
     @property
     def lost(self) -> bool: ...
+    @property
+    def finished(self) -> bool: ...
     def close(self) -> None: ...
 
 
@@ -98,6 +112,9 @@ class QueueSource:
     """
 
     calibration: Any = None  # a source that knows its glove's calibration sets this
+    realtime: bool = True  # False: produces as fast as consumed (no wall-clock pacing)
+    nominal_rate_hz: float | None = None  # the sender's sample rate, when known
+    listen_address: str | None = None  # e.g. "udp 127.0.0.1:9000" for a listening source
 
     def __init__(
         self,
@@ -119,6 +136,7 @@ class QueueSource:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._status = "starting"
+        self._ended = False  # the producer said no more samples will come (_finish)
         self.error: BaseException | None = None
 
     # ---- producer side (reader thread) -------------------------------------------
@@ -144,7 +162,9 @@ class QueueSource:
             if last is not None and now - last > self._lost_after:
                 # A sender that went away may come back with a fresh clock.
                 self._gate.reset()
-            reason = self._gate.check(sample.t, sample.values, sample.names, sample.kind)
+            reason = self._gate.check(
+                sample.t, sample.values, sample.names, sample.kind, stamped=sample.stamped
+            )
             if reason is not None:
                 self._drops.add(reason)
                 return False
@@ -162,6 +182,13 @@ class QueueSource:
             self._cond.notify_all()
             return True
 
+    def _finish(self, ended: bool = True) -> None:
+        """Mark the end of a finite stream (``ended=False``: it was restarted, e.g. a
+        replay played again). Call after the last :meth:`_emit`."""
+        with self._cond:
+            self._ended = ended
+            self._cond.notify_all()
+
     def _reset_clock(self) -> None:
         """The sender restarted (reconnect): its timestamps may start over."""
         with self._cond:
@@ -172,7 +199,9 @@ class QueueSource:
         """The oldest queued sample, waiting up to ``timeout`` s; None if none came."""
         with self._cond:
             if not self._queue and timeout > 0:
-                self._cond.wait_for(lambda: bool(self._queue) or self._stop.is_set(), timeout)
+                self._cond.wait_for(
+                    lambda: bool(self._queue) or self._ended or self._stop.is_set(), timeout
+                )
             if not self._queue:
                 return None
             sample = self._queue.popleft()
@@ -196,15 +225,24 @@ class QueueSource:
             return out
 
     def __iter__(self) -> Iterator[Sample]:
-        while not self._stop.is_set():
+        while not self._stop.is_set() and not self.finished:
             sample = self.read(timeout=0.1)
             if sample is not None:
                 yield sample
 
     @property
     def lost(self) -> bool:
+        if self._ended:  # a stream that ended is not a lost one
+            return False
         last = self._c.last_good
         return last is None or time.perf_counter() - last > self._lost_after
+
+    @property
+    def finished(self) -> bool:
+        """True once a finite source has ended and every queued sample was taken:
+        nothing more will come (unless the source is restarted, e.g. a replay)."""
+        with self._cond:
+            return self._ended and not self._queue
 
     @property
     def closed(self) -> bool:

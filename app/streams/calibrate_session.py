@@ -218,7 +218,7 @@ def capture_pose(
         if error is not None:
             raise StreamError(f"{source.name}: reader stopped: {error}")
         remaining = wall_end - time.perf_counter()
-        if remaining <= 0 or source.closed:
+        if remaining <= 0 or source.closed or source.finished:  # finished: a replay ended
             break
         sample = source.read(timeout=min(0.05, remaining))
         if sample is None:

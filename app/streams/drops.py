@@ -22,6 +22,7 @@ class DropReason(str, Enum):
     GARBAGE = "garbage"
     BACKWARD_TIMESTAMP = "backward_timestamp"
     DUPLICATE_TIMESTAMP = "duplicate_timestamp"
+    MISSING_STAMP = "missing_stamp"  # no timestamp, from a sender that stamps its samples
     UNKNOWN_JOINT_NAMES = "unknown_joint_names"
     BURST_OVERFLOW = "burst_overflow"
 

@@ -47,16 +47,32 @@ def check_names(names: tuple[str, ...], kind: str) -> DropReason | None:
 
 
 class SampleGate:
-    """Stateful check of values and timestamp order; reset when a sender restarts."""
+    """Stateful check of values and timestamp order; reset when a sender restarts.
+
+    Timestamps come from one of two clocks: the sender's (``stamped`` samples) or our
+    receive time (a sender that sends no stamp). They cannot be compared, so a stream
+    keeps to one: once a stamped sample passed, a sample without a stamp is dropped as
+    ``missing_stamp`` (it would otherwise be a "backward" or a huge forward jump); a
+    stream that starts without stamps and then sends them switches to the sender's
+    clock for good. :meth:`reset` (a sender restart) forgets the clock.
+    """
 
     def __init__(self) -> None:
         self._last_t: float | None = None
+        self._stamped: bool | None = None  # the clock of the stream, once known
 
     def reset(self) -> None:
         self._last_t = None
+        self._stamped = None
 
     def check(
-        self, t: float, values: np.ndarray, names: tuple[str, ...], kind: str
+        self,
+        t: float,
+        values: np.ndarray,
+        names: tuple[str, ...],
+        kind: str,
+        *,
+        stamped: bool = True,
     ) -> DropReason | None:
         if values.ndim != 1 or values.shape[0] != len(names):
             return DropReason.WRONG_LENGTH
@@ -73,10 +89,14 @@ class SampleGate:
             if np.isinf(values).any():
                 return DropReason.INF
             return DropReason.OUT_OF_RANGE
+        if self._stamped and not stamped:
+            return DropReason.MISSING_STAMP
+        if stamped and self._stamped is False:
+            self._last_t = None  # receive time -> the sender's clock: a new time line
         if self._last_t is not None:
             if t == self._last_t:
                 return DropReason.DUPLICATE_TIMESTAMP
             if t < self._last_t:
                 return DropReason.BACKWARD_TIMESTAMP
-        self._last_t = t
+        self._last_t, self._stamped = t, stamped
         return None

@@ -5,6 +5,11 @@
 ``header``. Names are either a CyberGlove layout (radians, or normalised readings when
 ``"unit": "normalized"``) or the 10 hand joints, in any order; the sample comes out in
 canonical order. Anything else is a drop reason, never an exception.
+
+A message without ``stamp`` is timed by its receive time (``Sample.stamped`` False).
+A sender should stamp all of its messages or none: in a stream whose samples carry
+stamps, one without is dropped as ``missing_stamp`` (see :class:`SampleGate`), since
+the receive time is on another clock than the sender's stamps.
 """
 
 from __future__ import annotations
@@ -105,7 +110,7 @@ def decode_jointstate(data: bytes, received_at: float | None = None) -> Sample |
     index = {n: i for i, n in enumerate(names)}
     ordered = np.array([values[index[n]] for n in layout], dtype=np.float64)
     assert layout in LAYOUTS[kind]
-    return Sample(t, ordered, layout, kind, now)
+    return Sample(t, ordered, layout, kind, now, stamped=raw_stamp is not None)
 
 
 def encode_jointstate(

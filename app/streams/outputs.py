@@ -65,8 +65,9 @@ class UdpSink:
 
 class LslSink:
     def __init__(self, name: str, rate_hz: float = 100.0) -> None:
-        import pylsl
+        from app.streams.sources.lsl import import_pylsl
 
+        pylsl = import_pylsl()
         info = pylsl.StreamInfo(name, "HandTarget", len(JOINTS), rate_hz, "float32", f"fdms-{name}")
         channels = info.desc().append_child("channels")
         for joint in JOINTS:

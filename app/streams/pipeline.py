@@ -49,7 +49,10 @@ class Pipeline:
         retarget: RetargetMap | None = None,
         *,
         lowpass_hz: float | None = None,
+        rate_hz: float | None = None,
     ) -> None:
+        """``lowpass_hz`` (else the map's ``lowpass_hz``) must be positive and, when the
+        stream's ``rate_hz`` is known, below its Nyquist frequency (FilterError)."""
         self.switcher = switcher
         self._calibrations: dict[tuple[str, ...], Calibration] = {}
         self._retargets: dict[tuple[str, ...], RetargetMap] = {}
@@ -62,7 +65,7 @@ class Pipeline:
         cutoff = (
             lowpass_hz if lowpass_hz is not None else (retarget.lowpass_hz if retarget else None)
         )
-        self.filter = LowPass(cutoff) if cutoff else None
+        self.filter = LowPass(cutoff, rate_hz) if cutoff is not None else None
         self.lock = threading.RLock()
         self.drops = DropCounter()
         self.latency = LatencyStats()
@@ -81,8 +84,15 @@ class Pipeline:
         *,
         lowpass_hz: float | None = None,
     ) -> Pipeline:
-        """Use the source's own glove calibration (synthetic glove) unless one is given."""
-        return cls(switcher, calibration or source.calibration, retarget, lowpass_hz=lowpass_hz)
+        """Use the source's own glove calibration (synthetic glove) unless one is given;
+        a low-pass cutoff is checked against the source's nominal rate when it has one."""
+        return cls(
+            switcher,
+            calibration or source.calibration,
+            retarget,
+            lowpass_hz=lowpass_hz,
+            rate_hz=getattr(source, "nominal_rate_hz", None),
+        )
 
     # ---- per-layout stages ---------------------------------------------------------
     def calibration_for(self, sensors: tuple[str, ...]) -> Calibration | None:

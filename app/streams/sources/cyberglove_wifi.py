@@ -60,6 +60,7 @@ class WifiGloveSource(QueueSource):
         self._server.listen(1)
         self._server.settimeout(0.1)
         self.address = self._server.getsockname()[:2]
+        self.listen_address = f"tcp {self.address[0]}:{self.address[1]}"
         self._set_status(f"waiting for the glove on {self.address[0]}:{self.address[1]}")
 
     def _await_hello(self, transport: SocketTransport) -> bool:

@@ -1,26 +1,81 @@
 """``lsl:NAME`` -- a Lab Streaming Layer inlet (pylsl; its wheel bundles liblsl).
 
-The stream is resolved by name or source_id in the reader thread, so the source
-starts "lost" and comes alive when the outlet appears; pylsl's inlet recovers by
-itself when an outlet with the same source_id restarts. Channel labels come from the
-stream description (``desc/channels/channel/label``); a channel ``unit`` of
-``normalized`` marks raw glove readings, otherwise glove channels are radians.
-Without labels, 18/22 channels are read as that CyberGlove layout and 10 as the hand.
+The stream is resolved by name or source_id when the source is opened, waiting up to
+``timeout`` s (option, default 5): a stream that is not there is a one-line
+:class:`StreamError` ("no LSL stream named 'X' found within 5 s"), exit 2 in the CLI.
+``timeout=0`` waits for it in the background instead: the source starts "lost" and
+comes alive when the outlet appears. pylsl's inlet recovers by itself when an outlet
+with the same source_id restarts. Channel labels come from the stream description
+(``desc/channels/channel/label``); a channel ``unit`` of ``normalized`` marks raw glove
+readings, otherwise glove channels are radians. Without labels, 18/22 channels are read
+as that CyberGlove layout and 10 as the hand.
+
+liblsl logs at INFO level to stderr by default ("Loaded default config"); unless the
+user configured it (``LSLAPICFG`` or an ``lsl_api.cfg`` that has a ``[log]`` section),
+:func:`import_pylsl` lowers that to warnings before liblsl starts.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
-from app.streams.base import QueueSource, Sample
+from app.streams.base import QueueSource, Sample, StreamError
 from app.streams.drops import DropReason
 from app.streams.spec import SourceSpec, option_float
 from synergies.glove import GLOVE_18, GLOVE_22, GLOVE_LAYOUTS
 from synergies.hand import JOINTS
 
 RESOLVE_WAIT_S = 0.5
+LOG_SECTION = "[log]\nlevel = -1\n"  # warnings and errors only (liblsl's loguru levels)
+# Where liblsl looks for its configuration when LSLAPICFG is not set, in its order.
+CONFIG_FILES: tuple[str, ...] = ("lsl_api.cfg", "~/lsl_api/lsl_api.cfg", "/etc/lsl_api/lsl_api.cfg")
+_configured = False
+
+
+def _user_config() -> str | None:
+    """The text of the configuration liblsl would load, or None for its defaults."""
+    env = os.environ.get("LSLAPICFG")
+    candidates = [env] if env else list(CONFIG_FILES)
+    for name in candidates:
+        path = Path(name).expanduser()
+        try:
+            return path.read_text()
+        except (OSError, UnicodeDecodeError):
+            continue
+    return None
+
+
+def import_pylsl() -> ModuleType:
+    """pylsl, with liblsl's INFO log lines silenced (see the module doc)."""
+    global _configured
+    import pylsl
+
+    if not _configured:
+        _configured = True
+        text = _user_config()
+        quiet = LOG_SECTION if text is None else None
+        if text is not None and "[log]" not in text.lower():
+            quiet = text.rstrip("\n") + "\n" + LOG_SECTION  # the user's settings, quieter
+        if quiet is not None and hasattr(pylsl, "set_config_content"):
+            # No effect if liblsl already started (someone used pylsl first).
+            with contextlib.suppress(NotImplementedError, OSError):
+                pylsl.set_config_content(quiet)
+    return pylsl
+
+
+def resolve_stream(name: str, timeout: float) -> object | None:
+    """The StreamInfo of the stream named (or with source_id) ``name``, waiting up to
+    ``timeout`` s; None if it did not appear."""
+    pylsl = import_pylsl()
+    pred = f"name='{name}' or source_id='{name}'"
+    found = pylsl.resolve_bypred(pred, 1, timeout)
+    return found[0] if found else None
 
 
 def channel_labels(info: object) -> tuple[tuple[str, ...], str]:
@@ -63,27 +118,31 @@ def layout_for(
 
 
 class LslSource(QueueSource):
-    def __init__(self, name: str, resolve_timeout: float) -> None:
+    def __init__(self, name: str, resolve_timeout: float, info: object | None = None) -> None:
         super().__init__(f"lsl:{name}")
         self.stream_name = name
         self.resolve_timeout = resolve_timeout
-        self._set_status(f"resolving LSL stream {name!r}")
+        self._info = info
+        if info is not None:
+            rate = float(info.nominal_srate())  # type: ignore[attr-defined]
+            self.nominal_rate_hz = rate if rate > 0 else None  # 0: an irregular rate
+            self._set_status(f"found LSL stream {name!r}")
+        else:
+            self._set_status(f"resolving LSL stream {name!r}")
 
     def _resolve(self) -> object | None:
-        import pylsl
-
-        pred = f"name='{self.stream_name}' or source_id='{self.stream_name}'"
-        found = pylsl.resolve_bypred(pred, 1, RESOLVE_WAIT_S)
-        return found[0] if found else None
+        return resolve_stream(self.stream_name, RESOLVE_WAIT_S)
 
     def _run(self) -> None:
-        import pylsl
+        pylsl = import_pylsl()
 
-        info = None
+        info = self._info
         while info is None and not self._stop.is_set():
             info = self._resolve()
         if info is None:
             return
+        rate = float(info.nominal_srate())  # type: ignore[attr-defined]
+        self.nominal_rate_hz = rate if rate > 0 else None
         inlet = pylsl.StreamInlet(
             info, max_buflen=10, recover=True, processing_flags=pylsl.proc_clocksync
         )
@@ -119,4 +178,16 @@ class LslSource(QueueSource):
 
 
 def open_lsl(spec: SourceSpec) -> LslSource:
-    return LslSource(spec.target, option_float(spec, "timeout", 5.0, 0.0, 3600.0))
+    """Resolve the stream now (up to ``timeout`` s) or, with ``timeout=0``, in the
+    background; a stream not found in time is a :class:`StreamError`."""
+    timeout = option_float(spec, "timeout", 5.0, 0.0, 3600.0)
+    info = None
+    if timeout > 0:
+        info = resolve_stream(spec.target, timeout)
+        if info is None:
+            raise StreamError(
+                f"no LSL stream named {spec.target!r} found within {timeout:g} s "
+                f"(by name or source_id); is its outlet running? "
+                f"(lsl:NAME?timeout=S waits longer, timeout=0 in the background)"
+            )
+    return LslSource(spec.target, timeout, info)

@@ -11,6 +11,10 @@ consumer takes samples), ``seed``, ``noise`` (std of a reading, 0..1 scale),
 ``invalid`` (probability per sample), ``crosstalk`` (leak fraction), ``pose``
 (``flat`` or ``fist``: hold that pose instead of playing the scenario).
 
+Every scenario repeats (the motion returns to its start and plays again), so the
+stream never finishes; with ``realtime=0`` its timestamps (``i / rate``) are the
+measure of how much stream was produced.
+
 :meth:`SyntheticGlove.hold` makes the simulated wearer hold any hand posture from the
 next sample on (``None``: back to the scenario), the way a user follows the prompts
 of ``fdms calibrate``; the readings keep their noise, cross-talk and invalid bytes.
@@ -100,6 +104,8 @@ class SyntheticGlove(QueueSource):
     def __init__(self, config: SyntheticConfig) -> None:
         super().__init__(f"synthetic:{config.scenario}", block_when_full=not config.realtime)
         self.config = config
+        self.realtime = config.realtime
+        self.nominal_rate_hz = config.rate_hz
         self.layout = glove_layout(config.sensors)
         self.calibration = glove_calibration(config.sensors, config.seed)
         self.motion = scenario_motion(config.scenario)

@@ -1,6 +1,9 @@
 """``udp:[HOST:]PORT`` -- JointState-shaped JSON datagrams (see :mod:`app.streams.jointstate`).
 
-Binds 127.0.0.1 unless a host is given; port 0 picks a free port (see ``address``).
+Binds 127.0.0.1 unless a host is given; port 0 picks a free port (see ``address`` and
+``listen_address``, which ``fdms project`` prints at start). Datagrams without a
+``stamp`` are timed by their receive time; mixing them into a stamped stream drops
+them as ``missing_stamp`` (see :mod:`app.streams.jointstate`).
 A large receive buffer absorbs bursts; what the queue cannot hold is counted.
 """
 
@@ -33,7 +36,8 @@ class UdpSource(QueueSource):
         self._sock.settimeout(0.1)
         self.address: tuple[str, int] = self._sock.getsockname()[:2]
         self.name = f"udp:{self.address[0]}:{self.address[1]}"
-        self._set_status(f"listening on {self.address[0]}:{self.address[1]}")
+        self.listen_address = f"udp {self.address[0]}:{self.address[1]}"
+        self._set_status(f"listening on {self.listen_address}")
 
     def _run(self) -> None:
         sock = self._sock
