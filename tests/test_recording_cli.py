@@ -36,7 +36,8 @@ def test_record_with_a_scene_writes_every_channel(tmp_path, capsys):
     session = rec.metadata["fdms.session"]
     assert session["scene"] == "bare" and session["source"] == "synthetic:switch"
     assert rec.metadata["fdms.synergy_database"]["file"] == "embedded default"
-    assert {"calibration.yaml", "calibration-22.yaml", "retarget-22.yaml"} <= set(rec.attachments)
+    assert {"calibration.yaml", "retarget-22.yaml"} <= set(rec.attachments)
+    assert "calibration-22.yaml" not in rec.attachments  # the same bytes as calibration.yaml
     assert {e["type"] for e in rec.events} >= {"recording_started", "source_change"}
     for message in read_mcap(path).messages:  # every payload fits its channel's schema
         jsonschema.validate(json.loads(message.data), SCHEMAS[message.topic][1])

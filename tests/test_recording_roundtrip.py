@@ -14,7 +14,7 @@ from app.cli import main
 from app.recording.export import export_recording
 from app.recording.reader import load_recording
 from app.recording.recorder import Recorder
-from app.recording.schemas import EVENTS, GLOVE_RAW, HAND_TARGET, SCHEMAS
+from app.recording.schemas import EVENTS, GLOVE_RAW, HAND_TARGET, SCHEMAS, TOPICS
 from app.recording.writer import RecordingWriter
 from app.streams.base import Sample
 from synergies.glove import GLOVE_22
@@ -72,7 +72,7 @@ def test_recorder_round_trip_and_foreign_readers(tmp_path):
     before = time.time_ns()
     for sample in samples:
         recorder.record_sample(sample)
-    recorder.record_event("pcs_change", t=1004.0, pcs=3)
+    recorder.record_event("pcs_change", stream_t=1004.0, pcs=3)
     status = recorder.stop()
     after = time.time_ns()
     assert status.error is None and not status.recording
@@ -87,7 +87,7 @@ def test_recorder_round_trip_and_foreign_readers(tmp_path):
     assert np.all(np.diff(raw.log_time) >= 0)
     assert before <= raw.log_time[0] and raw.log_time[-1] <= after
     assert [e["type"] for e in rec.events] == ["recording_started", "pcs_change"]
-    assert rec.events[1]["detail"] == {"pcs": 3}
+    assert rec.events[1]["detail"] == {"pcs": 3, "stream_t": 1004.0}
     assert "fdms.session" in rec.metadata
     assert rec.metadata["fdms.session"]["version.fdms-teleop"]
 
@@ -160,9 +160,12 @@ def test_info_json_has_exactly_the_documented_shape(tmp_path, capsys):
     document = json.loads(capsys.readouterr().out)
     assert set(document) == {"path", "recovered", "channels"}
     assert document["recovered"] is False
-    assert set(document["channels"]) == {GLOVE_RAW, EVENTS}
+    assert list(document["channels"]) == list(TOPICS)  # every channel, empty ones too
+    for topic, entry in document["channels"].items():
+        assert set(entry) == {"messages", "first_log_time", "last_log_time"}
+        if topic not in (GLOVE_RAW, EVENTS):
+            assert entry == {"messages": 0, "first_log_time": None, "last_log_time": None}
     raw = document["channels"][GLOVE_RAW]
-    assert set(raw) == {"messages", "first_log_time", "last_log_time"}
     rec = load_recording(path)
     assert raw["messages"] == 50
     assert raw["first_log_time"] == int(rec[GLOVE_RAW].log_time.min())
@@ -222,4 +225,5 @@ def test_simulation_state_arm_pose_and_task_success_event(tmp_path):
     assert pose["pose.orientation.w"][0] == state.xquat[flange][0]  # wxyz -> x,y,z,w fields
     assert pose["pose.position.z"][-1] == 0.3 and pose["timestamp.nsec"][-1] == 500_000_000
     successes = [e for e in rec.events if e["type"] == "task_success"]
-    assert len(successes) == 2 and successes[0]["detail"] == {"task": "switch"}
+    assert len(successes) == 2
+    assert successes[0]["detail"] == {"task": "switch", "sim_t": float(done.time)}

@@ -13,10 +13,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "export",
         help="export a recording to CSV or NPZ",
-        description="Export an MCAP recording. csv: OUT is a directory with one CSV per "
-        "topic (or, with a single --topic, OUT may be a .csv file); npz: one archive with "
-        "<topic>.<field> arrays. A truncated recording is exported up to its last "
-        "complete chunk, with a warning.",
+        description="Export an MCAP recording. csv: OUT is a directory (an existing one, "
+        "or a name without a file suffix) with one CSV per topic, or, for a single topic, "
+        "a .csv file; npz: OUT is one .npz archive with <topic>.<field> arrays. Without "
+        "--topic every channel that has messages is exported; a channel without messages "
+        "is an error. A truncated recording is exported up to its last complete chunk, "
+        "with a warning.",
     )
     parser.add_argument("recording", metavar="REC", help="an .mcap recording")
     parser.add_argument("--format", choices=EXPORT_FORMATS, required=True)
@@ -29,8 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     recording = load_recording(args.recording)
-    if recording.recovered:
+    written = export_recording(recording, args.output, args.format, args.topic)
+    if recording.recovered:  # after the export: a refused export stays one line
         print(f"fdms export: warning: {recording.path}: {recording.problem}", file=sys.stderr)
-    for path in export_recording(recording, args.output, args.format, args.topic):
+    for path in written:
         print(path)
     return 0

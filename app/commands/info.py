@@ -6,18 +6,27 @@ import argparse
 from datetime import datetime, timezone
 
 from app.commands.common import print_json
-from app.recording.reader import recording_info
+from app.recording.reader import raw_info
 from app.recording.scan import read_mcap
+from app.recording.schemas import EVENTS
+
+# A rate is shown only where it means something: a stream, not sparse events, and
+# enough of it (two messages logged at the same instant would make a huge "rate").
+RATE_MIN_MESSAGES = 2
+RATE_MIN_SPAN_S = 0.5
+NO_RATE_TOPICS = (EVENTS,)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "info",
         help="summarise a recording (channels, message counts, times)",
-        description="Summarise an MCAP recording. A file cut short by a crash is read up "
-        "to its last complete chunk and reported as recovered. JSON: {path, recovered, "
-        "channels: {topic: {messages, first_log_time, last_log_time}}}, log times in ns "
-        "since the Unix epoch.",
+        description="Summarise an MCAP recording: every channel with its message count "
+        "(and rate, for streams), the session metadata and the attachments. A file cut "
+        "short by a crash is read up to its last complete chunk and reported as "
+        "recovered. JSON: {path, recovered, channels: {topic: {messages, first_log_time, "
+        "last_log_time}}}, log times in ns since the Unix epoch (null for a channel "
+        "without messages).",
     )
     parser.add_argument("recording", metavar="REC", help="an .mcap recording")
     parser.add_argument("--format", choices=("text", "json"), default="text")
@@ -28,29 +37,41 @@ def _utc(ns: int) -> str:
     return datetime.fromtimestamp(ns / 1e9, timezone.utc).isoformat(timespec="milliseconds")
 
 
+def channel_rate(topic: str, channel: dict) -> float | None:
+    """Messages per second of a stream channel; None where a rate means nothing."""
+    n = channel["messages"]
+    if topic in NO_RATE_TOPICS or n < RATE_MIN_MESSAGES:
+        return None
+    span = (channel["last_log_time"] - channel["first_log_time"]) / 1e9
+    return (n - 1) / span if span >= RATE_MIN_SPAN_S else None
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.format == "json":
-        print_json(recording_info(args.recording))
-        return 0
     raw = read_mcap(args.recording)
-    info = recording_info(args.recording)
+    info = raw_info(raw, args.recording)
+    if args.format == "json":
+        print_json(info)
+        return 0
     print(f"{info['path']}  ({raw.library or 'unknown writer'})")
     if raw.recovered:
         print(f"recovered: {raw.problem}")
     channels = info["channels"]
-    if channels:
-        first = min(c["first_log_time"] for c in channels.values())
-        last = max(c["last_log_time"] for c in channels.values())
+    logged = [c for c in channels.values() if c["messages"]]
+    if logged:
+        first = min(c["first_log_time"] for c in logged)
+        last = max(c["last_log_time"] for c in logged)
         print(f"start {_utc(first)}  duration {(last - first) / 1e9:.3f} s")
+    else:
+        print("no messages")
     width = max((len(t) for t in channels), default=5)
     for topic, c in channels.items():
-        span = (c["last_log_time"] - c["first_log_time"]) / 1e9
-        rate = (c["messages"] - 1) / span if span > 0 else 0.0
-        print(f"  {topic:<{width}}  {c['messages']:>8} messages  {rate:7.1f} Hz")
+        rate = channel_rate(topic, c)
+        shown = f"  {rate:7.1f} Hz" if rate is not None else ""
+        print(f"  {topic:<{width}}  {c['messages']:>8} messages{shown}")
     session = raw.metadata.get("fdms.session")
     if session:
-        shown = ("source", "scene", "synergy", "pcs", "version.fdms-teleop")
-        print("  " + "  ".join(f"{k}={session[k]}" for k in shown if session.get(k)))
+        shown_keys = ("source", "scene", "synergy", "pcs", "version.fdms-teleop")
+        print("  " + "  ".join(f"{k}={session[k]}" for k in shown_keys if session.get(k)))
     if raw.attachments:
         print("  attachments: " + ", ".join(a.name for a in raw.attachments))
     return 0

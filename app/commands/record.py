@@ -3,13 +3,16 @@
 The same recorder the dashboard's Record button uses: the glove stream through the
 projection pipeline, every step and every synergy switch, into a crash-safe MCAP file
 (flushed every 50 ms; a killed process loses at most 100 ms). Without ``-o`` the file
-is ``recordings/<UTC timestamp>-<name>.mcap``. Ctrl-C or SIGTERM stops and finishes
-the file; a full disk stops with a one-line error and keeps what was written.
+is ``recordings/<UTC timestamp>-<name>.mcap``. An existing ``-o`` file is replaced only
+with ``--overwrite``, and never when it is the recording being replayed. Ctrl-C or
+SIGTERM stops and finishes the file; a full disk stops with a one-line error and keeps
+what was written.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import time
 from pathlib import Path
@@ -22,30 +25,47 @@ from app.commands.common import load_database
 from app.recording.errors import RecordingError
 from app.recording.recorder import DEFAULT_DIRECTORY, Recorder
 from app.recording.session import SessionInfo
+from app.sim.model import SCENES, scene_path
 from app.streams.calibration import Calibration
 from app.streams.pipeline import Pipeline
 from app.streams.registry import open_source
 from app.streams.retarget import RetargetMap
-from app.streams.spec import parse_source_spec
+from app.streams.spec import SourceSpec, parse_source_spec
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
 
-POLL_S = 0.01
-FLANGE_BODY = "tool_flange"  # the UR3e body the hand is mounted on  # the live loop's period: the dashboard runs its pipeline at 100 Hz too
+POLL_S = 0.01  # the live loop's period: the dashboard runs its pipeline at 100 Hz too
+FLANGE_BODY = "tool_flange"  # the UR3e body the hand is mounted on
+OUTPUT_SUFFIX = ".mcap"
+
+DESCRIPTION = (
+    "Record a glove session headless into a crash-safe MCAP file, with the same "
+    "recorder the dashboard's Record button uses: the glove stream through the "
+    "projection pipeline, every step and every synergy switch, flushed every 50 ms (a "
+    "killed process loses at most 100 ms). Without -o the file is "
+    "recordings/<UTC timestamp>-<name>.mcap. An existing -o file is replaced only with "
+    "--overwrite, and never when it is the recording being replayed (--source "
+    "recording:FILE). Ctrl-C or SIGTERM stops and finishes the file; a full disk stops "
+    "with a one-line error and keeps what was written."
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "record",
         help="record a glove session to a crash-safe MCAP file, headless",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=DESCRIPTION,
     )
     p.add_argument("--source", required=True, help="e.g. synthetic:switch, udp:9000, lsl:NAME")
     p.add_argument("--seconds", type=float, help="stop after T seconds (default: until Ctrl-C)")
     p.add_argument(
         "-o", "--output", metavar="FILE.mcap", help="default recordings/<UTC>-<name>.mcap"
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing -o file (never the recording being replayed)",
     )
     p.add_argument("--name", help="session name in the default file name (default: the source)")
     p.add_argument("--db", help="synergy database file (default: built from the embedded data)")
@@ -56,9 +76,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--scene",
         help="also run this MuJoCo scene in real time, driven by the targets, and record "
-        "its joint state, the arm pose and task success (bare, switch, scissors)",
+        f"its joint state, the arm pose and task success (one of: {', '.join(SCENES)})",
     )
     p.set_defaults(func=run)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """The same file, through symlinks, ``..`` and hard links alike."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist
+        return False
+
+
+def check_output(output: str | None, spec: SourceSpec, overwrite: bool) -> Path | None:
+    """The ``-o`` file, refused (one line, nothing written) when it is not ``.mcap``, is
+    the recording being replayed, or exists and ``overwrite`` is not given."""
+    if output is None:
+        return None
+    path = Path(output)
+    if path.suffix.lower() != OUTPUT_SUFFIX:
+        raise FdmsError(f"output must be an {OUTPUT_SUFFIX} file, got {output}")
+    if spec.kind == "recording" and _same_file(path, Path(spec.target)):
+        raise FdmsError(f"output {output} is the recording being replayed; choose another -o")
+    if path.is_dir():
+        raise FdmsError(f"output {output} is a directory")
+    if not overwrite and (path.exists() or path.is_symlink()):
+        raise FdmsError(f"output {output} already exists; pass --overwrite to replace it")
+    return path
 
 
 class _Stop:
@@ -79,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
     if args.seconds is not None and not args.seconds > 0:
         raise FdmsError(f"--seconds must be positive, got {args.seconds}")
+    output = check_output(args.output, spec, args.overwrite)
+    if args.scene is not None:
+        scene_path(args.scene)  # an unknown scene: one line before anything starts
     db = load_database(args.db)
     synergy = db.get(args.synergy)
     switcher = SynergySwitcher(db, synergy.name, synergy.check_pcs(args.pcs), HAND.flat_posture())
@@ -86,7 +136,12 @@ def run(args: argparse.Namespace) -> int:
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     name = args.name or spec.kind + (f"-{spec.target}" if spec.kind == "synthetic" else "")
     sim = _open_sim(args.scene)
-    source = open_source(spec)
+    try:
+        source = open_source(spec)
+    except BaseException:
+        if sim is not None:
+            sim.stop()
+        raise
     try:
         pipeline = Pipeline.for_source(source, switcher, calibration, retarget)
         calibration = calibration or source.calibration
@@ -103,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
         )
         recorder = Recorder()
         path = recorder.start(
-            Path(args.output) if args.output else None, session, directory=DEFAULT_DIRECTORY
+            output, session, directory=DEFAULT_DIRECTORY, overwrite=args.overwrite
         )
         recorder.record_event("source_change", text=str(spec), source=str(spec))
         _pump(recorder, pipeline, source, args.seconds, sim)

@@ -19,7 +19,8 @@ Record button
                           calibration_yaml=..., retarget_yaml=...,   # optional text
                           database=db, database_path=args.db))      # None: embedded
     # path None -> recordings/<UTC timestamp>-<name>.mcap (directory= to change)
-    # raises RecordingError (one line) for an unwritable directory / full disk
+    # raises RecordingError (one line) for an unwritable directory / full disk, and,
+    # with overwrite=False, for an existing path
 
 In the live loop replace ``pipeline.run(source)`` with
 ``recorder.process(pipeline, source)``: identical outputs; while recording it also
@@ -33,6 +34,8 @@ holding ``pipeline.lock`` (as B's pipeline asks) so switches land in order. Also
     recorder.record_event("source_change", text=str(spec), source=str(spec))
     recorder.record_event("task_success", text=task.text, task=task.name)
     recorder.record_event("note", text="anything")          # EVENT_TYPES in schemas.py
+    # an event's t is seconds since the recording started (set by the recorder); a
+    # producer's own time goes in the detail: stream_t= (sample clock), sim_t=
 
 Each call costs the live loop a ``time.time_ns()`` and a queue put; the recorder's
 thread encodes and writes, and flushes every 50 ms (kill -9 loses <= 100 ms). All
@@ -51,7 +54,8 @@ and a damaged file is listed with its one-line ``problem``. Download: serve the 
 bytes as-is (``application/octet-stream``, it is MCAP). Upload:
 ``save_upload(data, filename, "recordings")`` -> the stored path, or
 ``CorruptRecordingError`` (one line, file not kept) for a foreign/corrupt file.
-``recording_info(path)`` is the ``fdms info --format json`` document.
+``recording_info(path)`` is the ``fdms info --format json`` document (every channel,
+an empty one with ``messages`` 0 and null log times).
 
 Replay timeline (Source panel)
 ------------------------------

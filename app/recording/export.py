@@ -57,7 +57,7 @@ def write_channel_csv(channel: ChannelData, path: Path) -> None:
 
 def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]:
     """One CSV per topic into directory ``out``; or into file ``out`` for a single topic."""
-    if out.suffix == ".csv":
+    if out.suffix.lower() == ".csv":
         if len(topics) != 1:
             raise FdmsError(
                 f"{out} is one CSV file; pick one topic with --topic or give a directory"
@@ -98,16 +98,74 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
     return [out]
 
 
+def check_output(out: Path, fmt: str, n_topics: int) -> None:
+    """A name that says what is written: ``X.npz`` for npz; for csv a ``X.csv`` file
+    (one topic) or a directory -- an existing one, or a name without a file suffix."""
+    if fmt == "npz":
+        if out.suffix.lower() != ".npz":
+            raise FdmsError(f"npz output must be a .npz file, got {out}")
+        if out.is_dir():
+            raise FdmsError(f"npz output {out} is a directory")
+        return
+    if out.suffix.lower() == ".csv":
+        if n_topics != 1:
+            raise FdmsError(
+                f"{out} is one CSV file for {n_topics} topics; pick one with --topic "
+                "or give a directory"
+            )
+        if out.is_dir():
+            raise FdmsError(f"csv output {out} is a directory; a .csv file was meant")
+        return
+    if out.exists() and not out.is_dir():
+        raise FdmsError(f"csv output {out} is an existing file, not a directory")
+    if out.suffix and not out.is_dir():
+        raise FdmsError(
+            f"csv output {out} looks like a file name; give a directory (one CSV per topic) "
+            "or a .csv file (one topic)"
+        )
+
+
+def choose_topics(recording: Recording, topics: list[str] | None) -> list[str]:
+    """The channels to export: the given ones, each with messages, or every channel
+    that has messages; a recording with no message at all has nothing to export."""
+    with_messages = [t for t, c in recording.channels.items() if len(c)]
+    if not topics:
+        if not with_messages:
+            raise FdmsError(f"{recording.path}: the recording has no messages; nothing to export")
+        return with_messages
+    for topic in topics:
+        if not len(recording[topic]):  # recording[topic]: one line for an unknown topic
+            listed = ", ".join(with_messages) or "none"
+            raise FdmsError(
+                f"{recording.path}: channel {topic} has no messages; "
+                f"channels with messages: {listed}"
+            )
+    return list(dict.fromkeys(topics))
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
 def export_recording(
     recording: Recording, out: str | os.PathLike[str], fmt: str, topics: list[str] | None = None
 ) -> list[Path]:
-    """Write ``recording`` as ``fmt``; ``topics`` defaults to every non-empty channel."""
+    """Write ``recording`` as ``fmt``; ``topics`` defaults to every non-empty channel.
+
+    Bad input (unknown format or topic, an empty channel, an output name that does not
+    fit the format, the recording itself as output) raises ``FdmsError`` before
+    anything is written.
+    """
     if fmt not in EXPORT_FORMATS:
         raise FdmsError(f"unknown export format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}")
-    chosen = topics or [t for t, c in recording.channels.items() if len(c)]
-    for topic in chosen:
-        recording[topic]  # raises a one-line error for an unknown topic
+    chosen = choose_topics(recording, topics)
     out_path = Path(out)
+    check_output(out_path, fmt, len(chosen))
+    if _same_file(out_path, Path(recording.path)):
+        raise FdmsError(f"output {out_path} is the recording being exported")
     try:
         if fmt == "csv":
             return export_csv(recording, out_path, chosen)

@@ -5,7 +5,9 @@
 GUI holds while it switches synergies), and switcher events that happened since the
 previous sample are recorded before it, so the file holds switches and samples in the
 order the pipeline saw them -- which is what lets a replay with the recorded synergy
-reproduce the recorded hand targets exactly. Each new glove layout's calibration and
+reproduce the recorded hand targets exactly. A switch event's ``detail.stream_t`` is
+the switcher's time of the switch (the glove stream's sample clock, which the blend
+runs on); its ``t``, like every event's, is seconds since the recording started. Each new glove layout's calibration and
 retargeting map are attached the first time it appears.
 """
 
@@ -55,7 +57,7 @@ class PipelineTap:
             recorder.record_event(
                 "synergy_switch",
                 text=switcher.status_line(),
-                t=last.t if last else 0.0,
+                stream_t=last.t if last else 0.0,
                 synergy=switcher.active.name,
                 unit=switcher.unit.code,
                 pcs=switcher.pcs,
@@ -73,7 +75,7 @@ class PipelineTap:
             recorder.record_event(
                 switch_event_type(previous, event),
                 text=switcher.status_line(),
-                t=event.t,
+                stream_t=event.t,
                 synergy=event.synergy,
                 unit=event.unit,
                 pcs=event.pcs,

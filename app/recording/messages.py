@@ -34,9 +34,11 @@ def _floats(values: Any) -> list[float]:
 
 @dataclass(frozen=True)
 class Event:
+    """``t``: seconds since the recording started (``Recorder.record_event`` sets it)."""
+
     type: str
     text: str = ""
-    t: float | None = None
+    t: float = 0.0
     detail: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -63,7 +65,7 @@ def from_sample(sample: Any) -> Payloads:
 
 
 def from_event(event: Event) -> Payloads:
-    payload: dict[str, Any] = {"t": 0.0 if event.t is None else float(event.t), "type": event.type}
+    payload: dict[str, Any] = {"t": float(event.t), "type": event.type}
     if event.text:
         payload["text"] = event.text
     if event.detail:

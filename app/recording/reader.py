@@ -233,19 +233,26 @@ def decode_recording(raw: RawRecording) -> Recording:
 
 
 def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The ``fdms info --format json`` document, without decoding any payload."""
-    raw = read_mcap(path)
-    channels: dict[str, dict[str, int]] = {}
+    """The ``fdms info --format json`` document, without decoding any payload.
+
+    Every channel of the file is listed (in the order the file declares them), also
+    one without messages: ``messages`` 0 and null ``first_log_time``/``last_log_time``.
+    """
+    return raw_info(read_mcap(path), path)
+
+
+def raw_info(raw: RawRecording, path: str | os.PathLike[str]) -> dict[str, Any]:
+    """``recording_info`` of an already read file."""
+    counts: dict[str, int] = {channel.topic: 0 for channel in raw.channels.values()}
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
     for message in raw.messages:
-        entry = channels.get(message.topic)
-        if entry is None:
-            channels[message.topic] = {
-                "messages": 1,
-                "first_log_time": message.log_time,
-                "last_log_time": message.log_time,
-            }
-        else:
-            entry["messages"] += 1
-            entry["first_log_time"] = min(entry["first_log_time"], message.log_time)
-            entry["last_log_time"] = max(entry["last_log_time"], message.log_time)
+        topic, log_time = message.topic, message.log_time
+        counts[topic] = counts.get(topic, 0) + 1
+        first[topic] = min(first.get(topic, log_time), log_time)
+        last[topic] = max(last.get(topic, log_time), log_time)
+    channels = {
+        topic: {"messages": n, "first_log_time": first.get(topic), "last_log_time": last.get(topic)}
+        for topic, n in counts.items()
+    }
     return {"path": str(path), "recovered": raw.recovered, "channels": channels}

@@ -4,7 +4,14 @@ The live loop only pays for a ``time.time_ns()`` and a queue put per message: pa
 building, JSON encoding, compression and file I/O run on the recorder's own thread,
 which flushes at least every 50 ms (``writer.DEFAULT_FLUSH_INTERVAL_S``) so a crash
 loses at most 100 ms. The log time of each message is the wall clock when the live
-loop handed it over.
+loop handed it over. Every event's ``t`` is seconds since the recording started on
+that same clock (``(log_time - started_at_ns) / 1e9``); the producer's own time of an
+event, where it has one, goes into its ``detail`` (``stream_t``: the glove stream's
+sample clock; ``sim_t``: simulation time).
+
+An attachment is not written again when a reader already gets the same bytes for its
+name: from the last attachment of that name or, while there is none, from the
+layout-independent one it falls back to (``calibration-22.yaml`` -> ``calibration.yaml``).
 
 A write error (disk full, file deleted, device gone) stops the recording, sets
 ``error`` to a one-line message and leaves the file readable up to the last flush.
@@ -29,7 +36,7 @@ from app.recording.live import PipelineTap, process_and_record
 from app.recording.schemas import ARM_POSE, EVENTS, TOPICS
 from app.recording.session import SessionInfo, write_session_header
 from app.recording.writer import DEFAULT_FLUSH_INTERVAL_S, RecordingWriter
-from synergies.errors import UnknownNameError
+from synergies.errors import FdmsError, UnknownNameError
 
 if TYPE_CHECKING:
     from app.streams.base import QueueSource
@@ -38,6 +45,7 @@ if TYPE_CHECKING:
 DEFAULT_DIRECTORY = Path("recordings")
 MAX_QUEUED = 200_000  # ~ 5 min of a stalled disk at 100 Hz x 7 channels, then drop
 _STOP = object()
+_LAYOUT_SUFFIX = re.compile(r"-\d+(\.[A-Za-z0-9]+)$")  # calibration-22.yaml: per glove layout
 
 
 @dataclass(frozen=True)
@@ -49,6 +57,16 @@ class _Attachment:
     @staticmethod
     def payloads(_: object) -> list[tuple[str, dict]]:
         return []
+
+
+def _already_attached(attached: Mapping[str, bytes], name: str, data: bytes) -> bool:
+    """The same bytes are what a reader gets for ``name`` already: the last attachment
+    of that name, or, while there is none, the one it falls back to
+    (``calibration-22.yaml`` -> ``calibration.yaml``, see ``reprojection``)."""
+    if name in attached:
+        return attached[name] == data
+    fallback = _LAYOUT_SUFFIX.sub(r"\1", name)
+    return fallback != name and attached.get(fallback) == data
 
 
 def default_recording_path(name: str = "session", directory: Path = DEFAULT_DIRECTORY) -> Path:
@@ -121,16 +139,24 @@ class Recorder:
         session: SessionInfo | None = None,
         *,
         directory: Path = DEFAULT_DIRECTORY,
+        overwrite: bool = True,
     ) -> Path:
-        """Open the file and start recording; raises ``RecordingError`` if it cannot."""
+        """Open the file and start recording; raises ``RecordingError`` if it cannot.
+
+        ``overwrite=False`` refuses an existing ``path``; a default path (``path`` None)
+        never replaces an existing file.
+        """
         session = session or SessionInfo()
         with self._lock:
             if self._active:
                 raise RecordingError(f"already recording to {self._path}")
-            target = (
-                Path(path) if path is not None else default_recording_path(session.name, directory)
+            if path is None:
+                target, overwrite = default_recording_path(session.name, directory), False
+            else:
+                target = Path(path)
+            writer = RecordingWriter(
+                target, flush_interval_s=self.flush_interval_s, overwrite=overwrite
             )
-            writer = RecordingWriter(target, flush_interval_s=self.flush_interval_s)
             started = time.time_ns()
             try:
                 write_session_header(writer, session, started)
@@ -146,7 +172,7 @@ class Recorder:
             self._active = True
             self._thread = threading.Thread(target=self._run, name="fdms-recorder", daemon=True)
             self._thread.start()
-        self.record_event("recording_started", text=str(target), source=session.source)
+        self._event("recording_started", str(target), started, {"source": session.source})
         return target
 
     def stop(self) -> RecorderStatus:
@@ -191,13 +217,15 @@ class Recorder:
         )
 
     # -- feeding (live loop side) ------------------------------------------------------
-    def _put(self, convert: Callable[[Any], list[tuple[str, dict]]], obj: Any) -> None:
+    def _put(
+        self, convert: Callable[[Any], list[tuple[str, dict]]], obj: Any, log_ns: int | None = None
+    ) -> None:
         if not self._active:
             return
         if self._queue.qsize() > MAX_QUEUED:
             self._dropped += 1
             return
-        self._queue.put((convert, obj, time.time_ns()))
+        self._queue.put((convert, obj, time.time_ns() if log_ns is None else log_ns))
 
     def record_step(self, step: messages.Step) -> None:
         """One pipeline step: raw sample, calibrated angles, posture, target, coords."""
@@ -230,7 +258,7 @@ class Recorder:
             return
         success = bool(task.success)
         if success and not self._task_success:
-            self.record_event("task_success", text=task.text, t=float(state.time), task=task.name)
+            self.record_event("task_success", text=task.text, task=task.name, sim_t=state.time)
         self._task_success = success
 
     def record_arm_pose(
@@ -243,13 +271,26 @@ class Recorder:
                 (t, tuple(position), tuple(quat_wxyz), frame),
             )
 
-    def record_event(
-        self, type: str, text: str = "", t: float | None = None, **detail: Any
-    ) -> None:
-        """A session event (``schemas.EVENT_TYPES``): synergy switch, M/F toggle, ..."""
+    def record_event(self, type: str, text: str = "", **detail: Any) -> None:
+        """A session event (``schemas.EVENT_TYPES``): synergy switch, M/F toggle, ...
+
+        Its ``t`` is seconds since the recording started, set here; put the producer's
+        own time in ``detail`` (``stream_t=`` sample clock, ``sim_t=`` simulation time).
+        """
+        if "t" in detail:
+            raise FdmsError(
+                "an event's t is seconds since the recording started, set by the recorder; "
+                "pass the producer's time as stream_t= or sim_t="
+            )
         if self._active:
-            when = time.time() if t is None else t
-            self._put(messages.from_event, messages.Event(type, text, when, detail))
+            self._event(type, text, time.time_ns(), detail)
+
+    def _event(self, type: str, text: str, log_ns: int, detail: dict[str, Any]) -> None:
+        started = self._started_ns
+        if started is None:
+            return
+        event = messages.Event(type, text, (log_ns - started) / 1e9, detail)
+        self._put(messages.from_event, event, log_ns)
 
     def record(self, topic: str, payload: Mapping[str, Any]) -> None:
         """Any payload on one of the standard topics (``schemas.TOPICS``)."""
@@ -288,7 +329,8 @@ class Recorder:
     def _write(self, writer: RecordingWriter, entry: _Item) -> None:
         convert, obj, log_ns = entry
         if isinstance(obj, _Attachment):
-            writer.add_attachment(obj.name, obj.media_type, obj.data, log_ns)
+            if not _already_attached(writer.attachments, obj.name, obj.data):
+                writer.add_attachment(obj.name, obj.media_type, obj.data, log_ns)
             return
         try:
             payloads = convert(obj)

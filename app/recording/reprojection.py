@@ -95,6 +95,12 @@ def switch_events(recording: Recording) -> list[tuple[int, dict]]:
     ]
 
 
+def stream_time(event: dict) -> float:
+    """A switch event's time on the switcher's (sample) clock: ``detail.stream_t``; files
+    written before events had one clock kept it in ``t``."""
+    return float(event.get("detail", {}).get("stream_t", event["t"]))
+
+
 def reproject(
     recording: Recording,
     *,
@@ -118,7 +124,9 @@ def reproject(
             raise CorruptRecordingError(f"{recording.path}: no recorded synergy to follow")
         first = events[0][1]
         detail = first["detail"]
-        switcher = SynergySwitcher(db, detail["synergy"], detail["pcs"], start_lock, t=first["t"])
+        switcher = SynergySwitcher(
+            db, detail["synergy"], detail["pcs"], start_lock, t=stream_time(first)
+        )
         pending = events[1:]
     else:
         switcher = SynergySwitcher(db, synergy, pcs, start_lock, t=samples[0].t)
@@ -138,7 +146,7 @@ def reproject(
             event = pending[k][1]
             detail = event["detail"]
             lock = np.asarray(detail["lock"], dtype=float)
-            switcher.activate(detail["synergy"], detail["pcs"], lock, event["t"])
+            switcher.activate(detail["synergy"], detail["pcs"], lock, stream_time(event))
             k += 1
         out = pipeline.process(sample)
         if out is None:

@@ -6,8 +6,12 @@ Every channel is JSON with ``jsonschema`` schema encoding, which Foxglove and th
 arm pose uses Foxglove's own ``foxglove.PoseInFrame`` layout so its 3D panel can draw it.
 
 ``t`` in a payload is the producer's own clock (the glove sample's timestamp, the
-simulation time); the MCAP log time of every message is the wall clock in nanoseconds
-since the Unix epoch at the moment the recorder received it.
+simulation time), except on ``/events``: there every event's ``t`` is seconds since the
+recording started (``(log_time - started_at_ns) / 1e9``, ``started_at_ns`` from the
+``fdms.session`` metadata), whatever produced it, and a producer's own time goes into
+``detail`` (``stream_t``: sample clock, ``sim_t``: simulation time). The MCAP log time
+of every message is the wall clock in nanoseconds since the Unix epoch at the moment
+the recorder received it.
 """
 
 from __future__ import annotations
@@ -32,13 +36,13 @@ EVENTS = "/events"
 
 # Event types on the /events channel; ``detail`` carries the specifics.
 EVENT_TYPES: tuple[str, ...] = (
-    "recording_started",
-    "synergy_switch",  # detail: synergy, pcs
+    "recording_started",  # t = 0.0; detail: source
+    "synergy_switch",  # detail: synergy, pcs, stream_t
     "phase_switch",  # detail: plan, phase, index
     "unit_toggle",  # detail: unit (e.g. "MMFFF"), finger, mode
     "pcs_change",  # detail: pcs
     "source_change",  # detail: source
-    "task_success",  # detail: task, text
+    "task_success",  # detail: task, sim_t (when from a simulation state)
     "calibration_change",  # detail: attachment name
     "stream_lost",
     "stream_recovered",
@@ -181,10 +185,18 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
             "A discrete session event: synergy or phase switch, M/F toggle, PC count, "
             "source change, task success.",
             {
-                "t": {"type": "number"},
+                "t": {
+                    "type": "number",
+                    "description": "seconds since the recording started, for every event "
+                    "type: (log_time - fdms.session started_at_ns) / 1e9",
+                },
                 "type": {"type": "string", "enum": list(EVENT_TYPES)},
                 "text": {"type": "string"},
-                "detail": {"type": "object"},
+                "detail": {
+                    "type": "object",
+                    "description": "specifics of the event; stream_t: its time on the "
+                    "glove stream's sample clock (synergy switches), sim_t: simulation time",
+                },
             },
             ["t", "type"],
         ),

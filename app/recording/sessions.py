@@ -41,7 +41,7 @@ def describe_session(path: Path) -> SessionListing:
         info = recording_info(path)
     except CorruptRecordingError as err:
         return SessionListing(path, stat.st_size, stat.st_mtime, 0, None, 0.0, False, str(err))
-    channels = info["channels"].values()
+    channels = [c for c in info["channels"].values() if c["messages"]]  # empty: null times
     start = min((c["first_log_time"] for c in channels), default=None)
     end = max((c["last_log_time"] for c in channels), default=None)
     duration = 0.0 if start is None or end is None else (end - start) / 1e9

@@ -84,7 +84,9 @@ class RecordingWriter:
         topics: tuple[str, ...] = TOPICS,
         flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
         fsync: bool = False,
+        overwrite: bool = True,
     ) -> None:
+        """``overwrite=False`` refuses an existing file (``RecordingError``, nothing written)."""
         self.path = Path(path)
         self.flush_interval_s = flush_interval_s
         self.fsync = fsync
@@ -94,9 +96,13 @@ class RecordingWriter:
         self._sequence: dict[int, int] = {}
         self._last_flush = time.monotonic()
         self._dirty = False
+        self.attachments: dict[str, bytes] = {}  # name -> data of the last one written
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - owned until close()
+            # "xb" creates the file or fails, with no window for another writer to race in
+            self._file: IO[bytes] = open(self.path, "wb" if overwrite else "xb")  # noqa: SIM115
+        except FileExistsError:
+            raise RecordingError(f"{self.path} already exists; not overwriting it") from None
         except OSError as err:
             raise RecordingError(_describe_os_error(self.path, err)) from None
         self._mcap = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
@@ -193,6 +199,7 @@ class RecordingWriter:
         now = time.time_ns() if log_time_ns is None else log_time_ns
         self._guard(self._mcap.add_attachment, now, now, name, media_type, data)
         self._guard(self._file.flush)
+        self.attachments[name] = bytes(data)
 
     def maybe_flush(self) -> None:
         if self._dirty and time.monotonic() - self._last_flush >= self.flush_interval_s:

@@ -1,0 +1,380 @@
+"""Regressions from the recording QA pass: outputs are never clobbered, info and export
+agree on channels, events share one clock, attachments are not duplicated, help is plain."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.commands.info import channel_rate
+from app.recording.errors import RecordingError
+from app.recording.reader import load_recording, recording_info
+from app.recording.recorder import Recorder
+from app.recording.reprojection import reproject, stream_time
+from app.recording.scan import read_mcap
+from app.recording.schemas import (
+    ARM_POSE,
+    EVENTS,
+    GLOVE_RAW,
+    HAND_TARGET,
+    SCHEMAS,
+    SIM_JOINT_STATE,
+    TOPICS,
+)
+from app.recording.session import SessionInfo
+from app.recording.sessions import describe_session
+from app.recording.writer import RecordingWriter
+from app.sim.model import SCENES
+from app.streams.base import Sample
+from app.streams.pipeline import Pipeline
+from app.streams.registry import open_source
+from synergies.database import SynergyDatabase
+from synergies.errors import FdmsError
+from synergies.glove import GLOVE_22
+from synergies.hand import HAND
+from synergies.switching import SynergySwitcher
+
+T0 = 1_800_000_000 * 10**9  # a log time in ns since the Unix epoch
+
+
+@pytest.fixture(scope="module")
+def database() -> SynergyDatabase:
+    return SynergyDatabase.build_default()
+
+
+def _glove_recording(path: Path, n: int = 60) -> Path:
+    """A small recording of raw glove samples, replayable as ``recording:PATH``."""
+    rng = np.random.default_rng(2)
+    recorder = Recorder()
+    recorder.start(path)
+    for i in range(n):
+        values = rng.random(len(GLOVE_22))
+        recorder.record_sample(Sample(10.0 + i / 100, values, GLOVE_22, "raw", time.perf_counter()))
+    assert recorder.stop().error is None
+    return path
+
+
+def _one_line_error(capsys, command: str) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"fdms {command}: error: "), err
+    return err
+
+
+# -- 1. record never clobbers an existing file unasked, nor ever its own input ------------
+
+
+def test_record_refuses_to_overwrite_its_replayed_input(tmp_path, capsys, monkeypatch):
+    source = _glove_recording(tmp_path / "r.mcap")
+    before = source.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    link = tmp_path / "link.mcap"
+    link.symlink_to(source)
+    spellings = [str(source), "r.mcap", f"./sub/../{source.name}", str(link)]
+    (tmp_path / "sub").mkdir()
+    for output in spellings:
+        for extra in ([], ["--overwrite"]):  # --overwrite does not make it acceptable
+            argv = ["record", "--source", f"recording:{source}", "--seconds", "1"]
+            assert main([*argv, "-o", output, *extra]) == 2, (output, extra)
+            err = _one_line_error(capsys, "record")
+            assert "is the recording being replayed" in err
+            assert source.read_bytes() == before  # the session is intact
+    # the replayed file given with options and a relative path is the same file too
+    argv = ["record", "--source", "recording:r.mcap?speed=2", "--seconds", "1", "-o", str(source)]
+    assert main([*argv, "--overwrite"]) == 2
+    _one_line_error(capsys, "record")
+    assert source.read_bytes() == before
+
+
+def test_record_refuses_an_existing_output_unless_overwrite(tmp_path, capsys):
+    existing = tmp_path / "old.mcap"
+    existing.write_bytes(b"precious")
+    argv = ["record", "--source", "synthetic:switch", "--seconds", "0.2", "-o", str(existing)]
+    assert main(argv) == 2
+    err = _one_line_error(capsys, "record")
+    assert "already exists" in err and "--overwrite" in err
+    assert existing.read_bytes() == b"precious"
+
+    # a replayed recording into another, existing file: also refused without --overwrite
+    source = _glove_recording(tmp_path / "in.mcap")
+    argv = ["record", "--source", f"recording:{source}", "--seconds", "5", "-o", str(existing)]
+    assert main(argv) == 2
+    _one_line_error(capsys, "record")
+    assert existing.read_bytes() == b"precious"
+
+    assert main([*argv, "--overwrite"]) == 0
+    rec = load_recording(existing)
+    assert not rec.recovered and len(rec[GLOVE_RAW]) > 0
+
+
+def test_recorder_and_writer_can_refuse_an_existing_file(tmp_path):
+    existing = tmp_path / "x.mcap"
+    existing.write_bytes(b"keep")
+    recorder = Recorder()
+    with pytest.raises(RecordingError, match="already exists"):
+        recorder.start(existing, overwrite=False)
+    assert not recorder.recording and existing.read_bytes() == b"keep"
+    with pytest.raises(RecordingError, match="already exists"):
+        RecordingWriter(existing, overwrite=False)
+    assert existing.read_bytes() == b"keep"
+    fresh = tmp_path / "new.mcap"
+    with RecordingWriter(fresh, overwrite=False):
+        pass
+    assert recording_info(fresh)["recovered"] is False
+
+
+# -- 2. info shows a rate only for streams -------------------------------------------------
+
+
+def _mixed_recording(path: Path) -> Path:
+    """100 Hz glove for 1 s, 3 events within 1 ms, 2 poses 1 ms apart, no sim state."""
+    with RecordingWriter(path) as writer:
+        for i in range(101):
+            payload = {"t": i / 100, "name": ["a"], "position": [0.5]}
+            writer.write(GLOVE_RAW, payload, T0 + i * 10_000_000)
+        for i, kind in enumerate(("recording_started", "source_change", "synergy_switch")):
+            writer.write(EVENTS, {"t": i * 1e-4, "type": kind}, T0 + i * 100_000)
+        pose = {"timestamp": {"sec": 0, "nsec": 0}, "frame_id": "world", "pose": {}}
+        writer.write(ARM_POSE, pose, T0)
+        writer.write(ARM_POSE, pose, T0 + 1_000_000)
+    return path
+
+
+def test_info_text_shows_rates_only_where_they_mean_something(tmp_path, capsys):
+    path = _mixed_recording(tmp_path / "mixed.mcap")
+    assert main(["info", str(path)]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[2:]}
+    assert lines[GLOVE_RAW].endswith("100.0 Hz")
+    for sparse in (EVENTS, ARM_POSE, SIM_JOINT_STATE):
+        assert "Hz" not in lines[sparse], lines[sparse]
+    assert " 3 messages" in lines[EVENTS] and " 0 messages" in lines[SIM_JOINT_STATE]
+
+    info = recording_info(path)["channels"]
+    assert channel_rate(GLOVE_RAW, info[GLOVE_RAW]) == pytest.approx(100.0)
+    assert channel_rate(EVENTS, info[EVENTS]) is None
+    assert channel_rate(ARM_POSE, info[ARM_POSE]) is None  # 2 messages over 1 ms
+    assert channel_rate(SIM_JOINT_STATE, info[SIM_JOINT_STATE]) is None
+
+
+# -- 3. info and export agree on channels; empty channels and recordings -------------------
+
+
+def test_info_lists_every_channel_and_export_refuses_empty_ones(tmp_path, capsys):
+    path = _mixed_recording(tmp_path / "mixed.mcap")
+    assert main(["info", str(path), "--format", "json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert set(document) == {"path", "recovered", "channels"}
+    assert list(document["channels"]) == list(TOPICS)
+    empty = document["channels"][SIM_JOINT_STATE]
+    assert empty == {"messages": 0, "first_log_time": None, "last_log_time": None}
+    assert document["channels"][GLOVE_RAW]["first_log_time"] == T0
+    assert document["channels"][ARM_POSE]["last_log_time"] == T0 + 1_000_000
+
+    # what export lists as channels is what info lists
+    assert main(["export", str(path), "--format", "csv", "--topic", "/nope", "-o", "x"]) == 2
+    err = _one_line_error(capsys, "export")
+    assert err.rstrip().endswith(", ".join(document["channels"]))
+
+    for fmt, out in (("csv", tmp_path / "j.csv"), ("csv", tmp_path / "d"), ("npz", "j.npz")):
+        target = tmp_path / out
+        argv = ["export", str(path), "--format", fmt, "--topic", SIM_JOINT_STATE]
+        assert main([*argv, "-o", str(target)]) == 2
+        assert "channel /sim/joint_state has no messages" in _one_line_error(capsys, "export")
+        assert not target.exists()
+
+    # without --topic: the channels with messages, and none of the empty ones
+    assert main(["export", str(path), "--format", "csv", "-o", str(tmp_path / "all")]) == 0
+    written = sorted(p.name for p in (tmp_path / "all").iterdir())
+    assert written == ["arm.pose.csv", "events.csv", "glove.raw.csv"]
+
+
+def test_a_recording_without_messages(tmp_path, capsys):
+    path = tmp_path / "nothing.mcap"
+    with RecordingWriter(path):
+        pass
+    assert main(["info", str(path), "--format", "json"]) == 0
+    channels = json.loads(capsys.readouterr().out)["channels"]
+    assert list(channels) == list(TOPICS)
+    assert all(
+        c == {"messages": 0, "first_log_time": None, "last_log_time": None}
+        for c in channels.values()
+    )
+    assert main(["info", str(path)]) == 0
+    assert "no messages" in capsys.readouterr().out
+    for fmt, out in (("csv", "out"), ("csv", "out.csv"), ("npz", "out.npz")):
+        assert main(["export", str(path), "--format", fmt, "-o", str(tmp_path / out)]) == 2
+        assert "has no messages" in _one_line_error(capsys, "export")
+        assert not (tmp_path / out).exists()
+    listing = describe_session(path)
+    assert listing.problem is None and listing.messages == 0 and listing.start_ns is None
+
+
+# -- 4. output names that say what they are ----------------------------------------------
+
+
+def test_output_names_must_fit_the_format(tmp_path, capsys):
+    out = tmp_path / "x.txt"
+    assert main(["record", "--source", "synthetic:switch", "--seconds", "1", "-o", str(out)]) == 2
+    assert ".mcap" in _one_line_error(capsys, "record")
+    assert not out.exists()
+
+    path = _mixed_recording(tmp_path / "mixed.mcap")
+    for fmt, name in (("npz", "e9.txt"), ("npz", "e9"), ("csv", "e9.txt"), ("csv", "e9.npz")):
+        target = tmp_path / name
+        assert main(["export", str(path), "--format", fmt, "-o", str(target)]) == 2, name
+        _one_line_error(capsys, "export")
+        assert not target.exists(), name
+    # a single CSV file holds one topic only
+    assert main(["export", str(path), "--format", "csv", "-o", str(tmp_path / "a.csv")]) == 2
+    _one_line_error(capsys, "export")
+    # the recording itself is never an export target
+    argv = ["export", str(path), "--format", "csv", "--topic", GLOVE_RAW, "-o", str(path)]
+    assert main(argv) == 2
+    _one_line_error(capsys, "export")
+    assert load_recording(path)[GLOVE_RAW].messages
+
+    # what is accepted: .npz, a .csv for one topic, a new plain directory, an existing one
+    (tmp_path / "run.v2").mkdir()
+    for fmt, name, topic in (
+        ("npz", "E.NPZ", []),
+        ("csv", "one.csv", ["--topic", GLOVE_RAW]),
+        ("csv", "plain", []),
+        ("csv", "run.v2", []),
+    ):
+        assert main(["export", str(path), "--format", fmt, "-o", str(tmp_path / name), *topic]) == 0
+        assert (tmp_path / name).exists()
+    capsys.readouterr()
+
+
+# -- 5. every event on one clock: seconds since the recording started ---------------------
+
+
+def _record_with_switches(path: Path, database: SynergyDatabase) -> None:
+    source = open_source("synthetic:switch?realtime=0&seed=4")
+    switcher = SynergySwitcher(database, "fdms:MMMFF", 2, HAND.flat_posture(), t=0.0)
+    pipeline = Pipeline.for_source(source, switcher)
+    recorder = Recorder()
+    recorder.start(path, SessionInfo(source="synthetic:switch", database=database))
+    recorder.record_event("source_change", text="synthetic:switch", source="synthetic:switch")
+    done, switched = 0, False
+    try:
+        while done < 300:
+            done += len(recorder.process(pipeline, source, max_items=25))
+            if done >= 150 and not switched:
+                with pipeline.lock:
+                    switcher.activate("fdms:MMFFF", 2, pipeline.hold_posture, pipeline.last.t)
+                switched = True
+        recorder.record_event("note", text="end")
+    finally:
+        source.close()
+    assert recorder.stop().error is None
+
+
+def test_every_event_t_is_seconds_since_the_recording_started(tmp_path, database):
+    path = tmp_path / "clock.mcap"
+    _record_with_switches(path, database)
+    rec = load_recording(path)
+    started = int(rec.metadata["fdms.session"]["started_at_ns"])
+    events = rec[EVENTS]
+    types = [e["type"] for e in events.messages]
+    assert types[0] == "recording_started" and events.messages[0]["t"] == 0.0
+    assert {"source_change", "synergy_switch", "unit_toggle", "note"} <= set(types)
+    for log_ns, event in zip(events.log_time, events.messages, strict=True):
+        assert event["t"] == (int(log_ns) - started) / 1e9, event  # the same clock, exactly
+        assert 0.0 <= event["t"] <= rec.duration_s
+    assert all(np.diff([e["t"] for e in events.messages]) >= 0)
+    # the switcher's own time of a switch (the sample clock) travels as detail.stream_t
+    raw_t = rec[GLOVE_RAW]["t"]
+    toggles = [e for e in events.messages if e["type"] == "unit_toggle"]
+    assert len(toggles) == 1 and toggles[0]["detail"]["synergy"] == "fdms:MMFFF"
+    assert raw_t[0] <= toggles[0]["detail"]["stream_t"] <= raw_t[-1]
+    # ... which is what a replay with the recorded synergy needs to blend the same way
+    again = reproject(rec)
+    recorded = rec[HAND_TARGET]["position"]
+    np.testing.assert_allclose(again.targets[again.accepted], recorded, rtol=0, atol=1e-9)
+
+
+def test_event_times_are_the_recorders_and_older_files_still_replay(database):
+    recorder = Recorder()
+    with pytest.raises(FdmsError, match="stream_t"):
+        recorder.record_event("note", t=12.5)
+    # before events had one clock, a switch kept its sample-clock time in t
+    assert stream_time({"t": 3.25, "type": "synergy_switch", "detail": {}}) == 3.25
+    assert stream_time({"t": 0.5, "type": "synergy_switch", "detail": {"stream_t": 9.0}}) == 9.0
+    sample = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
+    rec = load_recording(sample)
+    again = reproject(rec, database=database)
+    np.testing.assert_allclose(
+        again.targets[again.accepted], rec[HAND_TARGET]["position"], rtol=0, atol=1e-9
+    )
+
+
+def test_event_schema_documents_the_clock():
+    description = SCHEMAS[EVENTS][1]["properties"]["t"]["description"]
+    assert "seconds since the recording started" in description
+
+
+# -- 6. the same attachment once ---------------------------------------------------------
+
+
+def test_record_attaches_the_calibration_once(tmp_path, capsys):
+    path = tmp_path / "att.mcap"
+    assert (
+        main(["record", "--source", "synthetic:switch", "--seconds", "0.3", "-o", str(path)]) == 0
+    )
+    capsys.readouterr()
+    attachments = read_mcap(path).attachments
+    names = [a.name for a in attachments]
+    assert len(names) == len(set(names))
+    contents = [bytes(a.data) for a in attachments]
+    assert len(contents) == len(set(contents)), names  # no content twice
+    assert "calibration.yaml" in names and "calibration-22.yaml" not in names
+    # the replay still finds the calibration (through the layout-independent name)
+    source = open_source(f"recording:{path}")
+    try:
+        assert source.calibration is not None
+    finally:
+        source.close()
+
+
+def test_recorder_skips_only_attachments_a_reader_already_gets(tmp_path):
+    recorder = Recorder()
+    path = recorder.start(tmp_path / "a.mcap", SessionInfo(calibration_yaml="gain: 1\n"))
+    recorder.record_attachment("calibration-22.yaml", "application/yaml", b"gain: 1\n")  # dup
+    recorder.record_attachment("retarget-22.yaml", "application/yaml", b"map: A\n")
+    recorder.record_attachment("retarget-22.yaml", "application/yaml", b"map: A\n")  # dup
+    recorder.record_attachment("retarget-18.yaml", "application/yaml", b"map: A\n")  # other layout
+    recorder.record_attachment("calibration-22.yaml", "application/yaml", b"gain: 2\n")  # new
+    recorder.record_attachment("calibration-22.yaml", "application/yaml", b"gain: 1\n")  # back
+    recorder.stop()
+    written = [(a.name, bytes(a.data)) for a in read_mcap(path).attachments]
+    assert written == [
+        ("calibration.yaml", b"gain: 1\n"),
+        ("retarget-22.yaml", b"map: A\n"),
+        ("retarget-18.yaml", b"map: A\n"),
+        ("calibration-22.yaml", b"gain: 2\n"),
+        ("calibration-22.yaml", b"gain: 1\n"),
+    ]
+    assert load_recording(path).attachments["calibration-22.yaml"] == b"gain: 1\n"
+
+
+# -- 7. help texts -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command", ["record", "info", "export"])
+def test_help_is_plain_text(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert "``" not in out
+    description = out.split("\n\n")[1]
+    assert description[0].isupper(), description
+    if command == "record":
+        flat = " ".join(out.split())
+        assert f"(one of: {', '.join(SCENES)})" in flat
+        assert "--overwrite" in flat
