@@ -378,3 +378,33 @@ def test_help_is_plain_text(command, capsys):
         flat = " ".join(out.split())
         assert f"(one of: {', '.join(SCENES)})" in flat
         assert "--overwrite" in flat
+
+
+def test_record_from_a_replay_ends_with_the_recording(tmp_path: Path) -> None:
+    """No --seconds: the run ends when the replayed recording (no loop) is exhausted."""
+    import subprocess
+    import sys
+
+    sample = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
+    out = tmp_path / "again.mcap"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "record",
+            "--source",
+            f"recording:{sample}",
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,  # a hang guard only (the replay lasts 3 s), never a speed limit
+    )
+    assert done.returncode == 0, done.stderr
+    from app.recording.reader import load_recording
+
+    assert len(load_recording(out)["/glove/raw"].log_time) == len(
+        load_recording(sample)["/glove/raw"].log_time
+    )

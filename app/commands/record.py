@@ -196,11 +196,10 @@ def _pump(
             if sim is not None:
                 if outputs:
                     sim.set_hand_target(outputs[-1].target)
-                recorder.record_sim(sim.snapshot(), ee_body=flange)
+                recorder.record_sim(sim.poses(), ee_body=flange)
             if seconds is not None and time.perf_counter() - start >= seconds:
                 break
-            if getattr(source, "playing", True) is False:  # a replayed recording that ended
-                recorder.process(pipeline, source)  # type: ignore[arg-type]
+            if source.finished:  # a finite source (a replay without loop) has ended
                 break
             time.sleep(POLL_S)
     except KeyboardInterrupt:
