@@ -408,3 +408,16 @@ def test_record_from_a_replay_ends_with_the_recording(tmp_path: Path) -> None:
     assert len(load_recording(out)["/glove/raw"].log_time) == len(
         load_recording(sample)["/glove/raw"].log_time
     )
+
+
+def test_sample_recording_matches_the_embedded_database() -> None:
+    """The shipped sample re-projects on the embedded data without being told the database.
+
+    If this fails, the embedded data changed: regenerate the sample with the command in
+    recordings/README.md.
+    """
+    sample = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
+    recording = load_recording(sample)
+    result = reproject(recording)
+    recorded = recording["/hand/target"]["position"]
+    np.testing.assert_allclose(result.targets[result.accepted], recorded, atol=1e-9)

@@ -16,8 +16,10 @@ class Series:
 
 
 def line_chart_svg(title: str, series: tuple[Series, ...], max_pcs: int) -> str:
-    width, height = 560, 360
-    left, right, top, bottom = 60, 170, 40, 50
+    # The legend sits right of the plot; ~7 px per character of 12 px sans-serif.
+    legend_width = 50 + 7 * max((len(line.label) for line in series), default=0)
+    left, right, top, bottom = 60, legend_width, 40, 50
+    width, height = 380 + right, 360
     plot_w, plot_h = width - left - right, height - top - bottom
 
     def x(pc: float) -> float:
