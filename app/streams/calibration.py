@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
@@ -132,21 +132,13 @@ class Calibration:
         return cls(layout, np.array(gain), np.array(offset))
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        header = "# CyberGlove calibration: angle_rad = gain * reading + offset (reading 0..1)\n"
-        path.write_text(
-            header + yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
-        )
-        return path
+        header = "CyberGlove calibration: angle_rad = gain * reading + offset (reading 0..1)"
+        return write_yaml(Path(path), header, self.to_dict())
 
     @classmethod
     def load(cls, path: str | Path) -> Calibration:
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as err:
-            raise CalibrationError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, CalibrationError), str(path))
 
 
 def reference_angles(layout: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:

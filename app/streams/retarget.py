@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, default_retarget_matrix, glove_layout
 from synergies.hand import HAND
@@ -139,21 +139,13 @@ class RetargetMap:
         return cls(layout, matrix, offset, None if lowpass in (None, 0) else float(lowpass))
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        header = "# glove -> hand retargeting: q = clip(A @ theta + b, limits), theta in radians\n"
-        path.write_text(
-            header + yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
-        )
-        return path
+        header = "glove -> hand retargeting: q = clip(A @ theta + b, limits), theta in radians"
+        return write_yaml(Path(path), header, self.to_dict())
 
     @classmethod
     def load(cls, path: str | Path) -> RetargetMap:
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as err:
-            raise RetargetError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, RetargetError), str(path))
 
 
 def fit_thumb_rows(retarget: RetargetMap, angles: np.ndarray, postures: np.ndarray) -> RetargetMap:

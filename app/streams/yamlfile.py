@@ -1,0 +1,23 @@
+"""Reading and writing the YAML config files of the streams (calibration, retargeting)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+
+def read_yaml(path: Path, error: type[Exception]) -> object:
+    """The parsed document; ``error`` (an FdmsError subclass) with one line if it is not YAML."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise error(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
+
+
+def write_yaml(path: Path, header: str, document: dict[str, object]) -> Path:
+    """Write ``document`` behind a one-line ``# header`` comment that says what the file is."""
+    path.write_text(
+        f"# {header}\n" + yaml.safe_dump(document, sort_keys=False, default_flow_style=None)
+    )
+    return path
