@@ -42,6 +42,42 @@ def sub(parent: ET.Element, tag: str, **attrs: Any) -> ET.Element:
     return element
 
 
+OBJECT_FRICTION = "0.8 0.02 0.001"
+
+
+def add_object_classes(
+    root: ET.Element,
+    name: str,
+    *,
+    friction: str | None = OBJECT_FRICTION,
+    collision: dict[str, Any] | None = None,
+) -> ET.Element:
+    """Default classes of a task object: ``name`` (contact settings), ``name_visual``
+    (group 2, no contacts, massless) and, unless ``collision`` is None, ``name_collision``
+    (group 3, with the extra geom attributes given). Returns the ``name`` class element
+    so a scene can add classes of its own under it."""
+    obj = sub(sub(root, "default"), "default", class_=name)
+    sub(obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001", friction=friction)
+    sub(
+        sub(obj, "default", class_=f"{name}_visual"),
+        "geom",
+        group=2,
+        contype=0,
+        conaffinity=0,
+        density=0,
+    )
+    if collision is not None:
+        sub(
+            sub(obj, "default", class_=f"{name}_collision"),
+            "geom",
+            group=3,
+            contype=1,
+            conaffinity=1,
+            **collision,
+        )
+    return obj
+
+
 def to_text(root: ET.Element, header: str) -> str:
     """Serialize with indentation and a leading comment saying the file is generated."""
     ET.indent(root, space="  ")

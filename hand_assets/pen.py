@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from hand_assets.mjcf import sub
+from hand_assets.mjcf import add_object_classes, sub
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 BARREL_RADIUS = 0.0055
@@ -38,20 +38,7 @@ def add_sections(root: ET.Element, palm: PalmFrame) -> None:
     sub(asset, "material", name="pen_barrel", rgba="0.1 0.2 0.6 1")
     sub(asset, "material", name="pen_button", rgba="0.9 0.9 0.92 1")
     sub(asset, "material", name="pen_holder", rgba="0.3 0.3 0.3 1")
-    default = sub(root, "default")
-    obj = sub(default, "default", class_="pen")
-    sub(
-        obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001", friction="0.8 0.02 0.001"
-    )
-    sub(
-        sub(obj, "default", class_="pen_visual"),
-        "geom",
-        group=2,
-        contype=0,
-        conaffinity=0,
-        density=0,
-    )
-    sub(sub(obj, "default", class_="pen_collision"), "geom", group=3, contype=1, conaffinity=1)
+    add_object_classes(root, "pen", collision={})
     contact = sub(root, "contact")
     sub(contact, "exclude", body1="pen", body2="pen_button")
 

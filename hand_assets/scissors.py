@@ -25,7 +25,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from hand_assets.hand import TOOL_SUPPORT_IN_HAND
-from hand_assets.mjcf import frame_from_z, quat_from_matrix, sub
+from hand_assets.mjcf import add_object_classes, frame_from_z, quat_from_matrix, sub
 from hand_assets.scene import PalmFrame
 
 LOOP_CAPSULE_RADIUS = 0.0022
@@ -48,17 +48,8 @@ GRIP = "0.1 0.35 0.75 1"
 
 
 def add_sections(root: ET.Element, palm: PalmFrame) -> None:
-    default = sub(root, "default")
-    obj = sub(default, "default", class_="scissors")
-    sub(obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001")
-    sub(
-        sub(obj, "default", class_="scissors_visual"),
-        "geom",
-        group=2,
-        contype=0,
-        conaffinity=0,
-        density=0,
-    )
+    # No collision class: the scissors' colliding geoms are the loops' capsules.
+    obj = add_object_classes(root, "scissors", friction=None)
     loop = sub(obj, "default", class_="scissors_loop")
     sub(
         loop,

@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from hand_assets.mjcf import quat_from_matrix, sub
+from hand_assets.mjcf import add_object_classes, quat_from_matrix, sub
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 NECK_RADIUS = 0.016
@@ -43,27 +43,7 @@ def add_sections(root: ET.Element, palm: PalmFrame) -> None:
     sub(asset, "material", name="spray_bottle", rgba="0.3 0.65 0.85 0.9")
     sub(asset, "material", name="spray_head", rgba="0.95 0.95 0.95 1")
     sub(asset, "material", name="spray_trigger", rgba="0.9 0.35 0.1 1")
-    default = sub(root, "default")
-    obj = sub(default, "default", class_="spray")
-    sub(
-        obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001", friction="0.8 0.02 0.001"
-    )
-    sub(
-        sub(obj, "default", class_="spray_visual"),
-        "geom",
-        group=2,
-        contype=0,
-        conaffinity=0,
-        density=0,
-    )
-    sub(
-        sub(obj, "default", class_="spray_collision"),
-        "geom",
-        group=3,
-        contype=1,
-        conaffinity=1,
-        density=0,
-    )
+    add_object_classes(root, "spray", collision={"density": 0})
 
 
 def build(world: ET.Element, palm: PalmFrame) -> None:

@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from hand_assets.meshes import MESH_DIR
-from hand_assets.mjcf import quat_from_matrix, sub
+from hand_assets.mjcf import add_object_classes, quat_from_matrix, sub
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 HANDLE_RADIUS = 0.016
@@ -51,20 +51,7 @@ def add_assets(root: ET.Element) -> None:
 
 
 def add_defaults(root: ET.Element) -> None:
-    default = sub(root, "default")
-    obj = sub(default, "default", class_="switch")
-    sub(
-        obj, "geom", condim=3, solref="0.005 1", solimp="0.95 0.99 0.001", friction="0.8 0.02 0.001"
-    )
-    sub(
-        sub(obj, "default", class_="switch_visual"),
-        "geom",
-        group=2,
-        contype=0,
-        conaffinity=0,
-        density=0,
-    )
-    sub(sub(obj, "default", class_="switch_collision"), "geom", group=3, contype=1, conaffinity=1)
+    add_object_classes(root, "switch", collision={})
 
 
 def build(world: ET.Element, palm: PalmFrame) -> None:

@@ -42,26 +42,22 @@ class Reprojection:
     coords: list[np.ndarray]  # per sample; k changes with the synergy
 
 
-def recorded_calibration(recording: Recording, names: tuple[str, ...]) -> Calibration | None:
-    data = recording.attachments.get(f"calibration-{len(names)}.yaml")
+def _recorded_config(recording: Recording, stem: str, names: tuple[str, ...]) -> object | None:
+    """The parsed ``<stem>-<n>.yaml`` attachment of an n-sensor layout, else ``<stem>.yaml``."""
+    data = recording.attachments.get(f"{stem}-{len(names)}.yaml")
     if data is None:
-        data = recording.attachments.get("calibration.yaml")
-    return (
-        None
-        if data is None
-        else Calibration.from_dict(yaml.safe_load(data), "recorded calibration")
-    )
+        data = recording.attachments.get(f"{stem}.yaml")
+    return None if data is None else yaml.safe_load(data)
+
+
+def recorded_calibration(recording: Recording, names: tuple[str, ...]) -> Calibration | None:
+    document = _recorded_config(recording, "calibration", names)
+    return None if document is None else Calibration.from_dict(document, "recorded calibration")
 
 
 def recorded_retarget(recording: Recording, names: tuple[str, ...]) -> RetargetMap | None:
-    data = recording.attachments.get(f"retarget-{len(names)}.yaml")
-    if data is None:
-        data = recording.attachments.get("retarget.yaml")
-    return (
-        None
-        if data is None
-        else RetargetMap.from_dict(yaml.safe_load(data), "recorded retarget map")
-    )
+    document = _recorded_config(recording, "retarget", names)
+    return None if document is None else RetargetMap.from_dict(document, "recorded retarget map")
 
 
 def raw_samples(recording: Recording) -> list[Sample]:
