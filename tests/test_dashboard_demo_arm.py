@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from app.dashboard.demo_arm import DemoArmFollower
+from app.dashboard.panels.task import phase_from_object
 from app.sim.arm_path import arm_joint_path
 from app.sim.simulation import Simulation
 from app.streams.sources.synthetic import SyntheticConfig, SyntheticGlove
@@ -58,3 +60,80 @@ def test_the_default_switch_replay_moves_the_arm_through_the_teleop_core() -> No
         assert np.abs(sim.snapshot().arm_target - start).max() > 1e-3
     finally:
         core.close()
+
+
+def test_the_follower_reports_the_demonstrations_phase_and_marks_the_end_of_its_grasp() -> None:
+    glove = SyntheticGlove(SyntheticConfig(scenario="switch"))
+    sim = Simulation("switch")
+    follower = DemoArmFollower(sim)
+    rate = glove.config.rate_hz
+    starts = dict(_phases("switch"))
+    assert list(starts) == ["reach", "grasp", "lift", "press", "hold"]
+    hold = sim.detector.hold
+    assert hold is not None
+    follower.follow(glove, (starts["grasp"] + 1) / rate)
+    assert follower.phase == "grasp" and hold._reference is None
+    follower.follow(glove, (starts["lift"] + 1) / rate)
+    assert follower.phase == "lift" and hold._reference is not None
+    follower.follow(glove, (len(glove.motion) - 2) / rate)
+    assert follower.phase == "return"
+    # Another source (or none) has no demonstration phase here.
+    assert follower.phase_of(glove) == "return"
+    assert follower.phase_of(None) is None
+    assert follower.phase_of(SyntheticGlove(SyntheticConfig(scenario="switch"))) is None
+
+
+def _phases(scenario: str) -> tuple[tuple[str, int], ...]:
+    from app.streams.sources.motions import scenario_phases
+
+    return scenario_phases(scenario)
+
+
+@pytest.mark.parametrize(
+    ("detail", "phase"),
+    [
+        ({"hold": "resting", "cause": "not_grasped"}, "reach and grasp"),
+        ({"hold": "held", "cause": "not_actuated"}, "lifted: manipulate"),
+        ({"hold": "held", "cause": "ok"}, "hold"),
+        ({"hold": "slipped", "cause": "slipped"}, "grip lost (slipped)"),
+        ({"hold": "dropped", "cause": "dropped"}, "grip lost (dropped)"),
+    ],
+)
+def test_without_a_demonstration_the_phase_is_read_off_the_object(
+    detail: dict[str, object], phase: str
+) -> None:
+    assert phase_from_object(detail) == phase
+
+
+def test_the_task_panel_of_the_default_dashboard_shows_the_demonstrations_phases_live() -> None:
+    """The default ``fdms serve`` (switch scene, synthetic glove replaying the switch
+    demonstration), seen from a real websocket tab: the Task panel walks through the
+    phases as the demonstration plays, with the object's state."""
+    from raw_tab import RawTab
+
+    from app.dashboard.app import Dashboard
+    from app.dashboard.config import DashboardConfig
+
+    app = Dashboard(DashboardConfig(port=0, scene="switch", source="synthetic:switch"))
+    app.start()
+    try:
+        port = app.server.get_port()  # type: ignore[union-attr]
+        with RawTab(f"ws://127.0.0.1:{port}") as tab:
+            seen: list[str] = []
+            for phase in ("grasp", "lift", "press"):
+                message = tab.wait_for(lambda m, p=phase: _task_text_has(m, f"Phase: **{p}**"))
+                seen.append(phase)
+            text = _markdown(message)
+            assert "Object: **held**" in text, text
+    finally:
+        app.stop()
+    assert seen == ["grasp", "lift", "press"]
+
+
+def _markdown(message: dict[str, object]) -> str:
+    updates = message.get("updates") or message.get("props") or {}
+    return str(updates.get("_markdown", ""))  # type: ignore[union-attr]
+
+
+def _task_text_has(message: dict[str, object], text: str) -> bool:
+    return str(message.get("type", "")).startswith("Gui") and text in _markdown(message)

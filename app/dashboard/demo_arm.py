@@ -1,11 +1,13 @@
-"""The arm's share of a replayed demonstration in the dashboard.
+"""The arm's share of a replayed demonstration in the dashboard, and its phase.
 
 A synthetic glove that replays a task demonstration also carries the demonstration's
 arm path (``SyntheticGlove.arm_path``). While it plays in its own task's scene, the
 arm follows that path (joint targets solved once by IK, ``app.sim.arm_path``), so the
 whole task — reach, grasp, lift, manipulate, hold — plays live under whatever synergy
 the operator chose. Each time the motion loops back to its start the scene is reset,
-so the object stands where the demonstration picks it up.
+so the object stands where the demonstration picks it up; when its grasp phase ends
+the object's drift starts counting from there, as in an evaluation replay
+(``app.sim.posture_sequence``), so the Task panel shows what an evaluation would score.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ from typing import Any
 
 import numpy as np
 
+# Shown while the replay returns from its last posture to its start.
+RETURN_PHASE = "return"
+
 
 class DemoArmFollower:
     def __init__(self, sim: Any) -> None:
@@ -21,6 +26,8 @@ class DemoArmFollower:
         self._source: object | None = None
         self._path: np.ndarray | None = None
         self._last_index = -1
+        # The replayed demonstration's phase (None: no demonstration plays here).
+        self.phase: str | None = None
 
     def follow(self, source: object, t: float) -> None:
         """Set the arm target for stream time ``t`` of ``source`` (if it has a path)."""
@@ -33,11 +40,20 @@ class DemoArmFollower:
             self.sim.reset()  # the motion looped: the object back on its support
         self._last_index = index
         self.sim.set_arm_target(self._path[index % len(self._path)])
+        phase = source.phase_at(t) or RETURN_PHASE  # type: ignore[attr-defined]
+        if self.phase == "grasp" and phase != "grasp":
+            self.sim.mark_grasped()
+        self.phase = phase
+
+    def phase_of(self, source: object | None) -> str | None:
+        """The phase of the demonstration ``source`` replays here, if it is the one
+        followed (a source opened since, or none, has no demonstration phase)."""
+        return self.phase if source is not None and source is self._source else None
 
     def _bind(self, source: object) -> None:
         from app.sim.arm_path import arm_joint_path
 
-        self._source, self._path, self._last_index = source, None, -1
+        self._source, self._path, self._last_index, self.phase = source, None, -1, None
         offsets = getattr(source, "arm_path", None)
         scenario = getattr(getattr(source, "config", None), "scenario", None)
         if offsets is not None and scenario == self.sim.scene:

@@ -1,13 +1,29 @@
-"""Task panel: the scene's task status from the simulation's detector (e.g. ``switch
-pressed ✓``, ``scissors cycles 2/3``), the held object's state live (``on its
-support``, ``held``, ``slipped 18 mm / 4°``, ``dropped``, with its drift from the grasp),
-and a Reset of the scene that puts the object back."""
+"""Task panel: the task's phase, the scene's task status from the simulation's detector
+(e.g. ``switch pressed ✓``, ``scissors cycles 2/3``), the held object's state live
+(``on its support``, ``held``, ``slipped 18 mm / 4°``, ``dropped``, with its drift from
+the grasp), and a Reset of the scene that puts the object back.
+
+The phase is the replayed demonstration's own (reach, grasp, lift, press, hold) while
+one plays in its scene; under sliders or a glove nobody says which phase the operator
+is in, so it is read off the object: on its support (reach and grasp), in the air (the
+manipulation), the task signal reached (hold), or the grip lost."""
 
 from __future__ import annotations
 
 import viser
 
 from app.dashboard.tab import ClientSession, set_content
+
+
+def phase_from_object(detail: dict[str, object]) -> str:
+    """The operator's task phase read off the object's state (``detail`` of a task
+    status with a held object)."""
+    hold = detail.get("hold")
+    if hold in ("dropped", "slipped"):
+        return f"grip lost ({hold})"
+    if hold == "resting":
+        return "reach and grasp"
+    return "hold" if detail.get("cause") == "ok" else "lifted: manipulate"
 
 
 class TaskPanel:
@@ -38,6 +54,11 @@ class TaskPanel:
             lines = [f"Task **{task.name}**: {mark}{task.text}{mark}"]
             detail = task.detail
             if "hold" in detail:
+                demo_phase = self.session.core.demo_arm.phase_of(self.session.core.source)
+                if demo_phase is not None:
+                    lines.append(f"Phase: **{demo_phase}** (the replayed demonstration's)")
+                else:
+                    lines.append(f"Phase: **{phase_from_object(detail)}** (from the object)")
                 lines.append(
                     f"Object: **{detail['hold']}**, lifted {detail['lift_mm']:.0f} mm, drift "
                     f"{detail['object_drift_mm']:.1f} mm / {detail['object_drift_deg']:.1f}° "
