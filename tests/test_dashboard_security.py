@@ -139,6 +139,37 @@ def test_a_panel_error_in_one_tab_stays_in_that_tab(
     wait_until(lambda: str(core.source_spec) == "sliders")
 
 
+def test_an_arm_gizmo_error_is_the_controlling_tabs_notification(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    controller, _ = tabs
+    arm = dashboard.arm
+
+    def fail(position: object, wxyz: object) -> None:
+        raise RuntimeError("an IK bug")
+
+    monkeypatch.setattr(arm, "request", fail)
+    loop_errors = dashboard.loop_errors
+
+    def move(owner: str) -> None:
+        controller.send(
+            {
+                "type": "TransformControlsUpdateMessage",
+                "name": "/arm_target",
+                "wxyz": [1.0, 0.0, 0.0, 0.0],
+                "position": [0.3, -0.1, 0.2],
+                "owner": owner,  # viser runs the handler of the scene scope it names
+            }
+        )
+
+    start = controller.mark()
+    move(str(max(dashboard.sessions)))  # the viewer's gizmo: not the controller's to move
+    controller.notification("not this tab's", start)
+    move(str(min(dashboard.sessions)))
+    controller.notification("RuntimeError: an IK bug", start)
+    assert dashboard.loop_errors == loop_errors
+
+
 # ---- the share tunnel ---------------------------------------------------------------------------
 class TunnelRecorder:
     """Stands in for viser's tunnel client: records that one was asked for."""

@@ -180,6 +180,10 @@ class MessageGate:
     def _transform(self, session: ClientSession, message: Any) -> bool:
         if viser_guard.transform_controls(session.client, message.name) is None:
             return False
+        # viser runs the handler of the scope the message names: only the tab's own.
+        if getattr(message, "owner", None) != str(session.client_id):
+            session.refuse(None, "that arm target is not this tab's")
+            return False
         if not session.is_controller():
             session.refuse(None, "only the controlling tab can move the arm")
             return False

@@ -94,10 +94,13 @@ class ArmPanel:
             "/arm_target", scale=0.08, position=pose.position, wxyz=pose.wxyz, depth_test=False
         )
 
-        @gizmo.on_update
-        def _(event: object) -> None:
+        def moved(event: object) -> None:
             if self.session.lock.is_controller(self.session.client_id):
                 self.arm.request(np.array(gizmo.position), np.array(gizmo.wxyz))
+
+        # A scene node's callback is not a GUI widget's: guard it here, so that its
+        # error is this tab's notification like any panel's.
+        gizmo.on_update(self.session.guarded(moved))
 
         self.gui_gizmo = gizmo
 
