@@ -5,12 +5,18 @@ while the thumb clicks its top. The pen (18 g) stands in a cup on the table that
 it from below and the sides; the hand reaches it, the fist closes on the barrel (on
 the palm stop), the arm lifts it out of the cup and the thumb clicks. The barrel is
 square (13 mm, as hexagonal pens have flats): a round one spun and tilted ~26° in the
-fist. The button is a wide cap on the top (wider than the barrel's corners, so the
-thumb meets the cap, not a corner); "clicked" is 90% of its 4 mm travel.
+fist. "Clicked" is 90% of the knock's 4 mm travel.
 
-Measured (hand_assets/README.md): the raw demonstrations hold and click it, a loosened
-grip drops it, but the grasp synergy's own grasp (1-3 PCs) flexes the thumb onto the
-cap and clicks it with no click motion, so the pen is left out of the evaluation.
+The knock is not on the barrel's axis but on the root of the clip (a clip-knock pen):
+a lug standing off the barrel's top end on the back of the hand's side, with an 8 mm
+knob on top, pressed along the pen's axis. Why (measured, hand_assets/README.md): a
+grasp-synergy grasp flexes the thumb MCP to ~0.46-0.57 with the fist, and its thumb
+comes to lie over the barrel's top, on the axis (1 PC, opposed to rot ~1.1) or just
+above it (2-3 PCs, rot ~0.6). A knock on the axis sits under that thumb and the grasp
+alone clicked it (111-115% of the threshold) at every cap height that the click can
+still reach. Off the axis, 13 mm towards the back of the hand and the fingertips, the
+knock stands clear of those thumbs (4-10 mm at the closest) and of the palm's radial
+edge, and only a thumb that flexes far (MCP ~0.85 and beyond) comes down on it.
 """
 
 from __future__ import annotations
@@ -24,22 +30,30 @@ from hand_assets.scene import TABLE_TOP, PalmFrame
 from hand_assets.thumb_button import ThumbButton, add_thumb_button
 
 BARREL_RADIUS = 0.0065  # half the side of the square barrel
-BARREL_TOP_X = 0.053  # hand frame: top of the barrel, above the index
-BARREL_LENGTH = 0.120
+# Hand frame: top of the barrel, just above the curled index (the knock stands 10 mm
+# higher, on the clip root); the pen sits low in the fist so the knock is at the end
+# of the flexing thumb's sweep, out of reach of a half-flexed thumb.
+BARREL_TOP_X = 0.039
+BARREL_LENGTH = 0.114
 AXIS_YZ = (-0.0305, 0.0830)  # hand frame: where the fist holds it, on the palm stop
 CLICKED_FRACTION = 0.9
-# Click button on a head above the barrel top (see hand_assets/thumb_button.py), in
-# the pen frame; placed at the thumb pad's path around the held pen.
+# The knock on the clip root (see hand_assets/thumb_button.py: head, neck, sprung cap),
+# in the pen frame (z up the axis from the foot; in the held pen +y points to the back
+# of the hand, -x towards the fingertips, the fist spins it 17-27° about z). Placed from
+# the thumb's reach measured around the held pen (kinematics, then physics): clear of
+# the grasp synergy's thumbs, under the thumb flexed to MCP 0.88-0.97 at rot ~0.6.
 BUTTON = ThumbButton(
     name="pen",
-    top=(0.0, 0.0, 0.1255),
+    top=(-0.006, 0.012, 0.124),
     axis=(0.0, 0.0, 1.0),
     travel=0.004,
-    radius=0.0095,  # wider than the square barrel: the thumb meets the cap, not a corner
+    radius=0.004,
     proud=0.0015,
     preload=1.0,  # N
     force_full=2.0,  # N
-    head_half=(0.0075, 0.0075, 0.003),
+    # The lug is narrower than the knob (its corners inside the knob's rim), so the
+    # thumb coming down meets the knob, not the lug beside it.
+    head_half=(0.0028, 0.0028, 0.004),
     neck_radius=0.003,
     barrel_top=BARREL_LENGTH,
     mass=0.002,

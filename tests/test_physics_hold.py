@@ -5,8 +5,8 @@ in the air while they manipulate; a loosened grip loses it (the failure mode exi
 the grasp alone does not actuate the task (for the raw grasp and its grasp-synergy
 projections at 1-3 PCs). The figures are in hand_assets/README.md.
 
-The pen passes the hold tests, but a grasp-synergy grasp clicks it (an expected
-failure below), so it is not in the evaluation; see hand_assets/README.md.
+The pen's knock sits on its clip root, off the axis, clear of the grasp synergy's
+thumb (on the axis the grasp alone clicked it); see hand_assets/pen.py.
 """
 
 from __future__ import annotations
@@ -30,9 +30,6 @@ KNOWN_FREE_ACTUATION = {
     ("scissors", 1): "1-PC grasp synergy opens the scissors to ~50% of the threshold",
     ("scissors", 2): "2-PC grasp synergy opens the scissors to 38-54% of the threshold",
     ("spray", 2): "2-PC grasp synergy curls the index onto the trigger: 39-60%",
-    ("pen", 1): "the 1-PC grasp synergy's thumb clicks the pen (115%)",
-    ("pen", 2): "the 2-PC grasp synergy's thumb clicks the pen (111%)",
-    ("pen", 3): "the 3-PC grasp synergy's thumb clicks the pen (112%)",
 }
 
 

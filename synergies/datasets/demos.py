@@ -21,8 +21,9 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls round the trigger, lift, pull, hold. Phases ``reach``, ``grasp``, ``lift``,
   ``pull``, ``hold``.
-- pen: reach, the four fingers close on the barrel, lift, the thumb clicks, hold.
-  Phases ``reach``, ``grasp``, ``lift``, ``click``, ``hold``.
+- pen: reach, the four fingers close on the barrel, lift, the thumb prepares (turns a
+  little further into opposition) and clicks the knock on the clip root, hold. Phases
+  ``reach``, ``grasp``, ``lift``, ``click`` (prepare and click), ``hold``.
 
 ``broken_demo(name)`` returns the same demonstration with the manipulating digits held
 still (switch and pen: thumb; scissors: index and middle; spray: index), which the
@@ -73,8 +74,12 @@ SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
 # Spray: middle (MCP, PIP) and ring, little fingers close on the neck.
 SPRAY_GRASP_MIDDLE = np.array([1.43, 1.26])
 SPRAY_GRASP_FINGERS = np.array([1.42, 1.19, 1.17, 0.88])
-# Pen: the four fingers' MCP, PIP round the barrel.
-PEN_GRASP_FINGERS = np.array([1.4, 1.4, 1.4, 1.4, 1.4, 1.4, 1.4, 1.4])
+# Pen: the four fingers' MCP, PIP round the barrel. The little finger stops on the
+# barrel at ~1.1 rad, so it closes to 1.3 (a squeeze under 0.3 rad: the loosened-grip
+# control must let go); the thumb prepares to this opposition and clicks with its MCP.
+PEN_GRASP_FINGERS = np.array([1.4, 1.4, 1.4, 1.4, 1.4, 1.4, 1.3, 1.3])
+PEN_CLICK_ROT = 0.6
+PEN_CLICK_MCP = (0.88, 0.97)
 
 _THUMB = HAND.finger_joint_indices("thumb")
 _INDEX = HAND.finger_joint_indices("index")
@@ -283,12 +288,19 @@ def _spray_script(rng: np.random.Generator) -> list[Keyframe]:
 
 
 def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
+    # The paper's pen-knocking phases: grasp, (lift,) prepare the thumb's posture,
+    # click downward on the top. The thumb waits extended beside the top while the
+    # fist closes, then turns a little further into opposition and flexes far down
+    # onto the knock on the clip root (hand_assets/pen.py).
     grasp = PEN_START.copy()
     grasp[2:] = PEN_GRASP_FINGERS + rng.normal(0.0, 0.03, 8)
     grasp[_THUMB[0]] = float(rng.normal(0.5, 0.02))
     grasp[_THUMB[1]] = float(abs(rng.normal(0.0, 0.02)))
-    click = grasp.copy()
-    click[_THUMB[1]] = float(rng.uniform(0.82, 0.95))
+    prepare = grasp.copy()
+    prepare[_THUMB[0]] = float(rng.normal(PEN_CLICK_ROT, 0.02))
+    prepare[_THUMB[1]] = 0.05
+    click = prepare.copy()
+    click[_THUMB[1]] = float(rng.uniform(*PEN_CLICK_MCP))
     reach = np.asarray(SWITCH_REACH)
     lifted = reach + np.array([0.0, 0.0, LIFT_HEIGHT])
     return [
@@ -298,9 +310,11 @@ def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
         (None, _jitter(rng, 0.4), grasp),
         ("lift", _jitter(rng, 1.0), grasp, lifted),
         (None, _jitter(rng, 0.3), grasp),
-        ("click", _jitter(rng, 0.45), click),
+        ("click", _jitter(rng, 0.3), prepare),
+        (None, _jitter(rng, 0.45), click),
         (None, _jitter(rng, 0.25), click),
-        (None, _jitter(rng, 0.45), grasp),
+        (None, _jitter(rng, 0.45), prepare),
+        (None, _jitter(rng, 0.3), grasp),
         ("hold", 1.2, grasp),
     ]
 
