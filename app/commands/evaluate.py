@@ -29,9 +29,8 @@ from synergies.errors import FdmsError
 if TYPE_CHECKING:
     from app.evaluation.success import ExperimentResult
 
-# Kept here so `fdms --help` does not import the simulation. The pen is not evaluated:
-# a grasp-synergy grasp alone clicks it (hand_assets/README.md).
-EVALUATION_TASKS = ("scissors", "switch", "spray")
+# Kept here so `fdms --help` does not import the simulation.
+EVALUATION_TASKS = ("scissors", "switch", "spray", "pen")
 N_EVAL_DEMOS = 10
 
 
@@ -42,8 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Approximate each evaluation demonstration by each synergy with 1..N "
         "PCs, replay it as a whole task (the demonstration's arm path, the approximated "
         "hand postures) in the task's MuJoCo scene, and report the success rate and the "
-        "failure causes (the paper's scissors- and switch-task figures, the spray "
-        "demonstration, and grasp synergy against FDMS at the same k). With -o DIR, also "
+        "failure causes (the paper's scissors- and switch-task figures, the spray and pen "
+        "demonstrations, and grasp synergy against FDMS at the same k). With -o DIR, also "
         "write report.md (with the contribution-ratio table), results.json and SVG figures. "
         "Ctrl-C / SIGTERM stop cleanly (exit 130 / 143).",
     )

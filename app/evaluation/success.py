@@ -16,9 +16,12 @@ k PCs against the task's FDMS with the same k" (``grasp k -> FDMS (same k)``):
   then FDMS ``MFFFF`` with 1 or 2 PCs from the press on, the same-k line (1, 2), and
   the grasp synergy alone and the task-specific synergy alone (1..10 PCs);
 * spray -- grasp synergy with k PCs, then FDMS ``FMFFF`` with 1 PC for the pull, the
-  same-k line (1, 2), against the grasp synergy alone and the task-specific synergy.
-
-The pen is not evaluated: a grasp-synergy grasp alone clicks it (hand_assets/README.md).
+  same-k line (1, 2), against the grasp synergy alone and the task-specific synergy;
+* pen -- the paper's opening example (grasp synergy to pick the pen up, then FDMS
+  ``MFFFF`` for the thumb to click it): grasp synergy with k PCs, then ``MFFFF`` with 1
+  or 2 PCs from the click on, the same-k line (1, 2), the grasp synergy alone and the
+  task-specific synergy. The paper reports no figure for it, so it has no paper
+  numbers to compare with.
 """
 
 from __future__ import annotations
@@ -116,6 +119,17 @@ EXPERIMENTS: dict[str, Experiment] = {
             Line("grasp -> FDMS FMFFF (1 PC)", ALL_PCS, _switch_to("fdms:FMFFF", 1, "pull")),
             Line(SAME_K.format("FMFFF"), (1, 2), _switch_to("fdms:FMFFF", None, "pull")),
             Line("task-specific synergy", ALL_PCS, _single("task:spray")),
+        ),
+    ),
+    "pen": Experiment(
+        "pen",
+        "pen",
+        (
+            Line("grasp synergy", ALL_PCS, _single("grasp")),
+            Line("grasp -> FDMS MFFFF (1 PC)", ALL_PCS, _switch_to("fdms:MFFFF", 1, "click")),
+            Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, "click")),
+            Line(SAME_K.format("MFFFF"), (1, 2), _switch_to("fdms:MFFFF", None, "click")),
+            Line("task-specific synergy", ALL_PCS, _single("task:pen")),
         ),
     ),
 }  # fmt: skip
