@@ -38,18 +38,18 @@
       <geom class="spray_visual" material="spray_bottle" type="cylinder" size="0.036 0.0499995" pos="0.0499995 0 0" zaxis="1 0 0" />
       <geom class="spray_collision" name="spray_body_col" type="cylinder" size="0.036 0.0499995" pos="0.0499995 0 0" zaxis="1 0 0" />
       <geom class="spray_visual" material="spray_bottle" type="cylinder" size="0.016 0.033" pos="0.132999 0 0" zaxis="1 0 0" />
-      <geom class="spray_collision" name="spray_neck_col" type="cylinder" size="0.016 0.033" pos="0.132999 0 0" zaxis="1 0 0" />
+      <geom class="spray_collision" name="spray_neck_col" condim="4" type="cylinder" size="0.016 0.033" pos="0.132999 0 0" zaxis="1 0 0" />
       <geom class="spray_visual" material="spray_head" type="cylinder" size="0.006 0.0155" pos="0.181499 0.006 0" zaxis="1 0 0" />
       <geom class="spray_collision" name="spray_stem_col" type="cylinder" size="0.006 0.0155" pos="0.181499 0.006 0" zaxis="1 0 0" />
       <geom class="spray_visual" material="spray_head" type="box" size="0.0155 0.018 0.032" pos="0.212499 -0.012 0.018" />
       <geom class="spray_collision" name="spray_head_col" type="box" size="0.0155 0.018 0.032" pos="0.212499 -0.012 0.018" />
       <geom class="spray_visual" material="spray_trigger" type="cylinder" size="0.004 0.004" pos="0.212499 -0.012 0.052" zaxis="0 0 1" />
       <site name="spray_nozzle" pos="0.212499 -0.012 0.052" size="0.003" group="4" />
-      <body name="spray_trigger" pos="0.176999 0.00370422 0.0333006" quat="0.406982 -0.913436 0 0">
+      <body name="spray_trigger" pos="0.177999 -0.00160719 0.0165548" quat="0.231934 -0.972731 0 0">
         <inertial pos="0 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07" />
         <joint name="spray_trigger" type="slide" axis="0 0 1" range="0 0.01" stiffness="150" springref="-0.00666667" damping="0.3" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
-        <geom class="spray_visual" material="spray_trigger" type="box" size="0.008 0.009 0.002" />
-        <geom class="spray_collision" name="spray_trigger_col" type="box" size="0.008 0.009 0.002" />
+        <geom class="spray_visual" material="spray_trigger" type="box" size="0.007 0.0105 0.002" />
+        <geom class="spray_collision" name="spray_trigger_col" type="box" size="0.007 0.0105 0.002" />
         <site name="spray_trigger_face" pos="0 0 -0.002" size="0.002" group="4" />
       </body>
     </body>

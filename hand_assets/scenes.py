@@ -19,11 +19,11 @@ SWITCH_START = (0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 SCISSORS_START = (1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.8, 0.7, 0.6, 0.5)
 # Pen start: open hand around the barrel, thumb slightly opposed above the top.
 PEN_START = (0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
-# Spray start: open hand by the neck, index curled round the trigger, thumb flat
-# beside the head.
+# Spray start: open hand by the neck, thumb flat beside the head.
 SPRAY_START = (0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
-# The index curls round the trigger in the grasp; the trigger is placed at that curl.
-SPRAY_INDEX_ON_TRIGGER = (0.05, 0.0, 0.5, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+# The trigger is placed by the index pad in a tight curl (MCP 0.9, PIP 1.5), deep in
+# front of the pump stem, where the grasp's resting index (0.5, 1.0) does not reach.
+SPRAY_INDEX_AT_TRIGGER = (0.05, 0.0, 0.9, 1.5, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 
 SCENE_SPECS: tuple[SceneSpec, ...] = (
     SceneSpec("bare", "hand and arm only", SIDE_GRASP_ARM_Q, OPEN_HAND),
@@ -61,6 +61,6 @@ SCENE_SPECS: tuple[SceneSpec, ...] = (
         build_objects=spray.build,
         add_sections=spray.add_sections,
         object_arm_q=SIDE_GRASP_ARM_Q,
-        object_hand_q=SPRAY_INDEX_ON_TRIGGER,
+        object_hand_q=SPRAY_INDEX_AT_TRIGGER,
     ),
 )

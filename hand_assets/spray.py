@@ -1,11 +1,17 @@
 """Spray bottle: a bottle standing free on the table, a trigger lever for the index.
 
 The middle, ring and little fingers (and the palm) hold the 32 mm neck; the index
-finger, above the neck, curls round the trigger in front of the pump stem. The
-trigger is modelled as a plate sliding along the index pad's normal (the way the pad
-moves as the finger curls), against a spring of 1 N at rest rising to 2.5 N at its
-10 mm travel; "pulled" is 80% of that travel. The bottle is a free body (0.4 kg,
-low centre of mass): a grasp that lets go lets it slide or tip.
+finger, above the neck, rests curled in front of the trigger in the grasp (~17 mm off
+it) and pulls it back towards the pump stem. The trigger is modelled as a plate
+sliding towards the stem, against a spring of 1 N at rest rising to 2.5 N at its
+10 mm travel; "pulled" is 80% of that travel. The plate sits deep in the index's curl
+(kinematics, bottle at its placed pose): the index's distal phalanx first touches it
+at MCP/PIP about 0.9/1.1, 0.8/1.2, 0.7/1.3 or 0.6/1.4 rad and would drive it to its
+stop from about 1.0/1.2, 0.9/1.4 or 0.8/1.5 (in the hand, with the bottle yielding,
+80% of the travel needs ~0.8/1.45). A fist that closes the index with the other
+fingers passes in front of it: a grasp synergy's 1-5 PCs flex the index to at most
+0.91/0.92 or 0.69/1.09, 5-15 mm off the plate. The bottle is a free body (0.3 kg, low centre of
+mass): a grasp that lets go lets it slide or tip.
 """
 
 from __future__ import annotations
@@ -26,16 +32,36 @@ STEM_TOP_X = 0.047
 NECK_BOTTOM_X = -0.050  # below the little finger
 BODY_RADIUS = 0.036
 HEAD_X = (STEM_TOP_X, 0.078)
-# Trigger: a plate that slides along the index pad's normal at the start pose (the
-# pad then moves that way as the index curls), 1 mm in front of the pad.
-TRIGGER_GAP = 0.010
-TRIGGER_HALF = (0.008, 0.002, 0.009)  # along hand x, along the slide, across
+# Trigger: a plate that slides towards the pump stem, the way the index pad moves as
+# the curl tightens (hand frame y, z: towards the palm and proximally). It is placed
+# by the index pad at SPRAY_INDEX_AT_TRIGGER (scenes.py): its face TRIGGER_FACE_BACK
+# in front of the pad there. Across hand x it spans TRIGGER_X (the index is 18.5-35.5
+# mm): 3 mm clear of the middle finger below, which would otherwise prop the bottle
+# on the plate's corner and push the trigger 1-2 mm with the grasp alone.
+TRIGGER_SLIDE_YZ = (0.45, -0.89)
+TRIGGER_FACE_BACK = 0.0015
+TRIGGER_X = (0.021, 0.035)
+# Along its face (away from the palm) it spans TRIGGER_SPAN from that pad: the curling
+# fingertip meets the face, not the plate's outer edge (where it wrapped behind the
+# edge when the bottle sat a few mm off in the fist), and the palm-side end stays out
+# of the proximal phalanx's way.
+TRIGGER_SPAN = (-0.006, 0.015)
+TRIGGER_THICKNESS = 0.004
+TRIGGER_HALF = (  # along hand x, along the slide, across
+    (TRIGGER_X[1] - TRIGGER_X[0]) / 2,
+    TRIGGER_THICKNESS / 2,
+    (TRIGGER_SPAN[1] - TRIGGER_SPAN[0]) / 2,
+)
 TRIGGER_TRAVEL = 0.010
 PULLED_FRACTION = 0.8
 TRIGGER_PRELOAD = 1.0  # N
 TRIGGER_FORCE_FULL = 2.5  # N
 TRIGGER_STIFFNESS = (TRIGGER_FORCE_FULL - TRIGGER_PRELOAD) / TRIGGER_TRAVEL
 BOTTLE_MASS = 0.3
+# Torsional friction on the neck (condim 4; the skin's 0.02 m patch, hand.py): with
+# point contacts only the round neck pivots in the fist and the bottle tips ~2 deg/s
+# until it slips (measured); a skin patch resists that turn.
+NECK_CONDIM = 4
 
 
 def add_sections(root: ET.Element, palm: PalmFrame) -> None:
@@ -76,14 +102,14 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
         pos=(body_height / 2, 0, 0),
         zaxis="1 0 0",
     )
-    part(
-        "spray_neck",
-        "spray_bottle",
+    neck = dict(
         type="cylinder",
         size=(NECK_RADIUS, neck_len / 2),
         pos=(body_height + neck_len / 2, 0, 0),
         zaxis="1 0 0",
     )
+    sub(bottle, "geom", class_="spray_visual", material="spray_bottle", **neck)
+    sub(bottle, "geom", class_="spray_collision", name="spray_neck_col", condim=NECK_CONDIM, **neck)
     stem_len = STEM_TOP_X - NECK_TOP_X
     stem_x = body_height + neck_len + stem_len / 2
     part(
@@ -118,10 +144,13 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
         bottle, "site", name="spray_nozzle", pos=(head_center_x, -0.012, 0.052), size=0.003, group=4
     )
 
-    # Trigger frame: z along the pad normal (the pull direction), x along hand x.
-    normal = -palm.local_rot["index_distal"][:, 1]
-    center = palm.local_pos["index_pad"] + normal * (TRIGGER_GAP + TRIGGER_HALF[1])
-    rot = np.column_stack([(1.0, 0.0, 0.0), np.cross(normal, (1.0, 0.0, 0.0)), normal])
+    # Trigger frame: z along the slide (the pull direction), x along hand x.
+    slide = np.array([0.0, *TRIGGER_SLIDE_YZ]) / np.hypot(*TRIGGER_SLIDE_YZ)
+    face = palm.local_pos["index_pad"] - slide * TRIGGER_FACE_BACK
+    across = np.cross(slide, (1.0, 0.0, 0.0))  # along the face, away from the palm
+    center = face + slide * TRIGGER_HALF[1] + across * sum(TRIGGER_SPAN) / 2
+    center[0] = sum(TRIGGER_X) / 2
+    rot = np.column_stack([(1.0, 0.0, 0.0), across, slide])
     local_center = (body_height + (center[0] - NECK_BOTTOM_X), center[1] - y, center[2] - z)
     trigger = sub(
         bottle, "body", name="spray_trigger", pos=local_center, quat=quat_from_matrix(rot)

@@ -29,7 +29,6 @@ FREE_ACTUATION_LIMIT = 0.3  # share of the task's actuation threshold
 KNOWN_FREE_ACTUATION = {
     ("scissors", 1): "1-PC grasp synergy opens the scissors to ~50% of the threshold",
     ("scissors", 2): "2-PC grasp synergy opens the scissors to 38-54% of the threshold",
-    ("spray", 2): "2-PC grasp synergy curls the index onto the trigger: 39-60%",
 }
 
 

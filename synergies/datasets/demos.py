@@ -19,8 +19,8 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
   the handle bar, lift, open and close three times, hold. Phases ``grasp``, ``lift``,
   ``cycle1``..``cycle3``, ``hold``.
 - spray: reach, the middle, ring and little fingers close on the neck and the index
-  curls round the trigger, lift, pull, hold. Phases ``reach``, ``grasp``, ``lift``,
-  ``pull``, ``hold``.
+  curls in front of the trigger (off it), lift, pull (the index curls tighter onto the
+  trigger and back), hold. Phases ``reach``, ``grasp``, ``lift``, ``pull``, ``hold``.
 - pen: reach, the four fingers close on the barrel, lift, the thumb prepares (turns a
   little further into opposition) and clicks the knock on the clip root, hold. Phases
   ``reach``, ``grasp``, ``lift``, ``click`` (prepare and click), ``hold``.
@@ -51,7 +51,7 @@ TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
 SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 SCISSORS_START = np.array([1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.8, 0.7, 0.6, 0.5])
 SPRAY_START = np.array([0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
-SPRAY_INDEX_ON_TRIGGER = np.array([0.5, 1.0])  # index MCP, PIP round the trigger
+SPRAY_INDEX_REST = np.array([0.5, 1.0])  # index MCP, PIP curled ~17 mm off the trigger
 PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 
 # Arm path of the pick-up tasks (world frame, from the start keyframe's palm): the
@@ -264,7 +264,7 @@ def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
 
 def _spray_script(rng: np.random.Generator) -> list[Keyframe]:
     grasp = SPRAY_START.copy()
-    grasp[list(_INDEX)] = SPRAY_INDEX_ON_TRIGGER
+    grasp[list(_INDEX)] = SPRAY_INDEX_REST
     grasp[6:] = SPRAY_GRASP_FINGERS + rng.normal(0.0, 0.03, 6)[:4]
     grasp[4:6] = SPRAY_GRASP_MIDDLE + rng.normal(0.0, 0.03, 2)
     grasp[:2] += rng.normal(0.0, 0.02, 2)
