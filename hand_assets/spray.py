@@ -10,8 +10,8 @@ at MCP/PIP about 0.9/1.1, 0.8/1.2, 0.7/1.3 or 0.6/1.4 rad and would drive it to 
 stop from about 1.0/1.2, 0.9/1.4 or 0.8/1.5 (in the hand, with the bottle yielding,
 80% of the travel needs ~0.8/1.45). A fist that closes the index with the other
 fingers passes in front of it: a grasp synergy's 1-5 PCs flex the index to at most
-0.91/0.92 or 0.69/1.09, 5-15 mm off the plate. The bottle is a free body (0.3 kg, low centre of
-mass): a grasp that lets go lets it slide or tip.
+0.91/0.92 or 0.69/1.09, 5-15 mm off the plate. The bottle is a free body (0.3 kg,
+low centre of mass): a grasp that lets go lets it slide or tip.
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ TRIGGER_STIFFNESS = (TRIGGER_FORCE_FULL - TRIGGER_PRELOAD) / TRIGGER_TRAVEL
 BOTTLE_MASS = 0.3
 # Torsional friction on the neck (condim 4; the skin's 0.02 m patch, hand.py): with
 # point contacts only the round neck pivots in the fist and the bottle tips ~2 deg/s
-# until it slips (measured); a skin patch resists that turn.
+# until it slips (measured with the trigger off the middle finger; before, the
+# trigger's corner propped it there); a skin patch resists that turn.
 NECK_CONDIM = 4
 
 
