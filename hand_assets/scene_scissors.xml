@@ -12,7 +12,7 @@
         <geom group="3" contype="1" conaffinity="1" density="0" />
       </default>
       <default class="scissors_loop">
-        <geom group="3" contype="1" conaffinity="1" friction="0.2 0.005 0.0001" priority="1" density="0" type="capsule" size="0.0022" />
+        <geom group="3" contype="1" conaffinity="1" friction="0.5 0.005 0.0001" priority="1" density="0" type="capsule" size="0.0022" />
       </default>
     </default>
   </default>
@@ -36,52 +36,52 @@
     <light pos="0.3 -0.6 1.6" dir="0 0.35 -1" directional="true" />
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="floor" contype="1" conaffinity="1" group="2" />
     <geom name="table" type="box" size="0.45 0.45 0.02" pos="0.25 0 -0.02" material="table_top" contype="1" conaffinity="1" group="2" />
-    <body name="scissors_thumb_piece" pos="0.450001 -0.0910123 0.181999" quat="1.29867e-06 -0.707107 -1.29867e-06 -0.707107" childclass="scissors">
+    <body name="scissors_thumb_piece" pos="0.442001 -0.0700124 0.181999" quat="1.29867e-06 -0.707107 -1.29867e-06 -0.707107" childclass="scissors">
       <freejoint name="scissors_free" />
       <site name="scissors_pivot" size="0.004" group="4" />
       <geom class="scissors_visual" type="cylinder" size="0.005 0.006" quat="0.5 0.5 0.5 0.5" rgba="0.75 0.77 0.8 1" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_0" fromto="0.0278327 -0.021037 -0.0745705 0.0233808 -0.0102918 -0.074818" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0278327 -0.021037 -0.0745705 0.0233808 -0.0102918 -0.074818" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_1" fromto="0.0233808 -0.0102918 -0.074818 0.012633 -0.00584219 -0.0749804" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0233808 -0.0102918 -0.074818 0.012633 -0.00584219 -0.0749804" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_2" fromto="0.012633 -0.00584219 -0.0749804 0.00188523 -0.0102947 -0.0749626" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.012633 -0.00584219 -0.0749804 0.00188523 -0.0102947 -0.0749626" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_3" fromto="0.00188523 -0.0102947 -0.0749626 -0.00256664 -0.0210411 -0.0747749" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.00188523 -0.0102947 -0.0749626 -0.00256664 -0.0210411 -0.0747749" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_4" fromto="-0.00256664 -0.0210411 -0.0747749 0.00188523 -0.0317864 -0.0745274" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.00256664 -0.0210411 -0.0747749 0.00188523 -0.0317864 -0.0745274" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_5" fromto="0.00188523 -0.0317864 -0.0745274 0.012633 -0.036236 -0.074365" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.00188523 -0.0317864 -0.0745274 0.012633 -0.036236 -0.074365" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_6" fromto="0.012633 -0.036236 -0.074365 0.0233808 -0.0317834 -0.0743829" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.012633 -0.036236 -0.074365 0.0233808 -0.0317834 -0.0743829" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_7" fromto="0.0233808 -0.0317834 -0.0743829 0.0278327 -0.021037 -0.0745705" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0233808 -0.0317834 -0.0743829 0.0278327 -0.021037 -0.0745705" />
-      <geom class="scissors_visual" type="capsule" size="0.003" fromto="0.012633 -0.0210391 -0.0746727 0 0 0" rgba="0.1 0.35 0.75 1" />
-      <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="-0.00602706 0.0100375 0.0356255" quat="0.987362 -0.136439 -0.0798643 0.0110361" />
-      <geom class="scissors_collision" name="scissors_blade_col" type="box" size="0.0015 0.006 0.0375" pos="-0.00602706 0.0100375 0.0356255" quat="0.987362 -0.136439 -0.0798643 0.0110361" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.027 0.01 0.016" pos="-0.055 -0.013 -0.09" />
-      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.027 0.01 0.016" pos="-0.055 -0.013 -0.09" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="capsule" size="0.004" fromto="-0.028 -0.013 -0.09 0.012633 -0.0210391 -0.0746727" />
-      <inertial pos="-0.0334519 -0.0028635 -0.0347248" mass="0.05" diaginertia="6e-05 6e-05 1e-05" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_0" fromto="0.0508326 0.00689625 -0.0712901 0.0464388 0.0173868 -0.068844" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0508326 0.00689625 -0.0712901 0.0464388 0.0173868 -0.068844" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_1" fromto="0.0464388 0.0173868 -0.068844 0.035831 0.0215001 -0.0664156" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0464388 0.0173868 -0.068844 0.035831 0.0215001 -0.0664156" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_2" fromto="0.035831 0.0215001 -0.0664156 0.0252233 0.0168268 -0.0654275" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.035831 0.0215001 -0.0664156 0.0252233 0.0168268 -0.0654275" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_3" fromto="0.0252233 0.0168268 -0.0654275 0.0208295 0.00610429 -0.0664585" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0252233 0.0168268 -0.0654275 0.0208295 0.00610429 -0.0664585" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_4" fromto="0.0208295 0.00610429 -0.0664585 0.0252233 -0.00438621 -0.0689046" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0208295 0.00610429 -0.0664585 0.0252233 -0.00438621 -0.0689046" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_5" fromto="0.0252233 -0.00438621 -0.0689046 0.035831 -0.00849956 -0.071333" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0252233 -0.00438621 -0.0689046 0.035831 -0.00849956 -0.071333" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_6" fromto="0.035831 -0.00849956 -0.071333 0.0464388 -0.00382621 -0.072321" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.035831 -0.00849956 -0.071333 0.0464388 -0.00382621 -0.072321" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_7" fromto="0.0464388 -0.00382621 -0.072321 0.0508326 0.00689625 -0.0712901" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0464388 -0.00382621 -0.072321 0.0508326 0.00689625 -0.0712901" />
+      <geom class="scissors_visual" type="capsule" size="0.003" fromto="0.035831 0.00650027 -0.0688743 0 0 0" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
+      <geom class="scissors_collision" name="scissors_blade_col" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
+      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="capsule" size="0.004" fromto="-0.028 0.008 -0.094 0.035831 0.00650027 -0.0688743" />
+      <inertial pos="-0.0308 -0.000488668 -0.0369059" mass="0.05" diaginertia="6e-05 6e-05 1e-05" />
       <body name="scissors_finger_piece">
         <joint name="scissors_hinge" type="hinge" axis="1 0 0" range="-0.3 1.2" damping="0.002" frictionloss="0.03" armature="2e-05" />
-        <geom class="scissors_loop" name="scissors_finger_loop_0" fromto="0.010799 0.00256675 -0.016678 -0.038799 0.00256675 -0.016678" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.010799 0.00256675 -0.016678 -0.038799 0.00256675 -0.016678" />
-        <geom class="scissors_loop" name="scissors_finger_loop_1" fromto="-0.038799 0.00256675 -0.016678 -0.038799 -0.0160815 -0.0401778" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.038799 0.00256675 -0.016678 -0.038799 -0.0160815 -0.0401778" />
-        <geom class="scissors_loop" name="scissors_finger_loop_2" fromto="-0.038799 -0.0160815 -0.0401778 0.010799 -0.0160815 -0.0401778" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.038799 -0.0160815 -0.0401778 0.010799 -0.0160815 -0.0401778" />
-        <geom class="scissors_loop" name="scissors_finger_loop_3" fromto="0.010799 -0.0160815 -0.0401778 0.010799 0.00256675 -0.016678" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.010799 -0.0160815 -0.0401778 0.010799 0.00256675 -0.016678" />
-        <geom class="scissors_visual" type="capsule" size="0.003" fromto="-0.014 -0.0067574 -0.0284279 0 0 0" rgba="0.1 0.35 0.75 1" />
-        <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0.0162034 0.00782089 0.0329019" quat="0.968518 -0.113528 0.220044 -0.0257933" />
-        <inertial pos="0.0162034 0.00782089 0.0329019" mass="0.022" diaginertia="4e-05 4e-05 4e-06" />
+        <geom class="scissors_loop" name="scissors_finger_loop_0" fromto="0.0106204 0.0146507 -0.0117532 -0.0386204 0.0146507 -0.0117532" />
+        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0106204 0.0146507 -0.0117532 -0.0386204 0.0146507 -0.0117532" />
+        <geom class="scissors_loop" name="scissors_finger_loop_1" fromto="-0.0386204 0.0146507 -0.0117532 -0.0386204 0.00355659 -0.0396265" />
+        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.0386204 0.0146507 -0.0117532 -0.0386204 0.00355659 -0.0396265" />
+        <geom class="scissors_loop" name="scissors_finger_loop_2" fromto="-0.0386204 0.00355659 -0.0396265 0.0106204 0.00355659 -0.0396265" />
+        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.0386204 0.00355659 -0.0396265 0.0106204 0.00355659 -0.0396265" />
+        <geom class="scissors_loop" name="scissors_finger_loop_3" fromto="0.0106204 0.00355659 -0.0396265 0.0106204 0.0146507 -0.0117532" />
+        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0106204 0.00355659 -0.0396265 0.0106204 0.0146507 -0.0117532" />
+        <geom class="scissors_visual" type="capsule" size="0.003" fromto="-0.014 0.00910363 -0.0256898 0 0 0" rgba="0.1 0.35 0.75 1" />
+        <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
+        <inertial pos="0 -0.0112924 0.0357593" mass="0.022" diaginertia="4e-05 4e-05 4e-06" />
       </body>
     </body>
-    <geom name="scissors_pedestal" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0499995" pos="0.360001 -0.0780127 0.0499995" />
-    <geom name="scissors_blade_post" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.086736" pos="0.485626 -0.10105 0.086736" />
+    <geom name="scissors_pedestal" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0499995" pos="0.348001 -0.0780127 0.0499995" />
+    <geom name="scissors_blade_post" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0897495" pos="0.47776 -0.0587198 0.0897495" />
   </worldbody>
   <keyframe>
-    <key name="start" qpos="1.8021 -1.5177 2.3644 -0.8467 0.2313 0 1.25 0.45 0.409091 0.5 0.4 0.363636 0.5 0.4 0.363636 0.8 0.7 0.636364 0.6 0.5 0.454545 0.450001 -0.091012 0.181999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="1.25 0.45 0.5 0.4 0.5 0.4 0.8 0.7 0.6 0.5 1.8021 -1.5177 2.3644 -0.8467 0.2313 0" />
+    <key name="start" qpos="1.8021 -1.5177 2.3644 -0.8467 0.2313 0 0.781 0.319 0.29 0.555 0.592 0.538182 0.612 0.625 0.568182 0.689 0.723 0.657273 0.744 0.786 0.714545 0.442001 -0.070012 0.181999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="0.781 0.319 0.555 0.592 0.612 0.625 0.689 0.723 0.744 0.786 1.8021 -1.5177 2.3644 -0.8467 0.2313 0" />
   </keyframe>
 </mujoco>

@@ -16,7 +16,7 @@ OPEN_HAND = (0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 SWITCH_START = (0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 
 # Scissors start: thumb opposed in its loop, index/middle half curled in theirs.
-SCISSORS_START = (1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.8, 0.7, 0.6, 0.5)
+SCISSORS_START = (0.781, 0.319, 0.555, 0.592, 0.612, 0.625, 0.689, 0.723, 0.744, 0.786)
 # Pen start: open hand around the barrel, thumb slightly opposed above the top.
 PEN_START = (0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 # Spray start: open hand by the neck, index curled round the trigger, thumb flat

@@ -34,7 +34,7 @@ from hand_assets.mjcf import add_object_classes, frame_from_z, quat_from_matrix,
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 LOOP_CAPSULE_RADIUS = 0.0022
-LOOP_FRICTION = "0.2 0.005 0.0001"
+LOOP_FRICTION = "0.5 0.005 0.0001"
 THUMB_LOOP_SEGMENTS = 8
 # Which phalanx each loop encircles, and how far along it (m).
 THUMB_LOOP_ON, THUMB_LOOP_AT = "distal", 0.012
@@ -44,11 +44,12 @@ FINGER_LOOP_CLEARANCE = 0.004
 # Hinge pin in the hand frame: on the perpendicular bisector of the finger loop's
 # closed and open positions, near enough that the hinge turns about as far as the
 # phalanges do.
-PIVOT_IN_HAND = (0.032, -0.029, 0.170)
+PIVOT_IN_HAND = (0.032, -0.050, 0.162)
 # Handle of the thumb piece: a bar the ring and little fingers close on against the
 # palm stop, standing along the hand's x (up) at this palmar/distal offset; its foot
 # stands on the pedestal at the start.
-HANDLE_AXIS_YZ = (-0.042, 0.080)
+HANDLE_AXIS_YZ = (-0.042, 0.068)
+HANDLE_TILT = -0.2  # rad about the hand's x
 HANDLE_X = (-0.050, 0.004)  # bottom and top of the gripped (colliding) part
 HANDLE_HALF_YZ = (0.010, 0.016)  # flat bar: thin across the palm, wide along it
 HANDLE_MASS = 0.028
@@ -58,6 +59,11 @@ OPEN_ANGLE = 0.28  # rad; raw demonstrations reach 0.34-0.36, the thumb alone <=
 CLOSED_ANGLE = 0.10  # rad
 HINGE_RANGE = (-0.3, 1.2)
 BLADE_LENGTH = 0.075
+# Both blades point this way from the pin (hand frame) when closed: distal and a
+# little palmar, clear of the index finger when it extends to open them (blades in
+# line with each shank crossed the extended index's path). Offset handles, as on
+# bent-handle shears: the loops sit off the blades' line.
+BLADE_DIRECTION = (0.0, -0.3, 0.95)
 PIECE_MASS = 0.022
 STEEL = "0.75 0.77 0.8 1"
 GRIP = "0.1 0.35 0.75 1"
@@ -134,7 +140,7 @@ def _add_piece(
     and colliding if ``blade_collides``: the blade the stand supports). Returns the
     blade's middle (the steel blade carries most of a piece's mass)."""
     rel = loop_center - pivot
-    direction = -rel / np.linalg.norm(rel)
+    direction = np.asarray(BLADE_DIRECTION) / np.linalg.norm(BLADE_DIRECTION)
     blade_end = direction * BLADE_LENGTH
     sub(
         body,
@@ -185,7 +191,7 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
     # the fingers turn more than the hinge does (an oval ring around them did).
     across = np.cross(finger_axis, x_hand)
     across /= np.linalg.norm(across)
-    half_x = half_span + 0.0088 + 0.004 + LOOP_CAPSULE_RADIUS
+    half_x = half_span + 0.0088 + FINGER_LOOP_CLEARANCE + LOOP_CAPSULE_RADIUS
     half_y = 0.0088 + FINGER_LOOP_CLEARANCE + LOOP_CAPSULE_RADIUS
     finger_ring = [
         finger_center + sx * half_x * x_hand + sy * half_y * across
@@ -219,10 +225,12 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
     top = np.array([HANDLE_X[1], *HANDLE_AXIS_YZ]) - pivot
     # A flat bar, not a round one: the hinge's reaction turns the handle about its
     # own axis, and a round handle spins in the fist (measured 13-22 deg).
+    c, s = np.cos(HANDLE_TILT), np.sin(HANDLE_TILT)
     bar = dict(
         type="box",
         size=((top[0] - bottom[0]) / 2, *HANDLE_HALF_YZ),
         pos=(bottom + top) / 2,
+        quat=quat_from_matrix(np.array([[1, 0, 0], [0, c, -s], [0, s, c]])),
     )
     sub(thumb_piece, "geom", class_="scissors_visual", rgba=GRIP, **bar)
     sub(thumb_piece, "geom", class_="scissors_collision", name="scissors_handle_col", **bar)

@@ -27,8 +27,6 @@ FREE_ACTUATION_LIMIT = 0.3  # share of the task's actuation threshold
 # synergy couples the manipulating digits to the grasp, and at these numbers of PCs
 # the grasp alone moves them that far. Strict: a fix makes these tests fail.
 KNOWN_FREE_ACTUATION = {
-    ("scissors", 1): "1-PC grasp synergy opens the scissors to ~50% of the threshold",
-    ("scissors", 2): "2-PC grasp synergy opens the scissors to 38-54% of the threshold",
     ("spray", 2): "2-PC grasp synergy curls the index onto the trigger: 39-60%",
     ("pen", 1): "the 1-PC grasp synergy's thumb clicks the pen (115%)",
     ("pen", 2): "the 2-PC grasp synergy's thumb clicks the pen (111%)",

@@ -48,7 +48,7 @@ TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
 
 # Start keyframes of the scenes (hand_assets/scenes.py), in HAND order.
 SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
-SCISSORS_START = np.array([1.25, 0.45, 0.5, 0.4, 0.5, 0.4, 0.8, 0.7, 0.6, 0.5])
+SCISSORS_START = np.array([0.781, 0.319, 0.555, 0.592, 0.612, 0.625, 0.689, 0.723, 0.744, 0.786])
 SPRAY_START = np.array([0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 SPRAY_INDEX_ON_TRIGGER = np.array([0.5, 1.0])  # index MCP, PIP round the trigger
 PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
@@ -66,7 +66,10 @@ SWITCH_PRESS_MCP = (0.75, 0.9)
 # Scissors cycles: thumb MCP and index/middle joints open to these ranges.
 # Thumb MCP opens by this much (it rests in its loop), index/middle open to these angles.
 SCISSORS_OPEN_THUMB = (0.05, 0.1)
-SCISSORS_OPEN_FINGERS = (0.0, 0.06)
+SCISSORS_OPEN_FINGERS = (0.2, 0.28)
+# Each close flexes index/middle this much past their grasp posture (the loop slides
+# on the phalanges, so a close back to the grasp posture can stop short).
+SCISSORS_CLOSE_SQUEEZE = 0.1
 # Ring and little finger MCP, PIP on the handle bar.
 SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
 
@@ -249,6 +252,7 @@ def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
         closed = held.copy()
         closed[:6] += rng.normal(0.0, 0.03, 6)
         closed[_THUMB[1]] += 0.05
+        closed[list(_INDEX_MIDDLE)] += SCISSORS_CLOSE_SQUEEZE
         script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), opened))
         script.append((None, _jitter(rng, 0.12), opened))
         script.append((None, _jitter(rng, 0.5), closed))
