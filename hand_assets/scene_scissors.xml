@@ -12,7 +12,7 @@
         <geom group="3" contype="1" conaffinity="1" density="0" />
       </default>
       <default class="scissors_loop">
-        <geom group="3" contype="1" conaffinity="1" friction="0.5 0.005 0.0001" priority="1" density="0" type="capsule" size="0.0022" />
+        <geom group="3" contype="1" conaffinity="1" friction="0.2 0.005 0.0001" priority="1" density="0" type="capsule" size="0.0022" />
       </default>
     </default>
   </default>
@@ -40,28 +40,28 @@
       <freejoint name="scissors_free" />
       <site name="scissors_pivot" size="0.004" group="4" />
       <geom class="scissors_visual" type="cylinder" size="0.005 0.006" quat="0.5 0.5 0.5 0.5" rgba="0.75 0.77 0.8 1" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_0" fromto="0.0508326 0.00689625 -0.0712901 0.0464388 0.0173868 -0.068844" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0508326 0.00689625 -0.0712901 0.0464388 0.0173868 -0.068844" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_1" fromto="0.0464388 0.0173868 -0.068844 0.035831 0.0215001 -0.0664156" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0464388 0.0173868 -0.068844 0.035831 0.0215001 -0.0664156" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_2" fromto="0.035831 0.0215001 -0.0664156 0.0252233 0.0168268 -0.0654275" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.035831 0.0215001 -0.0664156 0.0252233 0.0168268 -0.0654275" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_3" fromto="0.0252233 0.0168268 -0.0654275 0.0208295 0.00610429 -0.0664585" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0252233 0.0168268 -0.0654275 0.0208295 0.00610429 -0.0664585" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_4" fromto="0.0208295 0.00610429 -0.0664585 0.0252233 -0.00438621 -0.0689046" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0208295 0.00610429 -0.0664585 0.0252233 -0.00438621 -0.0689046" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_5" fromto="0.0252233 -0.00438621 -0.0689046 0.035831 -0.00849956 -0.071333" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0252233 -0.00438621 -0.0689046 0.035831 -0.00849956 -0.071333" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_6" fromto="0.035831 -0.00849956 -0.071333 0.0464388 -0.00382621 -0.072321" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.035831 -0.00849956 -0.071333 0.0464388 -0.00382621 -0.072321" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_7" fromto="0.0464388 -0.00382621 -0.072321 0.0508326 0.00689625 -0.0712901" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0464388 -0.00382621 -0.072321 0.0508326 0.00689625 -0.0712901" />
-      <geom class="scissors_visual" type="capsule" size="0.003" fromto="0.035831 0.00650027 -0.0688743 0 0 0" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_0" fromto="0.0453079 0.0132043 -0.0924753 0.0411411 0.0225924 -0.0870126" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0453079 0.0132043 -0.0924753 0.0411411 0.0225924 -0.0870126" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_1" fromto="0.0411411 0.0225924 -0.0870126 0.0310814 0.0253118 -0.0818407" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0411411 0.0225924 -0.0870126 0.0310814 0.0253118 -0.0818407" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_2" fromto="0.0310814 0.0253118 -0.0818407 0.0210218 0.0197696 -0.0799893" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0310814 0.0253118 -0.0818407 0.0210218 0.0197696 -0.0799893" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_3" fromto="0.0210218 0.0197696 -0.0799893 0.0168549 0.00921231 -0.082543" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0210218 0.0197696 -0.0799893 0.0168549 0.00921231 -0.082543" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_4" fromto="0.0168549 0.00921231 -0.082543 0.0210218 -0.000175751 -0.0880057" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0168549 0.00921231 -0.082543 0.0210218 -0.000175751 -0.0880057" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_5" fromto="0.0210218 -0.000175751 -0.0880057 0.0310814 -0.00289518 -0.0931776" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0210218 -0.000175751 -0.0880057 0.0310814 -0.00289518 -0.0931776" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_6" fromto="0.0310814 -0.00289518 -0.0931776 0.0411411 0.00264702 -0.095029" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0310814 -0.00289518 -0.0931776 0.0411411 0.00264702 -0.095029" />
+      <geom class="scissors_loop" name="scissors_thumb_loop_7" fromto="0.0411411 0.00264702 -0.095029 0.0453079 0.0132043 -0.0924753" />
+      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0411411 0.00264702 -0.095029 0.0453079 0.0132043 -0.0924753" />
+      <geom class="scissors_visual" type="capsule" size="0.003" fromto="0.0310814 0.0112083 -0.0875091 0 0 0" rgba="0.1 0.35 0.75 1" />
       <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
       <geom class="scissors_collision" name="scissors_blade_col" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
       <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
       <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="capsule" size="0.004" fromto="-0.028 0.008 -0.094 0.035831 0.00650027 -0.0688743" />
+      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="capsule" size="0.004" fromto="-0.028 0.008 -0.094 0.0310814 0.0112083 -0.0875091" />
       <inertial pos="-0.0308 -0.000488668 -0.0369059" mass="0.05" diaginertia="6e-05 6e-05 1e-05" />
       <body name="scissors_finger_piece">
         <joint name="scissors_hinge" type="hinge" axis="1 0 0" range="-0.3 1.2" damping="0.002" frictionloss="0.03" armature="2e-05" />

@@ -10,7 +10,7 @@ lifts them, index and middle open and close them three times.
 The hand has only flexion joints, so fingers cannot be threaded into loops: the start
 keyframe has the thumb and the index/middle fingers already in the loops (the paper
 does not say how they got there). The thumb loop is a ring of thin capsules around the
-thumb's distal phalanx; the finger loop a rectangle whose bars run across the index
+thumb's proximal phalanx; the finger loop a rectangle whose bars run across the index
 and middle middle phalanges (along the flexion axis, so the phalanges turning faster
 than the hinge do not jam it, as an oval ring did). Loop friction is low (mu 0.2, with
 contact priority over the skin) so the loops slide along the phalanges.
@@ -20,8 +20,30 @@ the fist under the hinge's reaction (13-22 deg), a flat bar does not; most of ea
 piece's mass sits in its blade, as in steel scissors, so a grip that lets go of the
 handle lets the scissors tip forward on the loops (the loosened-grip control).
 
+A still hand keeps the hinge still: the grasp alone, raw or through the grasp synergy
+at 1-3 PCs, opens it < 0.01 rad (issue 9, point 5). What that took, each measured with
+the rest as it is now (``scripts/measure_hold.py``; eval demos 0-2 for the ablations):
+- the start posture lies on the grasp synergy's first PC (``hand_assets/scenes.py``),
+  so a grasp-synergy replay starts where the keyframe does. From the previous start
+  (thumb opposed at 1.25) the 1-PC projection de-opposed the thumb by 0.5 rad in the
+  first 50 ms with the thumb in its loop: the hinge opened 0.06 rad there and the tool
+  then slid 20 mm down the fingers (0.37-0.48 rad in later variants of the geometry);
+- the handle bar stands where the closing fist puts it (11 mm proximal and tilted
+  against the palm stop): upright, the fist pushes it there and turns the whole tool
+  with it (raw demos slip 18 mm; the raw grasp alone opens the hinge 0.18-0.23 rad);
+- the pin (``PIVOT_IN_HAND``) palmar of the finger loop, where index/middle flexed past
+  the grasp (as the grasp synergy's projections flex them) close the hinge rather than
+  push the tool round in the hand; at the previous pin the 1-3 PC grasp alone opened
+  it 0.13-0.19 rad and the raw demos could not open it to the threshold;
+- the blades point distal-palmar from the pin (``BLADE_DIRECTION``); in line with each
+  shank they point the thumb piece's blade steeply down, as the thumb loop sits
+  25-50 mm above the pin (the raw grasp alone opened the hinge 0.49-0.52 rad);
+- the thumb loop on the proximal phalanx: on the distal phalanx of the half-opposed
+  thumb, the thumb alone (MCP swept 0-0.6 with the scissors on the stand) opens the
+  hinge 0.38 rad; on the proximal phalanx 0.05.
+
 Hinge angle: 0 at the start (closed), positive opening. A cycle is OPEN_ANGLE then
-CLOSED_ANGLE; the thumb alone (index/middle still) opens at most ~0.23 rad.
+CLOSED_ANGLE.
 """
 
 from __future__ import annotations
@@ -34,35 +56,36 @@ from hand_assets.mjcf import add_object_classes, frame_from_z, quat_from_matrix,
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 LOOP_CAPSULE_RADIUS = 0.0022
-LOOP_FRICTION = "0.5 0.005 0.0001"
+LOOP_FRICTION = "0.2 0.005 0.0001"
 THUMB_LOOP_SEGMENTS = 8
 # Which phalanx each loop encircles, and how far along it (m).
-THUMB_LOOP_ON, THUMB_LOOP_AT = "distal", 0.012
+THUMB_LOOP_ON, THUMB_LOOP_AT = "proximal", 0.025  # 8 mm short of the thumb's IP joint
 FINGER_LOOP_ON, FINGER_LOOP_AT = "middle", 0.013
 THUMB_LOOP_CLEARANCE = 0.004  # gap between the skin and the ring's inner surface
 FINGER_LOOP_CLEARANCE = 0.004
-# Hinge pin in the hand frame: on the perpendicular bisector of the finger loop's
-# closed and open positions, near enough that the hinge turns about as far as the
-# phalanges do.
+# Hinge pin in the hand frame: ~27 mm distal and palmar of the finger loop, near the
+# perpendicular bisector of the loop's closed and open (index/middle 0.2-0.28 rad)
+# positions, placed by a measured sweep along it (module docstring: why palmar).
 PIVOT_IN_HAND = (0.032, -0.050, 0.162)
 # Handle of the thumb piece: a bar the ring and little fingers close on against the
 # palm stop, standing along the hand's x (up) at this palmar/distal offset; its foot
-# stands on the pedestal at the start.
+# stands on the pedestal at the start. Offset and tilt are where the raw grasp holds
+# it (measured: the closing fist pushes an upright bar 10-11 mm proximal and tilts it
+# 11-15 deg about x, turning the whole tool and the hinge with it).
 HANDLE_AXIS_YZ = (-0.042, 0.068)
-HANDLE_TILT = -0.2  # rad about the hand's x
+HANDLE_TILT = -0.2  # rad about the hand's x: its distal edge towards the palm
 HANDLE_X = (-0.050, 0.004)  # bottom and top of the gripped (colliding) part
 HANDLE_HALF_YZ = (0.010, 0.016)  # flat bar: thin across the palm, wide along it
 HANDLE_MASS = 0.028
 PEDESTAL_HALF = 0.02
 BLADE_SUPPORT_GAP = 0.0025  # post top below the blade's centre: half its thickness, sloped
-OPEN_ANGLE = 0.28  # rad; raw demonstrations reach 0.34-0.36, the thumb alone <= 0.23
+OPEN_ANGLE = 0.28  # rad; raw demonstrations reach 0.32-0.35, a still hand < 0.01
 CLOSED_ANGLE = 0.10  # rad
 HINGE_RANGE = (-0.3, 1.2)
 BLADE_LENGTH = 0.075
-# Both blades point this way from the pin (hand frame) when closed: distal and a
-# little palmar, clear of the index finger when it extends to open them (blades in
-# line with each shank crossed the extended index's path). Offset handles, as on
-# bent-handle shears: the loops sit off the blades' line.
+# Both blades point this way from the pin (hand frame), so closed blades lie on each
+# other: distal and a little palmar, clear of the extending index. Offset handles, as
+# on bent-handle shears: the loops sit off the blades' line (module docstring).
 BLADE_DIRECTION = (0.0, -0.3, 0.95)
 PIECE_MASS = 0.022
 STEEL = "0.75 0.77 0.8 1"

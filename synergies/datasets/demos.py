@@ -16,8 +16,9 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
   head), lift it 8 cm off its pedestal, press the head button with the thumb while the
   others hold, hold. Phases ``reach``, ``grasp``, ``lift``, ``press``, ``hold``.
 - scissors: thumb and index/middle start in the loops; ring and little fingers close on
-  the handle bar, lift, open and close three times, hold. Phases ``grasp``, ``lift``,
-  ``cycle1``..``cycle3``, ``hold``.
+  the handle bar, lift, open and close three times (index/middle open to 0.2-0.28 rad,
+  the thumb MCP a little; each close flexes index/middle 0.1 rad past the grasp), hold.
+  Phases ``grasp``, ``lift``, ``cycle1``..``cycle3``, ``hold``.
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls round the trigger, lift, pull, hold. Phases ``reach``, ``grasp``, ``lift``,
   ``pull``, ``hold``.
@@ -63,13 +64,13 @@ LIFT_HEIGHT = 0.08
 SWITCH_GRASP = np.array([0.5, 0.1, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2, 1.1, 1.0])
 SWITCH_PRESS_MCP = (0.75, 0.9)
 
-# Scissors cycles: thumb MCP and index/middle joints open to these ranges.
-# Thumb MCP opens by this much (it rests in its loop), index/middle open to these angles.
-SCISSORS_OPEN_THUMB = (0.05, 0.1)
+# Scissors cycles: thumb MCP opens by this much (it rests in its loop), index/middle
+# open to these angles (further does not open the hinge further, the loop slides).
+SCISSORS_OPEN_THUMB = (0.1, 0.2)
 SCISSORS_OPEN_FINGERS = (0.2, 0.28)
 # Each close flexes index/middle this much past their grasp posture (the loop slides
 # on the phalanges, so a close back to the grasp posture can stop short).
-SCISSORS_CLOSE_SQUEEZE = 0.1
+SCISSORS_CLOSE_SQUEEZE = 0.15
 # Ring and little finger MCP, PIP on the handle bar.
 SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
 
