@@ -17,7 +17,7 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
   others hold, hold. Phases ``reach``, ``grasp``, ``lift``, ``press``, ``hold``.
 - scissors: thumb and index/middle start in the loops; ring and little fingers close on
   the handle bar, lift, open and close three times (index/middle open to 0.2-0.28 rad,
-  the thumb MCP a little; each close flexes index/middle 0.1 rad past the grasp), hold.
+  the thumb MCP a little; each close flexes index/middle 0.15 rad past the grasp), hold.
   Phases ``grasp``, ``lift``, ``cycle1``..``cycle3``, ``hold``.
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls round the trigger, lift, pull, hold. Phases ``reach``, ``grasp``, ``lift``,
