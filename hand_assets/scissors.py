@@ -30,7 +30,7 @@ the rest as it is now (``scripts/measure_hold.py``; eval demos 0-2 for the ablat
   then slid 20 mm down the fingers (0.37-0.48 rad in later variants of the geometry);
 - the handle bar stands where the closing fist puts it (11 mm proximal and tilted
   against the palm stop): upright, the fist pushes it there and turns the whole tool
-  with it (raw demos slip 18 mm; the raw grasp alone opens the hinge 0.18-0.23 rad);
+  with it (raw demos slip 19-20 mm; the raw grasp alone opens the hinge 0.20-0.23 rad);
 - the pin (``PIVOT_IN_HAND``) palmar of the finger loop, where index/middle flexed past
   the grasp (as the grasp synergy's projections flex them) close the hinge rather than
   push the tool round in the hand; at the previous pin the 1-3 PC grasp alone opened
