@@ -5,8 +5,10 @@ in the air while they manipulate; a loosened grip loses it (the failure mode exi
 the grasp alone does not actuate the task (for the raw grasp and its grasp-synergy
 projections at 1-3 PCs). The figures are in hand_assets/README.md.
 
-The pen's knock sits on its clip root, off the axis, clear of the grasp synergy's
-thumb (on the axis the grasp alone clicked it); see hand_assets/pen.py.
+Each scene was changed until these held (hand_assets/README.md says how and why): the
+pen's knock sits on its clip root, off the axis, clear of the grasp synergy's thumb;
+the spray trigger sits deep in the index's curl; the scissors start on the grasp
+synergy's first PC, with the pin palmar of the finger loop.
 """
 
 from __future__ import annotations
@@ -23,13 +25,6 @@ from synergies.datasets.demos import grasp_only_demo, load_demo, loosened_demo
 
 HOLD_TASKS = ("switch", "scissors", "spray", "pen")
 FREE_ACTUATION_LIMIT = 0.3  # share of the task's actuation threshold
-# Measured exceptions to the free-actuation rule (hand_assets/README.md): the grasp
-# synergy couples the manipulating digits to the grasp, and at these numbers of PCs
-# the grasp alone moves them that far. Strict: a fix makes these tests fail.
-KNOWN_FREE_ACTUATION = {
-    ("scissors", 1): "1-PC grasp synergy opens the scissors to ~50% of the threshold",
-    ("scissors", 2): "2-PC grasp synergy opens the scissors to 38-54% of the threshold",
-}
 
 
 @pytest.fixture(scope="module")
@@ -88,21 +83,13 @@ def test_loosened_grip_loses_the_object(task: str, index: int) -> None:
     assert status.cause in ("dropped", "slipped"), status
 
 
-def _free_actuation_cases() -> list[object]:
-    cases: list[object] = []
-    for task in HOLD_TASKS:
-        for pcs in (None, 1, 2, 3):
-            reason = KNOWN_FREE_ACTUATION.get((task, pcs))
-            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-            cases.append(pytest.param(task, pcs, marks=marks, id=f"{task}-{pcs or 'raw'}"))
-    return cases
-
-
-@pytest.mark.parametrize(("task", "pcs"), _free_actuation_cases())
+@pytest.mark.parametrize("pcs", [None, 1, 2, 3], ids=lambda k: f"{k or 'raw'}")
+@pytest.mark.parametrize("task", HOLD_TASKS)
+@pytest.mark.parametrize("index", range(3))
 def test_the_grasp_alone_does_not_actuate_the_task(
-    database: SynergyDatabase, task: str, pcs: int | None
+    database: SynergyDatabase, task: str, pcs: int | None, index: int
 ) -> None:
-    demo = grasp_only_demo(f"{task}-eval-0")
+    demo = grasp_only_demo(f"{task}-eval-{index}")
     postures = None
     if pcs is not None:
         schedule = (ScheduleEntry(0, "grasp", pcs),)
