@@ -1,5 +1,5 @@
 """Measure the hold figures of hand_assets/README.md: per task, the raw, loosened and
-broken demonstrations' causes and drifts, and the grasp alone's free actuation (raw
+broken demonstrations' causes and drifts, and the grasp alone's free actuation over the ten (raw
 and grasp-synergy projections at 1-3 PCs). Prints one JSON line per task.
 
     PYTHONPATH=. python scripts/measure_hold.py [task ...]
@@ -47,7 +47,7 @@ def main(tasks: list[str]) -> None:
         free: dict[str, list[float]] = {}
         for pcs in (None, 1, 2, 3):
             values = []
-            for name in names[:3]:
+            for name in names:
                 demo = grasp_only_demo(name)
                 postures = None
                 if pcs is not None:

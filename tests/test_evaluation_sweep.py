@@ -16,9 +16,10 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
+from app.evaluation import sweep
 from app.evaluation.backends import SerialBackend
 from app.evaluation.store import ResultStore, SweepSettings
-from app.evaluation.sweep import Progress, plan, run_sweep
+from app.evaluation.sweep import Progress, plan, run_sweep, scene_fingerprint
 from app.evaluation.trials import Condition, TrialSeed, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,6 +55,38 @@ def test_store_keeps_records_and_refuses_a_second_sweep(tmp_path: Path) -> None:
             run_sweep(store, SweepSettings(6, 2, ("spray",), (2,)), SerialBackend(), resume=True)
         again = run_sweep(store, SPRAY_2, SerialBackend(), resume=True)
         assert (again.already, again.ran) == (8, 0)
+
+
+def test_a_sweep_is_not_resumed_on_changed_scenes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    today = scene_fingerprint(("spray",))
+    assert today == scene_fingerprint(("spray",)) and today != scene_fingerprint(("pen",))
+    # A scene edited after the sweep was stored (a copy of it, one value changed).
+    files = sweep._scene_files("spray")
+    edited = tmp_path / files[0].name
+    edited.write_text(files[0].read_text().replace("<geom", "<geom  ", 1))
+    monkeypatch.setattr(sweep, "_scene_files", lambda scene: [edited, *files[1:]])
+    assert scene_fingerprint(("spray",)) != today
+    before = SweepSettings(5, 0, ("spray",), (2,), today)
+    path = tmp_path / "s.sqlite"
+    with ResultStore(path) as store:
+        store.start(before, resume=False)
+        store.append(_a_record())
+        with pytest.raises(Exception, match="other scenes or demonstrations"):
+            store.start(SweepSettings(5, 0, ("spray",), (2,), scene_fingerprint(("spray",))),
+                        resume=True)  # fmt: skip
+        store.start(before, resume=True)  # the same scenes: resumed
+
+
+def _a_record():  # type: ignore[no-untyped-def]
+    from app.evaluation.trials import TrialRecord
+
+    return TrialRecord(
+        task="spray", line="grasp synergy", k=2, seed=5, index=0, demo="spray-eval-0",
+        success=False, cause="not_actuated", drift_mm=1.0, drift_deg=1.0, text="",
+        sim_seconds=1.0, wall_seconds=1.0, perturbation="{}",
+    )  # fmt: skip
 
 
 def _count(path: Path) -> int:

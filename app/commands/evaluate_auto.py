@@ -13,6 +13,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -173,14 +174,8 @@ def markdown(document: dict) -> str:
                 "held still) makes the selector stay on the grasp synergy, and the task "
                 "fails.\n"
             )
-        failed = [t for t, row in success["successes"].items() if not any(row.values())]
-        if "scissors" in failed:
-            lines.append(
-                "On scissors nothing succeeds at these PCs: this simulation's "
-                "FDMS MMMFF needs 6 PCs for the scissors (see report.md), the plan uses the "
-                "paper's 4.\n"
-            )
         sweep = document.get("success_by_pcs") or {}
+        lines += _sweep_findings(success, sweep)
         if sweep:
             ks = list(sweep)
             lines += ["### The same with one PC count K for every synergy\n",
@@ -317,3 +312,32 @@ def run_auto(args: argparse.Namespace) -> int:
         if output is not None:
             print(f"wrote {output / 'auto.md'} and auto.json")
     return 0
+
+
+def _sweep_findings(success: dict[str, Any], sweep: dict[str, Any]) -> list[str]:
+    """What the figures say where the paper's PCs cannot tell (read off the data): a
+    task nothing succeeds on, and where automatic selection trails the plan."""
+    demos = success["demos"]
+    plan, chosen = auto.CONDITIONS[1], auto.CONDITIONS[0]
+    lines: list[str] = []
+    for task, row in success["successes"].items():
+        if any(row.values()):
+            continue
+        works = [k for k in sweep if sweep[k][task][plan] >= 0.9 * demos]
+        where = (
+            f"the scripted plan first reaches 90 % at K = {works[0]}"
+            if works
+            else ("the scripted plan reaches 90 % at no K")
+        )
+        lines.append(f"On {task} nothing succeeds at these PCs; in the sweep below {where}.\n")
+    behind = [f"{task} at K = {k} ({100 * sweep[k][task][chosen] / demos:.0f} vs "
+              f"{100 * sweep[k][task][plan] / demos:.0f} %)"
+              for k in sweep for task in sweep[k]
+              if sweep[k][task][plan] - sweep[k][task][chosen] > 0.1 * demos]  # fmt: skip
+    if behind:
+        lines.append(
+            "Automatic selection trails the scripted plan by more than 10 points on "
+            + "; ".join(behind)
+            + ".\n"
+        )
+    return lines

@@ -27,7 +27,7 @@ from app.evaluation.stats import (
 )
 from app.evaluation.store import ResultStore, SweepSettings
 from app.evaluation.success import EXPERIMENTS
-from app.evaluation.sweep import Progress, run_sweep
+from app.evaluation.sweep import Progress, run_sweep, scene_fingerprint
 from synergies.errors import FdmsError
 
 
@@ -214,7 +214,10 @@ def run(
     if store_path.exists() and not store_path.is_file():
         raise FdmsError(f"--store {store_path}: exists and is not a file")
     tasks = tuple(all_tasks) if args.task == "all" else (args.task,)
-    settings = SweepSettings(args.seed, args.trials, tasks, None if pcs is None else tuple(pcs))
+    settings = SweepSettings(
+        args.seed, args.trials, tasks, None if pcs is None else tuple(pcs),
+        scene_fingerprint(tasks),
+    )  # fmt: skip
     backend = make_backend(args.ray, args.workers)
     if output is not None:
         output.mkdir(parents=True, exist_ok=True)

@@ -3,8 +3,9 @@
 Each record is committed as it arrives, so a sweep killed at any moment (even by
 SIGKILL) keeps every trial it finished, and ``--resume`` runs only the missing
 ones. The ``sweep`` table holds the settings that make the trials what they are
-(seed, trials per condition, tasks, PCs); resuming with other settings is refused,
-since the new trials would not belong to the same sweep.
+(seed, trials per condition, tasks, PCs, and a fingerprint of the scenes and
+demonstrations the trials ran on); resuming with other settings is refused, since the
+new trials would not belong to the same sweep — nor after a scene changed.
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ class SweepSettings:
     trials: int
     tasks: tuple[str, ...]
     pcs: tuple[int, ...] | None  # None: every line's own PCs
+    # What the trials ran on (``app.evaluation.sweep.scene_fingerprint``); "" in a
+    # store made before fingerprints, which no current sweep matches.
+    scenes: str = ""
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -55,6 +59,7 @@ class SweepSettings:
             int(raw["trials"]),
             tuple(raw["tasks"]),
             None if pcs is None else tuple(int(k) for k in pcs),
+            str(raw.get("scenes", "")),
         )
 
 
@@ -121,6 +126,11 @@ class ResultStore:
             raise FdmsError(
                 f"{self.path}: already holds a sweep ({self.count()} trials); "
                 "add --resume to continue it, or name another --store"
+            )
+        if existing.scenes != settings.scenes:
+            raise FdmsError(
+                f"{self.path}: its trials ran on other scenes or demonstrations than "
+                "today's (they changed since); name another --store to start anew"
             )
         if existing != settings:
             raise FdmsError(

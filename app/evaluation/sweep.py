@@ -8,10 +8,13 @@ arrive, whichever backend ran them.
 
 from __future__ import annotations
 
+import hashlib
+import re
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TextIO
 
 from app.evaluation.backends import Backend, Job
@@ -21,6 +24,34 @@ from app.evaluation.trials import Condition, TrialSeed
 from synergies.errors import FdmsError, UnknownNameError
 
 MAX_TRIALS = 100_000
+
+
+def scene_fingerprint(tasks: tuple[str, ...]) -> str:
+    """A digest of what the tasks' trials run on: each scene's MJCF (the scene and the
+    hand and arm it includes, all generated) and each evaluation demonstration's
+    samples."""
+    from synergies.datasets.demos import EVAL_COUNT, load_demo
+
+    digest = hashlib.sha256()
+    for task in tasks:
+        if task not in EXPERIMENTS:
+            raise UnknownNameError("evaluation task", task, EXPERIMENTS)
+        for path in _scene_files(EXPERIMENTS[task].scene):
+            digest.update(path.read_bytes())
+        for i in range(EVAL_COUNT):
+            demo = load_demo(f"{task}-eval-{i}")
+            for array in (demo.t, demo.postures, demo.arm_path):
+                digest.update(array.tobytes())
+    return digest.hexdigest()[:16]
+
+
+def _scene_files(scene: str) -> list[Path]:
+    """The scene's MJCF file and the files it includes."""
+    from app.sim.model import scene_path
+
+    path = scene_path(scene)
+    included = re.findall(r'<include\s+file="([^"]+)"', path.read_text())
+    return [path, *(path.parent / name for name in included)]
 
 
 def conditions(settings: SweepSettings) -> list[Condition]:
