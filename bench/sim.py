@@ -6,7 +6,8 @@ object, per-sample hand and arm targets, task detector with the hold monitor)
 replaying the scene's first eval demonstration as a whole task, reach to hold (its
 arm path's IK is solved before the clock starts and reported as ``ik_seconds``).
 Ratios are against the goal (20x real time) and against the bare hand+arm scene's raw
-step rate measured in the same run (issue 9 asks each task's full replay for >= 0.3x).
+step rate, measured just before and after each scene's runs (issue 9 asks each task's
+full replay for >= 0.3x).
 
     python bench/sim.py [--seconds 2.0]
 """
@@ -80,13 +81,19 @@ def main() -> None:
     report: dict[str, object] = {"goal_realtime_factor": GOAL_REALTIME_FACTOR, "timestep": 0.002}
     scenes: dict[str, dict[str, object]] = {}
     for scene in SCENES:
+        # The bare scene's raw rate just before and after each scene's runs: on a
+        # shared machine the load changes within a run, so each ratio is taken
+        # against the baseline measured beside it.
+        before = bench_hold("bare", args.seconds)
         scenes[scene] = {
             "hold": bench_hold(scene, args.seconds),
             "demo_loop": bench_demo_loop(scene),
         }
-    baseline = scenes["bare"]["hold"]["realtime_factor"]  # type: ignore[index]
-    bare_steps = scenes["bare"]["hold"]["steps_per_s"]  # type: ignore[index]
-    for entry in scenes.values():
+        after = bench_hold("bare", args.seconds)
+        bare_steps = (before["steps_per_s"] + after["steps_per_s"]) / 2
+        baseline = (before["realtime_factor"] + after["realtime_factor"]) / 2
+        entry = scenes[scene]
+        entry["bare_steps_per_s_beside"] = round(bare_steps, 1)
         entry["hold"]["ratio_to_bare"] = round(entry["hold"]["realtime_factor"] / baseline, 3)  # type: ignore[index]
         if entry["demo_loop"] is not None:
             loop = entry["demo_loop"]

@@ -20,6 +20,7 @@ import pytest
 from app import cli
 from app.commands.calibrate import write_files
 from app.commands.project import pump
+from app.mcapfile.reader import load_recording
 from app.streams.base import QueueSource, Sample
 from app.streams.calibration import Calibration
 from app.streams.drops import DropReason
@@ -155,7 +156,9 @@ def test_project_on_a_recording_ends_at_its_end_with_a_summary(seconds):
     result = fdms_subprocess(*args)
     assert result.returncode == 0, result.stderr
     targets, summary = records(result.stdout)
-    assert summary["accepted"] == len(targets) == 300  # every recorded sample
+    recorded = len(load_recording(SAMPLE_RECORDING)["/glove/raw"])
+    assert recorded >= 300  # a 3 s recording at 100 Hz
+    assert summary["accepted"] == len(targets) == recorded  # every recorded sample
     assert summary["received"] == summary["accepted"] + sum(summary["dropped"].values())
 
 
