@@ -10,6 +10,7 @@ the end of the grasp phase when a replay marks it (``mark_grasped``), else at li
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -100,14 +101,16 @@ class HoldMonitor:
         if self._start_z is None:
             self._start_z = z
         n = data.ncon
-        g1 = data.contact.geom1[:n]
-        g2 = data.contact.geom2[:n]
-        touching = bool(
-            np.any(
-                (self._object_geom[g1] & self._support_geom[g2])
-                | (self._object_geom[g2] & self._support_geom[g1])
+        touching = False
+        if n:
+            g1 = data.contact.geom1[:n]
+            g2 = data.contact.geom2[:n]
+            touching = bool(
+                (
+                    (self._object_geom[g1] & self._support_geom[g2])
+                    | (self._object_geom[g2] & self._support_geom[g1])
+                ).any()
             )
-        )
         self.touching_support = touching
         if not touching:
             self.lift_mm = max(self.lift_mm, (z - self._start_z) * 1000.0)
@@ -119,12 +122,13 @@ class HoldMonitor:
         if self._reference is not None:
             pos, rot = self._relative(data)
             ref_pos, ref_rot = self._reference
-            drift = float(np.linalg.norm(pos - ref_pos)) * 1000.0
+            # Plain floats: this runs at 100 Hz in every replay.
+            drift = math.dist(pos.tolist(), ref_pos.tolist()) * 1000.0
             if self._axis is None:
-                cos = (np.trace(ref_rot.T @ rot) - 1.0) / 2.0
+                cos = (float(np.einsum("ij,ij->", ref_rot, rot)) - 1.0) / 2.0
             else:
                 cos = float(ref_rot[:, self._axis] @ rot[:, self._axis])
-            angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+            angle = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
             self.drift_mm = max(self.drift_mm, drift)
             self.drift_deg = max(self.drift_deg, angle)
             if self.drift_mm > SLIP_MM or self.drift_deg > SLIP_DEG:

@@ -72,16 +72,18 @@ def replay_postures(
     # physics runs in chunks between them.
     change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
     done = 0
+    hand_targets, arm_targets = sim.checked_targets(postures, arm)
     for i, begin in enumerate(change_steps):
         if begin >= total:
             break
         stop = total if i + 1 == len(t) else min(total, int(change_steps[i + 1]))
         if grasp_end is not None and i == grasp_end:
             sim.mark_grasped()
-        sim.set_hand_target(postures[i])
-        if arm is not None:
-            sim.set_arm_target(arm[i])
-        sim.step(stop - max(begin, done))
+        sim.step_to(
+            hand_targets[i],
+            None if arm_targets is None else arm_targets[i],
+            stop - max(begin, done),
+        )
         done = stop
     if done < total:
         sim.step(total - done)

@@ -175,6 +175,31 @@ class Simulation:
         with self._lock:
             self.data.ctrl[self._arm_ctrl] = np.clip(q, self._arm_lo, self._arm_hi)
 
+    def checked_targets(
+        self, hand: np.ndarray, arm: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """A whole replay's targets (n, 10) and (n, 6), checked and clamped once, for
+        :meth:`step_to`."""
+        hand = np.asarray(hand, dtype=float)
+        if hand.ndim != 2 or hand.shape[1] != HAND.n_joints or not np.all(np.isfinite(hand)):
+            raise FdmsError(f"hand targets must be (n, {HAND.n_joints}) finite angles")
+        if arm is not None:
+            arm = np.asarray(arm, dtype=float)
+            if arm.shape != (len(hand), len(ARM_JOINTS)) or not np.all(np.isfinite(arm)):
+                raise FdmsError(f"arm targets must be ({len(hand)}, {len(ARM_JOINTS)}) finite")
+            arm = np.clip(arm, self._arm_lo, self._arm_hi)
+        return HAND.clamp(hand), arm
+
+    def step_to(self, hand: np.ndarray, arm: np.ndarray | None, n: int) -> None:
+        """Set targets from :meth:`checked_targets` and step ``n`` times, in one lock:
+        a replay's 100 Hz path, where checking each sample again would cost as much as
+        the detectors."""
+        with self._lock:
+            self.data.ctrl[self._hand_ctrl] = hand
+            if arm is not None:
+                self.data.ctrl[self._arm_ctrl] = arm
+            self.step(n)
+
     def set_ee_target(self, pos: np.ndarray, quat_wxyz: np.ndarray) -> IKResult:
         """Move the palm to a world pose: mink IK from the current arm target.
 
@@ -194,10 +219,14 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         with self._lock:
             every = max(1, int(round(DETECT_PERIOD / self.model.opt.timestep)))
-            for i in range(1, n + 1):
-                mujoco.mj_step(self.model, self.data)
-                if i % every == 0 or i == n:
-                    self.detector.update(self.data)
+            # MuJoCo steps each detector period in one call; the detectors look after
+            # each period and after the last step.
+            done = 0
+            while done < n:
+                chunk = min(every, n - done)
+                mujoco.mj_step(self.model, self.data, nstep=chunk)
+                done += chunk
+                self.detector.update(self.data)
 
     def run_for(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
