@@ -27,7 +27,6 @@ import argparse
 import json
 import os
 import platform
-import shutil
 import statistics
 import sys
 import tempfile
@@ -44,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from app.dashboard.app import Dashboard  # noqa: E402
 from app.dashboard.config import DashboardConfig  # noqa: E402
 from app.dashboard.core import TeleopCore  # noqa: E402
+from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable  # noqa: E402
 from app.dashboard.scene import BodySceneSync, PerGeomSceneSync, PoseWriter  # noqa: E402
 from app.dashboard.server import start_viser  # noqa: E402
 from app.sim.model import load_model  # noqa: E402
@@ -51,17 +51,6 @@ from app.sim.simulation import Simulation  # noqa: E402
 from synergies.database import SynergyDatabase  # noqa: E402
 from synergies.hand import HAND  # noqa: E402
 from synergies.tasks import TaskPlan  # noqa: E402
-
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--no-default-browser-check",
-]
 
 
 class BrowserTab:
@@ -88,9 +77,9 @@ class BrowserTab:
             ):
                 context = pw.chromium.launch_persistent_context(
                     profile,
-                    executable_path=shutil.which("chromium"),
+                    executable_path=chromium_executable(),
                     headless=True,
-                    args=CHROMIUM_ARGS,
+                    args=list(CHROMIUM_ARGS),
                     viewport={"width": 800, "height": 600},
                 )
                 page = context.new_page()

@@ -10,23 +10,14 @@ Needs chromium on PATH and playwright (the test extra).
 from __future__ import annotations
 
 import argparse
-import shutil
 import threading
 from pathlib import Path
 
 from app.dashboard.app import Dashboard
 from app.dashboard.auto import AUTO
 from app.dashboard.config import DashboardConfig
+from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 GUARD_MS = 180_000  # a hung browser only; software WebGL is slow
 
 
@@ -52,7 +43,7 @@ def main() -> None:
         assert core is not None and sim is not None
         with sync_playwright() as pw:
             browser = pw.chromium.launch(
-                executable_path=shutil.which("chromium"), headless=True, args=CHROMIUM_ARGS
+                executable_path=chromium_executable(), headless=True, args=list(CHROMIUM_ARGS)
             )
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.set_default_timeout(GUARD_MS)

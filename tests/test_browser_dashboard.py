@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import os
-import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -19,20 +18,12 @@ import pytest
 
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
+from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
+from synergies.errors import FdmsRuntimeError
 from synergies.hand import HAND
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--no-default-browser-check",
-]
 # Guards against a hung browser only (playwright needs some timeout); not a speed check.
 GUARD_MS = 120_000
 ARTIFACTS = Path(os.environ.get("FDMS_ARTIFACTS", Path(tempfile.gettempdir()) / "fdms-artifacts"))
@@ -44,10 +35,10 @@ MANIPULATED = [i for i in range(HAND.n_joints) if i not in RING_PINKY]
 
 def _chromium() -> str:
     # Never skipped: a dashboard nobody opened in a browser is not tested.
-    path = shutil.which("chromium")
-    if path is None:
-        pytest.fail("no chromium on PATH: apt-get install -y chromium (the browser test needs it)")
-    return path
+    try:
+        return chromium_executable()
+    except FdmsRuntimeError as err:
+        pytest.fail(f"{err} (the browser test needs it)")
 
 
 def wait_until(predicate: Callable[[], bool], what: str, page: object) -> None:
@@ -86,7 +77,7 @@ def browser_context(dashboard: Dashboard) -> Iterator[object]:
             profile,
             executable_path=executable,
             headless=True,
-            args=CHROMIUM_ARGS,
+            args=list(CHROMIUM_ARGS),
             viewport={"width": 800, "height": 600},
         )
         context.set_default_timeout(GUARD_MS)

@@ -90,6 +90,24 @@ class Experiment:
 
 ALL_PCS = tuple(range(1, 11))
 SAME_K = "grasp k -> FDMS {} (same k)"
+
+
+def _grasp_then_thumb(task: str, manipulation: str) -> Experiment:
+    """The switch and the pen: the grasp synergy grasps, then FDMS MFFFF moves the thumb
+    alone from the manipulation phase on (1 or 2 PCs, or the grasp's own k)."""
+    return Experiment(
+        task,
+        task,
+        (
+            Line("grasp synergy", ALL_PCS, _single("grasp")),
+            Line("grasp -> FDMS MFFFF (1 PC)", ALL_PCS, _switch_to("fdms:MFFFF", 1, manipulation)),
+            Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, manipulation)),
+            Line(SAME_K.format("MFFFF"), (1, 2), _switch_to("fdms:MFFFF", None, manipulation)),
+            Line("task-specific synergy", ALL_PCS, _single(f"task:{task}")),
+        ),
+    )  # fmt: skip
+
+
 EXPERIMENTS: dict[str, Experiment] = {
     "scissors": Experiment(
         "scissors",
@@ -100,17 +118,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             Line("task-specific synergy", ALL_PCS, _single("task:scissors")),
         ),
     ),
-    "switch": Experiment(
-        "switch",
-        "switch",
-        (
-            Line("grasp synergy", ALL_PCS, _single("grasp")),
-            Line("grasp -> FDMS MFFFF (1 PC)", ALL_PCS, _switch_to("fdms:MFFFF", 1, "press")),
-            Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, "press")),
-            Line(SAME_K.format("MFFFF"), (1, 2), _switch_to("fdms:MFFFF", None, "press")),
-            Line("task-specific synergy", ALL_PCS, _single("task:switch")),
-        ),
-    ),
+    "switch": _grasp_then_thumb("switch", "press"),
     "spray": Experiment(
         "spray",
         "spray",
@@ -121,17 +129,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             Line("task-specific synergy", ALL_PCS, _single("task:spray")),
         ),
     ),
-    "pen": Experiment(
-        "pen",
-        "pen",
-        (
-            Line("grasp synergy", ALL_PCS, _single("grasp")),
-            Line("grasp -> FDMS MFFFF (1 PC)", ALL_PCS, _switch_to("fdms:MFFFF", 1, "click")),
-            Line("grasp -> FDMS MFFFF (2 PCs)", ALL_PCS, _switch_to("fdms:MFFFF", 2, "click")),
-            Line(SAME_K.format("MFFFF"), (1, 2), _switch_to("fdms:MFFFF", None, "click")),
-            Line("task-specific synergy", ALL_PCS, _single("task:pen")),
-        ),
-    ),
+    "pen": _grasp_then_thumb("pen", "click"),
 }  # fmt: skip
 
 
