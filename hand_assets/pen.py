@@ -1,8 +1,8 @@
 """Click pen: a free pen picked out of its cup in a fist, clicked with the thumb.
 
 The paper's example of FDMS: the index, middle, ring and little fingers hold the pen
-while the thumb clicks its top. The pen (18 g) stands in a cup on the table that holds
-it from below and the sides; the hand reaches it, the fist closes on the barrel (on
+while the thumb clicks its knock. The pen (20 g: an 18 g barrel and a 2 g knock)
+stands in a cup on the table that holds it from below and the sides; the hand reaches it, the fist closes on the barrel (on
 the palm stop), the arm lifts it out of the cup and the thumb clicks. The barrel is
 square (13 mm, as hexagonal pens have flats): a round one spun and tilted ~26° in the
 fist. "Clicked" is 90% of the knock's 4 mm travel.

@@ -101,3 +101,34 @@ def test_fit_saves_the_selector_and_project_uses_it(tmp_path):
                   "--synergy", "auto", "--seconds", "1")  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert all("unit_p" in line for line in result.stdout.splitlines()[:-1])
+
+
+def test_the_auto_report_reads_its_findings_off_the_figures() -> None:
+    from app.commands.evaluate_auto import _sweep_findings
+    from app.evaluation.auto import CONDITIONS
+
+    chosen, plan, alone = CONDITIONS
+    success = {
+        "demos": 10,
+        "successes": {
+            "scissors": {chosen: 0, plan: 0, alone: 0},
+            "switch": {chosen: 10, plan: 10, alone: 0},
+        },
+    }
+    assert _sweep_findings(success, {}) == ["On scissors nothing succeeds at these PCs.\n"]
+    sweep = {
+        "4": {
+            "scissors": {chosen: 0, plan: 1, alone: 0},
+            "switch": {chosen: 10, plan: 10, alone: 0},
+        },
+        "6": {
+            "scissors": {chosen: 3, plan: 10, alone: 0},
+            "switch": {chosen: 10, plan: 10, alone: 0},
+        },
+    }
+    first, behind = _sweep_findings(success, sweep)
+    assert first.endswith("the scripted plan first reaches 90 % at K = 6.\n")
+    assert behind == (
+        "Automatic selection trails the scripted plan by more than 10 points on "
+        "scissors at K = 6 (30 vs 100 %).\n"
+    )

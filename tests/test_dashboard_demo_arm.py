@@ -119,15 +119,17 @@ def test_the_task_panel_of_the_default_dashboard_shows_the_demonstrations_phases
     try:
         port = app.server.get_port()  # type: ignore[union-attr]
         with RawTab(f"ws://127.0.0.1:{port}") as tab:
-            seen: list[str] = []
+            # In order: each phase is looked for only after the previous one was shown.
+            start = 0
             for phase in ("grasp", "lift", "press"):
-                message = tab.wait_for(lambda m, p=phase: _task_text_has(m, f"Phase: **{p}**"))
-                seen.append(phase)
+                message = tab.wait_for(
+                    lambda m, p=phase: _task_text_has(m, f"Phase: **{p}**"), start
+                )
+                start = tab.messages.index(message) + 1
             text = _markdown(message)
             assert "Object: **held**" in text, text
     finally:
         app.stop()
-    assert seen == ["grasp", "lift", "press"]
 
 
 def _markdown(message: dict[str, object]) -> str:

@@ -54,7 +54,7 @@ def test_viewer_control_messages_change_nothing(
                 "name": "/arm_target",
                 "wxyz": [1, 0, 0, 0],
                 "position": [0, 0, 0],
-                "owner": "",
+                "owner": str(max(dashboard.sessions)),  # its own gizmo, as a browser sends
             }
         ),
     ]

@@ -1,6 +1,6 @@
 """``fdms evaluate``: reproduce the paper's tables and figures in one command.
 
-Runs the success-rate experiments (scissors, switch, spray; see
+Runs the success-rate experiments (scissors, switch, spray, pen; see
 ``app.evaluation.success``) in the simulation: every trial a whole task with the arm,
 success = task signal with the object still held, one failure cause per trial. With
 ``-o DIR`` it writes ``DIR/report.md`` (the contribution-ratio table, the success and

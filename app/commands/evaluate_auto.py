@@ -163,17 +163,19 @@ def markdown(document: dict) -> str:
             "\nPCs: MMMMM/grasp 2, MFFFF 2, MMMFF 4, FMFFF 1 (the built-in plans), 2 for any "
             "other unit; automatic selection starts on the grasp synergy.\n"
         )
+        # Equal and above zero: where nothing succeeds there is nothing to compare.
         same = [t for t, row in success["successes"].items()
-                if row[auto.CONDITIONS[1]] == row[auto.CONDITIONS[2]]]  # fmt: skip
+                if row[auto.CONDITIONS[1]] == row[auto.CONDITIONS[2]] > 0]  # fmt: skip
         if same:
             lines.append(
                 f"On {', '.join(same)} the grasp synergy alone does as well as the plan in "
                 "this simulation, so there the comparison cannot tell a good selection from "
-                "a bad one; what it shows is that automatic selection loses nothing. The "
-                "negative control (tests/test_auto_cli.py): the broken switch demo (thumb "
-                "held still) makes the selector stay on the grasp synergy, and the task "
-                "fails.\n"
+                "a bad one; what it shows is that automatic selection loses nothing.\n"
             )
+        lines.append(
+            "The negative control (tests/test_auto_cli.py): the broken switch demo (thumb "
+            "held still) makes the selector stay on the grasp synergy, and the task fails.\n"
+        )
         sweep = document.get("success_by_pcs") or {}
         lines += _sweep_findings(success, sweep)
         if sweep:
@@ -323,13 +325,12 @@ def _sweep_findings(success: dict[str, Any], sweep: dict[str, Any]) -> list[str]
     for task, row in success["successes"].items():
         if any(row.values()):
             continue
-        works = [k for k in sweep if sweep[k][task][plan] >= 0.9 * demos]
-        where = (
-            f"the scripted plan first reaches 90 % at K = {works[0]}"
-            if works
-            else ("the scripted plan reaches 90 % at no K")
-        )
-        lines.append(f"On {task} nothing succeeds at these PCs; in the sweep below {where}.\n")
+        text = f"On {task} nothing succeeds at these PCs"
+        if sweep:
+            works = [k for k in sweep if sweep[k][task][plan] >= 0.9 * demos]
+            where = f"first reaches 90 % at K = {works[0]}" if works else "reaches 90 % at no K"
+            text += f"; in the sweep below the scripted plan {where}"
+        lines.append(f"{text}.\n")
     behind = [f"{task} at K = {k} ({100 * sweep[k][task][chosen] / demos:.0f} vs "
               f"{100 * sweep[k][task][plan] / demos:.0f} %)"
               for k in sweep for task in sweep[k]

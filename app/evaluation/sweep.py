@@ -28,9 +28,11 @@ MAX_TRIALS = 100_000
 
 def scene_fingerprint(tasks: tuple[str, ...]) -> str:
     """A digest of what the tasks' trials run on: each scene's MJCF (the scene and the
-    hand and arm it includes, all generated) and each evaluation demonstration's
-    samples."""
-    from synergies.datasets.demos import EVAL_COUNT, load_demo
+    hand and arm it includes, all generated), and the task's demonstrations, the
+    evaluation ones replayed and the training ones its task synergy is fitted on
+    (samples, arm path and phases). Not in it: the success thresholds and the Feix
+    grasp set, which are code and embedded data that a scene change does not touch."""
+    from synergies.datasets.demos import demo_names, load_demo
 
     digest = hashlib.sha256()
     for task in tasks:
@@ -38,10 +40,11 @@ def scene_fingerprint(tasks: tuple[str, ...]) -> str:
             raise UnknownNameError("evaluation task", task, EXPERIMENTS)
         for path in _scene_files(EXPERIMENTS[task].scene):
             digest.update(path.read_bytes())
-        for i in range(EVAL_COUNT):
-            demo = load_demo(f"{task}-eval-{i}")
+        for name in (n for n in demo_names() if n.startswith(f"{task}-")):
+            demo = load_demo(name)
             for array in (demo.t, demo.postures, demo.arm_path):
                 digest.update(array.tobytes())
+            digest.update(repr(demo.phases).encode())
     return digest.hexdigest()[:16]
 
 

@@ -4,8 +4,9 @@ A trial's object must be lifted off its support (table, pedestal, holder: any ge
 the world body) by LIFT_CLEARANCE, and from then on never touch the support again
 (``dropped``) and move no more than SLIP_MM / SLIP_DEG relative to the palm since its
 reference pose (``slipped``). The reference is the object's pose in the palm frame at
-the end of the grasp phase when a replay marks it (``mark_grasped``), else at lift-off
-(the dashboard, where nobody says when a grasp is done).
+the end of the grasp phase when a replay marks it (``mark_grasped``: an evaluation
+replay, or the dashboard replaying a demonstration), else at lift-off (an operator's
+grasp in the dashboard, where nobody says when it is done).
 """
 
 from __future__ import annotations

@@ -62,7 +62,8 @@ class TaskDetector:
             self.hold.update(data)
 
     def mark_grasped(self, data: mujoco.MjData) -> None:
-        """The grasp phase ends now (a replay knows; the dashboard does not call it)."""
+        """The grasp phase ends now (a replay knows, and so does the dashboard while it
+        replays a demonstration; an operator's grasp is not marked)."""
         if self.hold is not None:
             self.hold.mark_grasped(data)
 
