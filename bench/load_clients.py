@@ -17,46 +17,31 @@ import json
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
+
+# Run as a script (sys.path[0] is bench/): the app package is in the repository root.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 SCENE_TYPES = ("SetPositionMessage", "SetOrientationMessage")
 
 
-def _decode(frame: bytes) -> list[dict[str, Any]]:
-    import msgspec
-    import zstandard
-
-    size = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(
-        frame[16 : 16 + size], max_output_size=int.from_bytes(frame[0:8], "little")
-    )
-    return list(msgspec.msgpack.decode(inner)["messages"])
-
-
-CAMERA = {
-    "type": "ViewerCameraMessage",
-    "wxyz": [1.0, 0.0, 0.0, 0.0],
-    "position": [0.0, -0.5, 0.3],
-    "fov": 1.0,
-    "near": 0.01,
-    "far": 100.0,
-    "image_height": 480,
-    "image_width": 640,
-    "look_at": [0.0, 0.0, 0.0],
-    "up_direction": [0.0, 0.0, 1.0],
-}
-
-
 def _open(url: str) -> Any:
-    import msgspec
-    import viser
     import websockets.sync.client
 
+    from app.dashboard.viser_wire import REGISTER_CAMERA, SUBPROTOCOL, encode_message
+
     socket = websockets.sync.client.connect(
-        url, subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")], max_size=None
+        url, subprotocols=[websockets.Subprotocol(SUBPROTOCOL)], max_size=None
     )
-    socket.send(msgspec.msgpack.encode(CAMERA))
+    socket.send(encode_message(REGISTER_CAMERA))
     return socket
+
+
+def _decode(frame: bytes) -> list[dict[str, Any]]:
+    from app.dashboard.viser_wire import decode_frame
+
+    return decode_frame(frame)
 
 
 def _client(url: str, seconds: float, out: dict[str, Any], started: threading.Barrier) -> None:

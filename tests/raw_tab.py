@@ -1,7 +1,7 @@
 """A browser tab without a browser: a raw viser websocket client for attack tests.
 
 It connects over a real loopback websocket, speaks viser's wire format in both
-directions (see ``test_dashboard_wire.decode_frame``), registers like a browser does
+directions (``app.dashboard.viser_wire``), registers like a browser does
 (its first camera message) and records everything the server sends, so a test can
 send any message a hostile page could and wait for what comes back.
 """
@@ -12,26 +12,13 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-import msgspec
-import viser
 import websockets.sync.client
-from test_dashboard_wire import decode_frame
+
+from app.dashboard.viser_wire import REGISTER_CAMERA, SUBPROTOCOL, decode_frame, encode_message
 
 # Guards against a hung test only; nothing here measures speed.
 GUARD_SECONDS = 60.0
-PROTOCOL = websockets.Subprotocol(f"viser-v{viser.__version__}")
-CAMERA = {
-    "type": "ViewerCameraMessage",
-    "wxyz": [1.0, 0.0, 0.0, 0.0],
-    "position": [0.0, -0.5, 0.3],
-    "fov": 1.0,
-    "near": 0.01,
-    "far": 100.0,
-    "image_height": 480,
-    "image_width": 640,
-    "look_at": [0.0, 0.0, 0.0],
-    "up_direction": [0.0, 0.0, 1.0],
-}
+PROTOCOL = websockets.Subprotocol(SUBPROTOCOL)
 
 
 def connect(url: str, headers: dict[str, str] | None = None) -> Any:
@@ -52,7 +39,7 @@ class RawTab:
         self._closed = False
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
-        self.send(CAMERA)  # viser counts a tab as connected from its first camera message
+        self.send(REGISTER_CAMERA)  # viser counts a tab as connected from its first camera message
 
     def _read(self) -> None:
         try:
@@ -70,7 +57,7 @@ class RawTab:
                 self._changed.notify_all()
 
     def send(self, message: dict[str, Any]) -> None:
-        self.socket.send(msgspec.msgpack.encode(message))
+        self.socket.send(encode_message(message))
 
     def close(self) -> None:
         self.socket.close()

@@ -2,22 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import json
-import subprocess
-import sys
 
 import pytest
+from fdms_cli import run_fdms
 
 WAIT = 120.0
-
-
-def fdms(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=WAIT,
-    )
+fdms = functools.partial(run_fdms, timeout=WAIT)
 
 
 def test_project_auto_prints_unit_and_posterior_on_every_line():

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fdms_cli import run_fdms
 
 from app.cli import main
 from synergies.database import SynergyDatabase
@@ -141,15 +140,9 @@ def test_units_default_lists_the_paper_table(capsys: pytest.CaptureFixture[str])
 
 def test_console_script_help_and_usage_errors_exit_2() -> None:
     for argv in (["table", "--help"], ["fit", "--help"], ["units", "--help"]):
-        done = subprocess.run(
-            [sys.executable, "-m", "app.cli", *argv], capture_output=True, text=True
-        )
+        done = run_fdms(*argv)
         assert done.returncode == 0 and "usage" in done.stdout
-    done = subprocess.run(
-        [sys.executable, "-m", "app.cli", "table", "--mode", "sideways"],
-        capture_output=True,
-        text=True,
-    )
+    done = run_fdms("table", "--mode", "sideways")
     assert done.returncode == 2
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
-import sys
 from collections.abc import Iterator
 
 import pytest
 import viser
+from fdms_cli import run_fdms
 from test_dashboard_wire import listening_addresses, receive_until
 
 from app.dashboard.app import Dashboard
@@ -75,10 +75,7 @@ def test_busy_port_is_refused_not_moved() -> None:
 
 
 def _fdms(*args: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, env=env
-    )
+    return run_fdms(*args, env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
 def test_cli_busy_port_exits_1_with_one_line() -> None:

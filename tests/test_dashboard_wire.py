@@ -1,7 +1,6 @@
 """A minimal viser protocol client for server tests without a browser (helpers + self-test).
 
-It speaks the real wire format (zstd-compressed msgpack frames, see
-``viser.infra._infra``) over a real websocket, so a test sees exactly what a browser
+It speaks the real wire format (``app.dashboard.viser_wire``) over a real websocket, so a test sees exactly what a browser
 would be sent.
 """
 
@@ -11,21 +10,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import msgspec
-import viser
 import websockets.sync.client
-import zstandard
+
+from app.dashboard.viser_wire import SUBPROTOCOL, decode_frame
 
 # Guards against a hung test only; nothing here measures speed.
 _RECV_GUARD_SECONDS = 60.0
-
-
-def decode_frame(frame: bytes) -> list[dict[str, Any]]:
-    compressed_size = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(
-        frame[16 : 16 + compressed_size], max_output_size=int.from_bytes(frame[0:8], "little")
-    )
-    return list(msgspec.msgpack.decode(inner)["messages"])
 
 
 def receive_until(
@@ -34,7 +24,7 @@ def receive_until(
     """Connect like a browser tab and return the first message matching ``predicate``."""
     with websockets.sync.client.connect(
         f"ws://{host}:{port}",
-        subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")],
+        subprotocols=[websockets.Subprotocol(SUBPROTOCOL)],
         max_size=None,
         open_timeout=_RECV_GUARD_SECONDS,
     ) as socket:

@@ -7,11 +7,11 @@ leaves this machine nor sees other people's streams.
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
 import tempfile
-import time
 import uuid
 
 _CFG = os.path.join(tempfile.mkdtemp(prefix="fdms-lsl-"), "lsl_api.cfg")
@@ -26,6 +26,7 @@ os.environ.setdefault("LSLAPICFG", _CFG)
 import numpy as np  # noqa: E402
 import pylsl  # noqa: E402
 import pytest  # noqa: E402
+from glove_loop import wait_for as glove_wait_for  # noqa: E402
 
 from app.streams.base import StreamError  # noqa: E402
 from app.streams.registry import open_source  # noqa: E402
@@ -34,15 +35,8 @@ from synergies.glove import GLOVE_22  # noqa: E402
 from synergies.hand import JOINTS  # noqa: E402
 
 WAIT = 30.0
-
-
-def wait_for(predicate, timeout=WAIT):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
-    return True
+# The glove tests' waiting, with this module's hang guard.
+wait_for = functools.partial(glove_wait_for, timeout=WAIT)
 
 
 def make_outlet(name: str, labels, unit: str, source_id: str = "") -> pylsl.StreamOutlet:

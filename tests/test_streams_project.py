@@ -2,24 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import socket
-import subprocess
-import sys
+
+from fdms_cli import run_fdms
 
 from synergies.hand import JOINTS
 
 WAIT = 60.0
-
-
-def fdms(*args: str, stdout=subprocess.PIPE) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args],
-        stdout=stdout,
-        stderr=subprocess.PIPE,
-        text=True,
-        timeout=WAIT,
-    )
+fdms = functools.partial(run_fdms, timeout=WAIT)
 
 
 def test_project_synthetic_switch_fdms_prints_targets_and_summary(tmp_path):

@@ -5,17 +5,18 @@ outputs, datagrams without a stamp, the UDP listen address, --pcs 0, plain help 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fdms_cli import run_fdms
+from glove_loop import wait_for as glove_wait_for
 
 from app import cli
 from app.commands.calibrate import write_files
@@ -35,6 +36,10 @@ from synergies.hand import HAND, JOINTS
 from synergies.switching import SynergySwitcher
 
 WAIT = 60.0
+# The glove tests' waiting, with this module's hang guard.
+wait_for = functools.partial(glove_wait_for, timeout=WAIT)
+# The timeout only guards against a hang (the bug of #2): nothing is timed.
+fdms_subprocess = functools.partial(run_fdms, timeout=WAIT)
 SAMPLE_RECORDING = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
 CALIBRATE = "app.commands.calibrate"
 
@@ -52,25 +57,6 @@ def fdms_main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str,
     rc = cli.main(list(args))
     out, err = capsys.readouterr()
     return rc, out, err
-
-
-def fdms_subprocess(*args: str) -> subprocess.CompletedProcess:
-    # The timeout only guards against a hang (the bug of #2): nothing is timed.
-    return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=WAIT,
-    )
-
-
-def wait_for(predicate, timeout: float = WAIT) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def records(stdout: str) -> tuple[list[dict], dict]:

@@ -130,16 +130,6 @@ def plan_schedule(task: str, pcs: int | None) -> Callable[[str], tuple[ScheduleE
     return schedule
 
 
-_WORKER_DB: SynergyDatabase | None = None
-
-
-def _database() -> SynergyDatabase:
-    global _WORKER_DB
-    if _WORKER_DB is None:
-        _WORKER_DB = SynergyDatabase.build_default()
-    return _WORKER_DB
-
-
 def _capped(db: SynergyDatabase, synergy: str, k: int) -> int:
     return max(1, min(k, db.get(synergy).max_pcs))
 
@@ -149,7 +139,9 @@ Job = tuple[str, str, str, int | None, SelectorModel, float]
 
 def _trial(job: Job) -> bool:
     task, demo_name, condition, pcs, model, blend = job
-    db = _database()
+    from app.evaluation.success import worker_database  # the simulation only when replaying
+
+    db = worker_database()
     demo = load_demo(demo_name)
     grasp_pcs = PAPER_PCS[phase_unit("grasp")] if pcs is None else pcs
     start = SynergySwitcher(db, "grasp", _capped(db, "grasp", grasp_pcs), demo.postures[0],

@@ -26,6 +26,7 @@ k PCs against the task's FDMS with the same k" (``grasp k -> FDMS (same k)``):
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 from collections import Counter
@@ -173,14 +174,11 @@ class ExperimentResult:
         }
 
 
-_WORKER_DB: SynergyDatabase | None = None
-
-
-def _worker_database() -> SynergyDatabase:
-    global _WORKER_DB
-    if _WORKER_DB is None:
-        _WORKER_DB = SynergyDatabase.build_default()
-    return _WORKER_DB
+@functools.cache
+def worker_database() -> SynergyDatabase:
+    """The embedded default database, built once per process (each pool worker, and the
+    driver when it replays serially) for every replay of the evaluation's kinds."""
+    return SynergyDatabase.build_default()
 
 
 def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
@@ -189,7 +187,7 @@ def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
 
     scene, demo_name, schedule = job
     demo = load_demo(demo_name)
-    approximated = approximate_sequence(_worker_database(), demo.t, demo.postures, schedule)
+    approximated = approximate_sequence(worker_database(), demo.t, demo.postures, schedule)
     return run_demo(scene, demo, approximated).cause
 
 

@@ -31,13 +31,12 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from app.evaluation.success import EXPERIMENTS, Line
+from app.evaluation.success import EXPERIMENTS, Line, worker_database
 from app.sim.model import START_KEY
 from app.sim.posture_sequence import replay_demo
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
 from synergies.approximation import approximate_sequence
-from synergies.database import SynergyDatabase
 from synergies.datasets.demos import EVAL_COUNT, Demo, load_demo
 from synergies.errors import FdmsError, UnknownNameError
 from synergies.hand import HAND
@@ -303,16 +302,6 @@ class TrialRecord:
         return mine == theirs
 
 
-_DATABASE: SynergyDatabase | None = None
-
-
-def _database() -> SynergyDatabase:
-    global _DATABASE
-    if _DATABASE is None:
-        _DATABASE = SynergyDatabase.build_default()
-    return _DATABASE
-
-
 def replay_trial(
     scene: str, demo: Demo, line: Line | None, k: int, trial: TrialSeed
 ) -> tuple[TaskStatus, float, str]:
@@ -327,7 +316,7 @@ def replay_trial(
     postures = performed.postures
     if line is not None:
         schedule = line.schedule(performed, k)
-        postures = approximate_sequence(_database(), performed.t, postures, schedule)
+        postures = approximate_sequence(worker_database(), performed.t, postures, schedule)
     with Simulation(scene) as sim:
         perturb_model(sim.model, pert, sim.model.key(START_KEY).id)
         mujoco.mj_setConst(sim.model, sim.data)
