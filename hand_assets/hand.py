@@ -24,12 +24,15 @@ PIP_DIP_RATIO = 1.1
 # Thumb IP follows the thumb MCP at the same ratio.
 THUMB_IP_RATIO = 1.1
 
-# Actuator and joint facts that held up in the prototype (see hand_assets/README.md).
-# kp 5 / ±1.5 N·m: a humanoid finger's strength; at kp 1.5 a grasp whose target sits
-# where the object stops the finger squeezes with ~0 force and a free handle falls
-# (measured: docs in hand_assets/README.md).
+# Actuator and joint facts (see hand_assets/README.md, "Servo force").
+# kp 5 N·m/rad: at kp 1.5 a grasp whose target sits where the object stops the finger
+# squeezes with ~0 force and a free handle falls. The force limits are what a small
+# humanoid hand's finger drives give (~2 N at a fingertip 5-7 cm from the joint, ~8 N
+# at the thumb pad): at the old ±1.5 N·m every grip squeezed 55-390x the object's
+# weight, where a person holds these with a few times it.
 KP = 5.0  # N·m/rad
-FORCE_LIMIT = 1.5  # N·m
+FINGER_FORCE_LIMIT = 0.1  # N·m
+THUMB_FORCE_LIMIT = 0.4  # N·m (presses the switch button and the pen's knock)
 DAMPING = 0.08  # N·m·s/rad
 ARMATURE = 5e-4  # kg·m², keeps the light phalanges stable at a 2 ms step
 
@@ -69,7 +72,7 @@ def add_defaults(default_root: ET.Element) -> None:
     """Default classes: one per actuated joint (range + ctrlrange), plus shared ones."""
     hand = sub(default_root, "default", class_="hand")
     sub(hand, "joint", type="hinge", axis="1 0 0", damping=DAMPING, armature=ARMATURE)
-    sub(hand, "position", kp=KP, forcerange=(-FORCE_LIMIT, FORCE_LIMIT))
+    sub(hand, "position", kp=KP)
     visual = sub(hand, "default", class_="hand_visual")
     sub(visual, "geom", group=2, contype=0, conaffinity=0, density=0, rgba=SKIN)
     collision = sub(hand, "default", class_="hand_collision")
@@ -80,7 +83,8 @@ def add_defaults(default_root: ET.Element) -> None:
         joint_class = sub(hand, "default", class_=name)
         bounds = (float(HAND.lower[i]), float(HAND.upper[i]))
         sub(joint_class, "joint", range=bounds)
-        sub(joint_class, "position", ctrlrange=bounds)
+        limit = THUMB_FORCE_LIMIT if name.startswith("thumb") else FINGER_FORCE_LIMIT
+        sub(joint_class, "position", ctrlrange=bounds, forcerange=(-limit, limit))
     coupled = sub(hand, "default", class_="coupled")
     sub(
         coupled,

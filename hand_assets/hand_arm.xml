@@ -7,7 +7,7 @@
       <geom condim="3" solref="0.005 1" solimp="0.95 0.99 0.001" />
       <default class="hand">
         <joint type="hinge" axis="1 0 0" damping="0.08" armature="0.0005" />
-        <position kp="5" forcerange="-1.5 1.5" />
+        <position kp="5" />
         <default class="hand_visual">
           <geom group="2" contype="0" conaffinity="0" density="0" rgba="0.87 0.72 0.62 1" />
         </default>
@@ -16,43 +16,43 @@
         </default>
         <default class="thumb_rot">
           <joint range="0 1.6" />
-          <position ctrlrange="0 1.6" />
+          <position ctrlrange="0 1.6" forcerange="-0.4 0.4" />
         </default>
         <default class="thumb_mcp">
           <joint range="0 1" />
-          <position ctrlrange="0 1" />
+          <position ctrlrange="0 1" forcerange="-0.4 0.4" />
         </default>
         <default class="index_mcp">
           <joint range="0 1.6" />
-          <position ctrlrange="0 1.6" />
+          <position ctrlrange="0 1.6" forcerange="-0.1 0.1" />
         </default>
         <default class="index_pip">
           <joint range="0 1.75" />
-          <position ctrlrange="0 1.75" />
+          <position ctrlrange="0 1.75" forcerange="-0.1 0.1" />
         </default>
         <default class="middle_mcp">
           <joint range="0 1.6" />
-          <position ctrlrange="0 1.6" />
+          <position ctrlrange="0 1.6" forcerange="-0.1 0.1" />
         </default>
         <default class="middle_pip">
           <joint range="0 1.75" />
-          <position ctrlrange="0 1.75" />
+          <position ctrlrange="0 1.75" forcerange="-0.1 0.1" />
         </default>
         <default class="ring_mcp">
           <joint range="0 1.6" />
-          <position ctrlrange="0 1.6" />
+          <position ctrlrange="0 1.6" forcerange="-0.1 0.1" />
         </default>
         <default class="ring_pip">
           <joint range="0 1.75" />
-          <position ctrlrange="0 1.75" />
+          <position ctrlrange="0 1.75" forcerange="-0.1 0.1" />
         </default>
         <default class="pinky_mcp">
           <joint range="0 1.6" />
-          <position ctrlrange="0 1.6" />
+          <position ctrlrange="0 1.6" forcerange="-0.1 0.1" />
         </default>
         <default class="pinky_pip">
           <joint range="0 1.75" />
-          <position ctrlrange="0 1.75" />
+          <position ctrlrange="0 1.75" forcerange="-0.1 0.1" />
         </default>
         <default class="coupled">
           <joint range="0 1.69091" />

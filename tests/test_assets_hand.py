@@ -45,9 +45,9 @@ def test_hand_actuators_come_first_in_hand_order_with_matching_ctrlrange(
         assert actuator.name == f"act_{name}"
         assert hand_arm.joint(actuator.trnid[0]).name == name
         np.testing.assert_allclose(actuator.ctrlrange, [HAND.lower[i], HAND.upper[i]], atol=1e-6)
-        np.testing.assert_allclose(
-            actuator.forcerange, [-hand_spec.FORCE_LIMIT, hand_spec.FORCE_LIMIT]
-        )
+        # Literal figures from hand_assets/README.md ("Servo force").
+        limit = 0.4 if name.startswith("thumb") else 0.1
+        np.testing.assert_allclose(actuator.forcerange, [-limit, limit])
         assert actuator.gainprm[0] == pytest.approx(hand_spec.KP)
     assert [hand_arm.actuator(10 + i).name for i in range(6)] == [f"act_{n}" for n in ARM_JOINTS]
 

@@ -11,14 +11,19 @@ import time
 
 from app.sim.arm_path import arm_joint_path
 from app.sim.model import SCENES
-from app.sim.posture_sequence import grasp_end_index, replay_demo
+from app.sim.perturb import check_kind, parse_release
+from app.sim.posture_sequence import (
+    ServoRelease,
+    grasp_end_index,
+    manipulation_end_index,
+    replay_demo,
+)
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
 from synergies.datasets.demos import Demo, broken_demo, load_demo, loosened_demo
 from synergies.errors import FdmsError, UnknownNameError
 
 DEFAULT_HOLD_SECONDS = 2.0
-PERTURBATIONS = ("loosen",)
 MAX_SECONDS = 3600.0  # an hour of physics; also keeps inf / 1e308 out of the step count
 
 
@@ -40,8 +45,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim.add_argument(
         "--perturb",
         metavar="KIND",
-        help="loosen: open every holding (F) finger by 0.3 rad from the manipulate phase on "
-        "(the negative control of the hold; the object must slip or drop)",
+        help="loosen: open every holding (F) finger by 0.3 rad from the manipulate phase on; "
+        "release[@PHASE][:FINGERS]: the named hand servos lose their force from PHASE "
+        "(default all fingers from the lift; :holding = the task's fixed fingers from the "
+        "manipulation; or e.g. :index,middle). The negative controls of the hold: the "
+        "object must slip or drop",
     )
     sim.add_argument(
         "--seconds",
@@ -70,8 +78,8 @@ def run(args: argparse.Namespace) -> int:
         from app.commands.sim_trial import run as run_trial
 
         return run_trial(args)
-    if args.perturb is not None and args.perturb not in PERTURBATIONS:
-        raise UnknownNameError("perturbation", args.perturb, PERTURBATIONS)
+    if args.perturb is not None:
+        check_kind(args.perturb)
     if args.perturb and not args.demo:
         raise FdmsError("--perturb needs --demo")
     if args.perturb and args.broken:
@@ -88,12 +96,20 @@ def run(args: argparse.Namespace) -> int:
             raise FdmsError(
                 f"demo {args.demo!r} is a {demo.task} demonstration; use --scene {demo.task}"
             )
+    release = None
+    if demo is not None and args.perturb and args.perturb.startswith("release"):
+        spec = parse_release(args.perturb, demo)
+        release = ServoRelease(spec.start, spec.joints)
+    grip = None
     with Simulation(args.scene) as sim:
         wall0 = time.perf_counter()
         if args.realtime:
+            if release is not None:
+                raise FdmsError("--perturb release is for a headless replay; drop --realtime")
             result = _run_realtime(sim, demo, args.seconds)
         elif demo is not None:
-            result = replay_demo(sim, demo, seconds=args.seconds).status
+            replay = replay_demo(sim, demo, seconds=args.seconds, release=release)
+            result, grip = replay.status, replay.grip
         else:
             sim.run_for(args.seconds or DEFAULT_HOLD_SECONDS)
             result = sim.task
@@ -110,6 +126,12 @@ def run(args: argparse.Namespace) -> int:
         "cause": result.cause,
         "object_drift_mm": result.detail.get("object_drift_mm"),
         "object_drift_deg": result.detail.get("object_drift_deg"),
+        "held_after_s": result.detail.get("held_after_s"),
+        # Total hand–object normal force at mid-hold (mj_contactForce), and its ratio to
+        # the object's weight; null when the run ends before the hold.
+        "grip_normal_N": None if grip is None else round(grip.normal_n, 3),
+        "grip_to_weight": None if grip is None else round(grip.to_weight, 2),
+        "perturb": args.perturb,
         "task": {"name": result.name, "text": result.text, **result.detail},
         "warnings": warnings,
     }
@@ -118,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"scene {report['scene']}  demo {report['demo'] or '-'}")
         print(f"{result.text}  success={report['success']}  cause={report['cause']}")
+        if grip is not None:
+            print(f"grip at mid-hold {grip.normal_n:.1f} N = {grip.to_weight:.1f}x the weight")
         print(
             f"simulated {report['sim_seconds']:.2f} s in {report['wall_seconds']:.2f} s "
             f"({report['realtime_factor']}x real time)"
@@ -134,6 +158,7 @@ def _run_realtime(sim: Simulation, demo: Demo | None, seconds: float | None) -> 
     if demo is not None and demo.palm_offset is not None:
         arm = arm_joint_path(sim.scene, demo.palm_offset)
     grasp_end = grasp_end_index(demo.phases) if demo is not None else None
+    manipulation_end = manipulation_end_index(demo) if demo is not None else None
     sim.start(realtime=True)
     try:
         t0 = time.perf_counter()
@@ -144,6 +169,8 @@ def _run_realtime(sim: Simulation, demo: Demo | None, seconds: float | None) -> 
                     i += 1
                     if i == grasp_end:
                         sim.mark_grasped()
+                    if i == manipulation_end:
+                        sim.mark_manipulated()
                 sim.set_hand_target(demo.postures[i])
                 if arm is not None:
                     sim.set_arm_target(arm[i])

@@ -43,6 +43,8 @@ class DemoArmFollower:
         phase = source.phase_at(t) or RETURN_PHASE  # type: ignore[attr-defined]
         if self.phase == "grasp" and phase != "grasp":
             self.sim.mark_grasped()
+        if self.phase != "hold" and phase == "hold":
+            self.sim.mark_manipulated()
         self.phase = phase
 
     def phase_of(self, source: object | None) -> str | None:

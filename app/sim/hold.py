@@ -1,12 +1,22 @@
 """Is the task object held by the grip? Lift-off, drop and slip, watched every step.
 
 A trial's object must be lifted off its support (table, pedestal, holder: any geom of
-the world body) by LIFT_CLEARANCE, and from then on never touch the support again
-(``dropped``) and move no more than SLIP_MM / SLIP_DEG relative to the palm since its
+the world body) by LIFT_CLEARANCE. Once it is off the support by PICKED_CLEARANCE it is
+in the hand, and from then on it must never touch the support again (``dropped``; a
+grasp that never carried it that far is ``not_grasped``) and move no more than SLIP_MM / SLIP_DEG relative to the palm since its
 reference pose (``slipped``). The reference is the object's pose in the palm frame at
 the end of the grasp phase when a replay marks it (``mark_grasped``: an evaluation
 replay, or the dashboard replaying a demonstration), else at lift-off (an operator's
 grasp in the dashboard, where nobody says when it is done).
+
+An object in the air is in a grip only while at least GRIP_DIGITS digits (the palm, the
+thumb, a finger) touch it: one resting on a single phalanx, or hanging on one finger,
+is carried by a hook, not held. Fewer for longer than ONE_DIGIT_S counts as
+``dropped`` (out of the grip), whether or not it has fallen yet.
+
+Success needs the hold to last: the object still held HELD_AFTER_S after the
+manipulation ends (``mark_manipulated``, a replay's start of its ``hold`` phase; else
+the moment the task signal latched). A run that ends sooner is ``not_held``.
 """
 
 from __future__ import annotations
@@ -17,14 +27,22 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from app.sim.grip import PALM_BODY, HandObjectContacts
+
 LIFT_CLEARANCE = 0.05  # m above the start height, off the support
+# Off its support and this high, the object is in the hand: lost from here on, it is
+# dropped (below it, a grasp that never carried it is not_grasped).
+PICKED_CLEARANCE = 0.01  # m
 SLIP_MM = 15.0
 SLIP_DEG = 15.0
 # Further than this from the reference, the object has left the hand even if it has
 # not reached the table yet.
 DROP_MM = 50.0
+GRIP_DIGITS = 2
+ONE_DIGIT_S = 0.1
+HELD_AFTER_S = 1.0
 
-CAUSES = ("ok", "not_grasped", "dropped", "slipped", "not_actuated")
+CAUSES = ("ok", "not_grasped", "dropped", "slipped", "not_actuated", "not_held")
 
 
 @dataclass(frozen=True)
@@ -37,25 +55,40 @@ class HoldState:
     drift_deg: float
     lift_mm: float  # max height gained off the support
     held_seconds: float  # in the air since lift-off (until a drop)
+    held_until: float | None  # sim time it was last held (lifted, not dropped)
+    manipulated_at: float | None  # sim time the manipulation ended, if marked
+    out_of_grip: bool  # dropped because fewer than GRIP_DIGITS digits touched it
 
     @property
     def text(self) -> str:
         if self.dropped:
-            return "dropped"
+            return "dropped (out of the grip)" if self.out_of_grip else "dropped"
         if self.slipped:
             return f"slipped {self.drift_mm:.0f} mm / {self.drift_deg:.0f}°"
         if self.lifted:
             return "held"
         return "on its support"
 
-    def cause(self, actuated: bool) -> str:
-        if not self.lifted:
-            return "not_grasped"
+    def held_after(self, since: float | None) -> float:
+        """Seconds the object stayed held after sim time ``since``."""
+        if since is None or self.held_until is None:
+            return 0.0
+        return max(0.0, self.held_until - since)
+
+    def cause(self, actuated: bool, signal_at: float | None = None) -> str:
+        """``signal_at``: sim time the task signal latched (the reference for the final
+        hold when no manipulation end was marked)."""
         if self.dropped:
             return "dropped"
+        if not self.lifted:
+            return "not_grasped"
         if self.slipped:
             return "slipped"
-        return "ok" if actuated else "not_actuated"
+        if not actuated:
+            return "not_actuated"
+        since = self.manipulated_at if self.manipulated_at is not None else signal_at
+        # A margin below the 10 ms detector period: a run of exactly 1 s passes.
+        return "ok" if self.held_after(since) >= HELD_AFTER_S - 1e-6 else "not_held"
 
 
 class HoldMonitor:
@@ -68,9 +101,9 @@ class HoldMonitor:
         (a pen), so a spin about it is no change of pose and only its tilt counts."""
         self._root = model.body(root).id
         self._axis = symmetry_axis
-        self._palm = model.body("palm").id
-        bodies = {b for b in range(model.nbody) if model.body_rootid[b] == self._root}
-        self._object_geom = np.isin(model.geom_bodyid, list(bodies))
+        self._palm = model.body(PALM_BODY).id
+        self.contacts = HandObjectContacts(model, root)
+        self._object_geom = self.contacts.object_geom
         self._support_geom = model.geom_bodyid == 0
         self.reset()
 
@@ -78,6 +111,7 @@ class HoldMonitor:
         self._start_z: float | None = None
         self._reference: tuple[np.ndarray, np.ndarray] | None = None
         self.lifted = False
+        self.picked = False
         self.dropped = False
         self.slipped = False
         self.drift_mm = 0.0
@@ -86,6 +120,10 @@ class HoldMonitor:
         self.touching_support = True
         self._lifted_at = 0.0
         self.held_seconds = 0.0
+        self.held_until: float | None = None
+        self.manipulated_at: float | None = None
+        self.out_of_grip = False
+        self._few_digits_since: float | None = None
 
     def _relative(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         palm_rot = data.xmat[self._palm].reshape(3, 3)
@@ -96,6 +134,10 @@ class HoldMonitor:
     def mark_grasped(self, data: mujoco.MjData) -> None:
         """The grasp phase ends now: drift is measured from this pose."""
         self._reference = self._relative(data)
+
+    def mark_manipulated(self, data: mujoco.MjData) -> None:
+        """The manipulation ends now: the final hold counts from here."""
+        self.manipulated_at = float(data.time)
 
     def update(self, data: mujoco.MjData) -> None:
         z = float(data.xipos[self._root][2])
@@ -115,6 +157,8 @@ class HoldMonitor:
         self.touching_support = touching
         if not touching:
             self.lift_mm = max(self.lift_mm, (z - self._start_z) * 1000.0)
+        if not self.picked and not touching and z - self._start_z >= PICKED_CLEARANCE:
+            self.picked = True
         if not self.lifted and not touching and z - self._start_z >= LIFT_CLEARANCE:
             self.lifted = True
             self._lifted_at = float(data.time)
@@ -134,10 +178,18 @@ class HoldMonitor:
             self.drift_deg = max(self.drift_deg, angle)
             if self.drift_mm > SLIP_MM or self.drift_deg > SLIP_DEG:
                 self.slipped = True
-        if self.lifted and (touching or self.drift_mm > DROP_MM):
+        if self.picked and not self.dropped:
+            if self.contacts.digits_touching(data) >= GRIP_DIGITS:
+                self._few_digits_since = None
+            elif self._few_digits_since is None:
+                self._few_digits_since = float(data.time)
+            elif float(data.time) - self._few_digits_since > ONE_DIGIT_S:
+                self.dropped = self.out_of_grip = True
+        if self.picked and (touching or self.drift_mm > DROP_MM):
             self.dropped = True
         if self.lifted and not self.dropped:
             self.held_seconds = float(data.time) - self._lifted_at
+            self.held_until = float(data.time)
 
     def state(self) -> HoldState:
         phase = (
@@ -158,4 +210,7 @@ class HoldMonitor:
             round(self.drift_deg, 2),
             round(self.lift_mm, 1),
             round(self.held_seconds, 3),
+            self.held_until,
+            self.manipulated_at,
+            self.out_of_grip,
         )

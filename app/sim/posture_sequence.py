@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from app.sim.grip import GripForce
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
-from synergies.datasets.demos import Demo
+from synergies.datasets.demos import Demo, manipulate_span
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 
@@ -30,6 +31,17 @@ class ReplayResult:
     status: TaskStatus
     sim_seconds: float
     warnings: dict[str, int]
+    # Hand–object normal force at the sample ``probe_at`` (mid-hold for a demo).
+    grip: GripForce | None = None
+
+
+@dataclass(frozen=True)
+class ServoRelease:
+    """From sample ``start`` on (None: from the first sample at which the object is
+    lifted), these hand servos (HAND indices) have no force."""
+
+    start: int | None
+    joints: tuple[int, ...]
 
 
 def replay_postures(
@@ -41,13 +53,19 @@ def replay_postures(
     seconds: float | None = None,
     palm_offset: np.ndarray | None = None,
     grasp_end: int | None = None,
+    manipulation_end: int | None = None,
+    probe_at: int | None = None,
+    release: ServoRelease | None = None,
 ) -> ReplayResult:
     """Drive ``sim`` (already at its start) through ``postures`` sampled at ``t``.
 
     Targets are held piecewise constant between samples (a 100 Hz glove stream is
     like this). ``seconds`` caps the simulated time. ``palm_offset`` (n, 3) moves the
     arm along the demonstration's palm path (IK, see ``arm_path``); ``grasp_end`` is
-    the sample where the grasp phase ends, from which the object's drift counts.
+    the sample where the grasp phase ends, from which the object's drift counts;
+    ``manipulation_end`` where the final hold begins (success needs 1 s of it);
+    ``probe_at`` the sample at whose start the grip force is measured; ``release``
+    takes the force away from hand servos (``app.sim.perturb``).
     """
     arm = None
     if palm_offset is not None and np.any(palm_offset):
@@ -73,12 +91,22 @@ def replay_postures(
     change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
     done = 0
     hand_targets, arm_targets = sim.checked_targets(postures, arm)
+    grip = None
     for i, begin in enumerate(change_steps):
         if begin >= total:
             break
         stop = total if i + 1 == len(t) else min(total, int(change_steps[i + 1]))
         if grasp_end is not None and i == grasp_end:
             sim.mark_grasped()
+        if manipulation_end is not None and i == manipulation_end:
+            sim.mark_manipulated()
+        if release is not None and (
+            i == release.start if release.start is not None else sim.object_lifted()
+        ):
+            sim.release_hand(release.joints)
+            release = None
+        if probe_at is not None and i == probe_at:
+            grip = sim.grip_force()
         sim.step_to(
             hand_targets[i],
             None if arm_targets is None else arm_targets[i],
@@ -87,7 +115,7 @@ def replay_postures(
         done = stop
     if done < total:
         sim.step(total - done)
-    return ReplayResult(sim.task, float(sim.data.time - start_time), sim.warnings())
+    return ReplayResult(sim.task, float(sim.data.time - start_time), sim.warnings(), grip)
 
 
 def phase_start(phases: tuple[tuple[str, int], ...], name: str) -> int | None:
@@ -105,16 +133,34 @@ def grasp_end_index(phases: tuple[tuple[str, int], ...]) -> int | None:
     return int(phases[names.index("grasp") + 1][1])
 
 
+def manipulation_end_index(demo: Demo) -> int | None:
+    """First sample of the final hold (one past the manipulation), if the demo has one."""
+    try:
+        _, end = manipulate_span(demo)
+    except (KeyError, ValueError):
+        return None
+    return end if end < len(demo.t) else None
+
+
+def mid_hold_index(demo: Demo) -> int | None:
+    """The middle sample of the final hold, where the grip force is reported."""
+    end = manipulation_end_index(demo)
+    return None if end is None else (end + len(demo.t)) // 2
+
+
 def replay_demo(
     sim: Simulation, demo: Demo, postures: np.ndarray | None = None, **kwargs: Any
 ) -> ReplayResult:
-    """Replay a demonstration: its arm path, and its (or the given) hand postures."""
+    """Replay a demonstration: its arm path, and its (or the given) hand postures; the
+    grasp's end, the manipulation's end and the mid-hold grip probe from its phases."""
+    kwargs.setdefault("probe_at", mid_hold_index(demo))
     return replay_postures(
         sim,
         demo.t,
         demo.postures if postures is None else postures,
         palm_offset=demo.palm_offset,
         grasp_end=grasp_end_index(demo.phases),
+        manipulation_end=manipulation_end_index(demo),
         **kwargs,
     )
 

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
+from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
 from hand_assets.ur3e import ARM_JOINTS
@@ -97,6 +99,32 @@ class Simulation:
         """The grasp phase ends now: the held object's drift counts from here."""
         with self._lock:
             self.detector.mark_grasped(self.data)
+
+    def mark_manipulated(self) -> None:
+        """The manipulation ends now: the final hold counts from here."""
+        with self._lock:
+            self.detector.mark_manipulated(self.data)
+
+    def release_hand(self, joints: Sequence[int]) -> None:
+        """Take the force away from these hand servos (HAND indices): their force range
+        becomes zero, targets unchanged (the negative control of the grip: without the
+        servos' force the object must be lost). Changes this simulation's model only."""
+        with self._lock:
+            ids = self._hand_ctrl[list(joints)]
+            self.model.actuator_forcerange[ids] = 0.0
+            self.model.actuator_forcelimited[ids] = 1
+
+    def object_lifted(self) -> bool:
+        """Is the task object lifted off its support (by the hold monitor's rule)?"""
+        with self._lock:
+            hold = self.detector.hold
+            return hold is not None and hold.lifted
+
+    def grip_force(self) -> GripForce | None:
+        """Total hand–object normal force now, if the scene has a held object."""
+        with self._lock:
+            hold = self.detector.hold
+            return None if hold is None else hold.contacts.grip_force(self.data)
 
     @property
     def body_names(self) -> tuple[str, ...]:

@@ -3,8 +3,9 @@
 Detectors are stepped after every physics step and latch the task signal: the paper
 counts a trial once the switch was fully pressed, or once the scissors were opened and
 closed three times; the spray and pen tasks once the trigger is pulled or the pen
-clicked. Success also needs the object still held (``app.sim.hold``): lifted off its
-support and neither dropped nor slipped, with one cause per trial
+clicked. Success also needs the object held (``app.sim.hold``): lifted off its
+support, in a grip, neither dropped nor slipped, and still held
+``HELD_AFTER_S`` (1 s) after the manipulation ended, with one cause per trial
 (``TaskStatus.cause``).
 """
 
@@ -16,7 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.sim.hold import HoldMonitor
+from app.sim.hold import HELD_AFTER_S, HoldMonitor
 from hand_assets import pen as pen_asset
 from hand_assets import scissors as scissors_asset
 from hand_assets import spray as spray_asset
@@ -32,7 +33,8 @@ class TaskStatus:
 
     @property
     def cause(self) -> str:
-        """``ok``, ``not_grasped``, ``dropped``, ``slipped`` or ``not_actuated``."""
+        """``ok``, ``not_grasped``, ``dropped``, ``slipped``, ``not_actuated`` or
+        ``not_held`` (signal reached, but the run ended before the final 1 s hold)."""
         return str(self.detail.get("cause", "ok" if self.success else "not_actuated"))
 
 
@@ -54,6 +56,8 @@ class TaskDetector:
         )
 
     def reset(self) -> None:
+        # Sim time the task signal first latched.
+        self.signal_at: float | None = None
         if self.hold is not None:
             self.hold.reset()
 
@@ -67,6 +71,15 @@ class TaskDetector:
         if self.hold is not None:
             self.hold.mark_grasped(data)
 
+    def mark_manipulated(self, data: mujoco.MjData) -> None:
+        """The manipulation ends now (a replay's start of its final hold)."""
+        if self.hold is not None:
+            self.hold.mark_manipulated(data)
+
+    def _latch(self, done: bool, data: mujoco.MjData) -> None:
+        if done and self.signal_at is None:
+            self.signal_at = float(data.time)
+
     def status(self) -> TaskStatus:
         return TaskStatus(self.name, False, "no task", {})
 
@@ -76,7 +89,8 @@ class TaskDetector:
             cause = "ok" if actuated else "not_actuated"
             return TaskStatus(self.name, actuated, text, {**detail, "cause": cause})
         hold = self.hold.state()
-        cause = hold.cause(actuated)
+        cause = hold.cause(actuated, self.signal_at)
+        since = hold.manipulated_at if hold.manipulated_at is not None else self.signal_at
         detail = {
             **detail,
             "cause": cause,
@@ -86,8 +100,12 @@ class TaskDetector:
             "object_drift_mm": hold.drift_mm,
             "object_drift_deg": hold.drift_deg,
             "held_seconds": hold.held_seconds,
+            "held_after_s": round(hold.held_after(since), 3),
         }
-        return TaskStatus(self.name, cause == "ok", f"{text} · {hold.text}", detail)
+        hold_text = hold.text
+        if cause == "not_held":
+            hold_text = f"held {detail['held_after_s']:.1f}/{HELD_AFTER_S:.0f} s after"
+        return TaskStatus(self.name, cause == "ok", f"{text} · {hold_text}", detail)
 
 
 class TravelDetector(TaskDetector):
@@ -122,6 +140,7 @@ class TravelDetector(TaskDetector):
         self.max_fraction = max(self.max_fraction, self.fraction)
         if self.fraction >= self.threshold:
             self.done = True
+        self._latch(self.done, data)
 
     def status(self) -> TaskStatus:
         text = self.done_text if self.done else f"{self.progress_text} {self.max_fraction:.0%}"
@@ -199,6 +218,7 @@ class ScissorsDetector(TaskDetector):
         elif self.is_open and self.angle <= scissors_asset.CLOSED_ANGLE:
             self.is_open = False
             self.cycles += 1
+        self._latch(self.cycles >= self.cycles_needed, data)
 
     def status(self) -> TaskStatus:
         done = self.cycles >= self.cycles_needed

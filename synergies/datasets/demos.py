@@ -179,6 +179,14 @@ def manipulate_span(demo: Demo) -> tuple[int, int]:
     return int(demo.phases[first][1]), int(end)
 
 
+def holding_joints(task: str) -> tuple[int, ...]:
+    """HAND indices of the fixed (F) digits that hold ``task``'s object while the others
+    manipulate."""
+    if task not in _HOLDING:
+        raise UnknownNameError("task", task, tuple(_HOLDING))
+    return _HOLDING[task]
+
+
 def loosened_demo(name: str) -> Demo:
     """The negative control of the hold: the same demonstration with every holding (F)
     finger opened by LOOSEN_RAD from the start of the manipulate phase on (through the

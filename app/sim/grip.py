@@ -1,0 +1,105 @@
+"""Which geoms are the hand, which the held object, and how hard the hand squeezes it.
+
+One place for the hand/object split that the hold monitor (is the object still in a
+grip?) and the grip-force figure (``grip_normal_N``, ``grip_to_weight`` in ``fdms sim``)
+both need. The hand is the subtree of the body ``palm``; each of its geoms belongs to
+a *digit*: the palm, or one of the hand's fingers (bodies named ``<finger>_…``). The
+object is the whole subtree of the free body above the held part (the scissors'
+two pieces, the bottle and its trigger).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from synergies.hand import HAND, HandDescription
+
+PALM_BODY = "palm"
+
+
+def subtree(model: mujoco.MjModel, root: int) -> set[int]:
+    """Body ``root`` and every body below it."""
+    bodies = {root}
+    for b in range(root + 1, model.nbody):
+        if int(model.body_parentid[b]) in bodies:
+            bodies.add(b)
+    return bodies
+
+
+def free_root(model: mujoco.MjModel, body: int) -> int:
+    """The body with the free joint at or above ``body`` (the object it is part of)."""
+    free = int(mujoco.mjtJoint.mjJNT_FREE)
+    b = body
+    while b != 0:
+        start, count = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+        if any(int(model.jnt_type[j]) == free for j in range(start, start + count)):
+            return b
+        b = int(model.body_parentid[b])
+    return body
+
+
+@dataclass(frozen=True)
+class GripForce:
+    """Total normal force of every hand–object contact, and its ratio to the weight."""
+
+    normal_n: float
+    weight_n: float
+    contacts: int
+
+    @property
+    def to_weight(self) -> float:
+        return self.normal_n / self.weight_n if self.weight_n > 0 else float("inf")
+
+
+class HandObjectContacts:
+    """Classifies a scene's contacts into hand digits touching the held object."""
+
+    def __init__(self, model: mujoco.MjModel, held_body: str, hand: HandDescription = HAND) -> None:
+        self.model = model
+        held = model.body(held_body).id
+        self.object_bodies = subtree(model, free_root(model, held))
+        self.object_geom = np.isin(model.geom_bodyid, sorted(self.object_bodies))
+        self.weight_n = float(
+            sum(model.body_mass[b] for b in self.object_bodies) * np.linalg.norm(model.opt.gravity)
+        )
+        # digit[g]: -1 for a geom that is not the hand's, 0 the palm, 1.. the fingers.
+        palm = model.body(PALM_BODY).id
+        hand_bodies = subtree(model, palm)
+        digit_of_body = np.full(model.nbody, -1, dtype=int)
+        for b in hand_bodies:
+            name = model.body(b).name
+            digit_of_body[b] = 0
+            for i, finger in enumerate(hand.fingers, start=1):
+                if name.startswith(f"{finger}_"):
+                    digit_of_body[b] = i
+        self.digit = digit_of_body[model.geom_bodyid]
+
+    def _pairs(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the hand–object contacts and the hand geom's digit of each."""
+        n = data.ncon
+        if not n:
+            return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        g1 = data.contact.geom1[:n]
+        g2 = data.contact.geom2[:n]
+        d1, d2 = self.digit[g1], self.digit[g2]
+        a = (d1 >= 0) & self.object_geom[g2]
+        b = (d2 >= 0) & self.object_geom[g1]
+        index = np.flatnonzero(a | b)
+        return index, np.where(a[index], d1[index], d2[index])
+
+    def digits_touching(self, data: mujoco.MjData) -> int:
+        """How many digits (palm, thumb, fingers) touch the object now."""
+        _, digits = self._pairs(data)
+        return len(set(digits.tolist()))
+
+    def grip_force(self, data: mujoco.MjData) -> GripForce:
+        index, _ = self._pairs(data)
+        force = np.zeros(6)
+        total = 0.0
+        for i in index:
+            mujoco.mj_contactForce(self.model, data, int(i), force)
+            total += abs(float(force[0]))
+        return GripForce(total, self.weight_n, len(index))
