@@ -1,0 +1,81 @@
+"""The grip's force, not the scene, holds each task object (issue 17, points 1-4).
+
+For every task and every evaluation demonstration:
+
+* the raw demonstration succeeds, squeezing at mid-hold at most 20x the object's weight
+  (median over the demos: the total hand–object normal force, ``mj_contactForce``);
+* with every hand servo's force taken away once the object is lifted, or the holding
+  (F) fingers' from the manipulation on, the object is lost: ``dropped`` or
+  ``slipped``, never ``ok`` and never still "held";
+* no contact between the hand and a task object is excluded.
+
+The thresholds are literals from the docs (README, hand_assets/README.md), not the
+constants of the code they check.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+import mujoco
+import pytest
+
+from app.sim.perturb import parse_release
+from app.sim.posture_sequence import ServoRelease, replay_demo
+from app.sim.simulation import Simulation
+from synergies.datasets.demos import EVAL_COUNT, load_demo
+
+TASKS = ("switch", "scissors", "spray", "pen")
+MAX_GRIP_TO_WEIGHT = 20.0
+LOST = {"dropped", "slipped"}
+
+
+def _replay(task: str, index: int, perturb: str | None = None):
+    demo = load_demo(f"{task}-eval-{index}")
+    release = None
+    if perturb is not None:
+        spec = parse_release(perturb, demo)
+        release = ServoRelease(spec.start, spec.joints)
+    with Simulation(task) as sim:
+        return replay_demo(sim, demo, release=release)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_raw_demos_succeed_with_a_squeeze_of_a_real_hand(task: str) -> None:
+    results = [_replay(task, i) for i in range(EVAL_COUNT)]
+    causes = [r.status.cause for r in results]
+    assert causes == ["ok"] * EVAL_COUNT, causes
+    ratios = [r.grip.to_weight for r in results if r.grip is not None]
+    assert len(ratios) == EVAL_COUNT
+    assert statistics.median(ratios) <= MAX_GRIP_TO_WEIGHT, ratios
+    # A grip at all: the hand carries at least the object's weight in normal force.
+    assert min(ratios) >= 1.0, ratios
+
+
+@pytest.mark.parametrize("perturb", ["release", "release:holding"])
+@pytest.mark.parametrize("index", range(EVAL_COUNT))
+@pytest.mark.parametrize("task", TASKS)
+def test_without_the_servos_force_the_object_is_lost(task: str, index: int, perturb: str) -> None:
+    status = _replay(task, index, perturb).status
+    assert status.cause in LOST, status
+    assert not status.success
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_no_contact_between_the_hand_and_an_object_is_excluded(task: str) -> None:
+    with Simulation(task) as sim:
+        model = sim.model
+        hold = sim.detector.hold
+        assert hold is not None
+        hand = {
+            int(model.geom_bodyid[g]) for g in range(model.ngeom) if hold.contacts.digit[g] >= 0
+        }
+        objects = hold.contacts.object_bodies
+    for x in range(model.nexclude):
+        sig = int(model.exclude_signature[x])
+        a, b = sig >> 16, sig & 0xFFFF
+        pair = {a, b}
+        assert not (pair & hand and pair & objects), (
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, a),
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b),
+        )
