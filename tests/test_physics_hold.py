@@ -16,7 +16,10 @@ from __future__ import annotations
 import mujoco
 import pytest
 
-from app.sim.hold import SLIP_DEG, SLIP_MM
+# The slip limits as published (README, docs/reproduction.md): literals, so raising the
+# code's threshold cannot loosen this test.
+SLIP_MM = 15.0
+SLIP_DEG = 15.0
 from app.sim.model import SCENES, load_model
 from app.sim.posture_sequence import run_demo
 from synergies.approximation import ScheduleEntry, approximate_sequence
