@@ -16,16 +16,16 @@ from __future__ import annotations
 import mujoco
 import pytest
 
-# The slip limits as published (README, docs/reproduction.md): literals, so raising the
-# code's threshold cannot loosen this test.
-SLIP_MM = 15.0
-SLIP_DEG = 15.0
 from app.sim.model import SCENES, load_model
 from app.sim.posture_sequence import run_demo
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.database import SynergyDatabase
 from synergies.datasets.demos import grasp_only_demo, load_demo, loosened_demo
 
+# The slip limits as published (README, docs/reproduction.md): literals, so raising the
+# code's threshold cannot loosen this test.
+SLIP_MM = 15.0
+SLIP_DEG = 15.0
 HOLD_TASKS = ("switch", "scissors", "spray", "pen")
 FREE_ACTUATION_LIMIT = 0.3  # share of the task's actuation threshold
 
