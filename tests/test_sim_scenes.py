@@ -40,11 +40,13 @@ def test_scene_steps_one_second_under_random_bounded_controls_without_warnings(s
 
 
 @pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
-def test_hand_targets_across_the_range_are_reached_within_half_a_second(fraction: float) -> None:
+def test_hand_targets_across_the_range_are_reached_within_three_seconds(fraction: float) -> None:
+    # A finger servo's 0.1 N·m against the joint damping (PIP and its coupled DIP) moves
+    # a PIP at ~0.7 rad/s at most (hand_assets/README.md, "Servo force").
     sim = Simulation("bare")
     target = HAND.lower + fraction * (HAND.upper - HAND.lower)
     sim.set_hand_target(target)
-    sim.run_for(0.5)
+    sim.run_for(3.0)
     state = sim.snapshot()
     np.testing.assert_allclose(state.hand_q, target, atol=HAND_TOLERANCE)
 

@@ -91,10 +91,13 @@ def test_scissors_detector_counts_cycles_and_needs_the_scissors_held() -> None:
     assert status.detail["cycles"] == 3 and status.cause == "not_grasped"
     _lift(sim.model, data, "scissors_free", 0.1)
     detector.update(data)
-    assert detector.status().success and detector.status().detail["hold"] == "held"
+    # Lifted with the signal, but success needs 1 s of hold after it.
+    assert detector.status().cause == "not_held"
+    assert detector.status().detail["hold"] == "held"
     _lift(sim.model, data, "scissors_free", -0.1)  # back on the stand: a drop
     detector.update(data)
     assert not detector.status().success and detector.status().cause == "dropped"
+    # A teleported object is in no grip (test_hold_rules.py has the grip's rules).
 
 
 def test_switch_detector_latches_at_ninety_percent_travel() -> None:
@@ -114,7 +117,14 @@ def test_switch_detector_latches_at_ninety_percent_travel() -> None:
     detector.update(data)
     data.qpos[adr] = 0.0
     detector.update(data)
-    assert detector.status().success
+    status = detector.status()
+    assert status.cause == "not_held"  # the signal, not yet the 1 s hold
+    assert status.text.startswith("switch pressed ✓")
+    # Floating 10 cm up with no hand on it is no grip: out of it after 0.1 s.
+    for _ in range(11):
+        data.time += 0.01
+        detector.update(data)
+    assert detector.status().cause == "dropped"
 
 
 def test_replay_rejects_malformed_sequences() -> None:
