@@ -92,6 +92,7 @@ CAUSE_COLOURS = {
     "dropped": "#d62728",
     "slipped": "#ff7f0e",
     "not_actuated": "#1f77b4",
+    "not_held": "#9467bd",
 }
 
 

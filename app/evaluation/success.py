@@ -3,7 +3,8 @@
 Every trial replays an evaluation demonstration as a whole task (reach, grasp, lift,
 manipulate, hold): the demonstration's arm path, and its hand postures approximated by
 a synergy schedule. Success is the task signal with the object still held; each trial
-reports one cause (``ok``, ``not_grasped``, ``dropped``, ``slipped``, ``not_actuated``)
+reports one cause (``ok``, ``not_grasped``, ``dropped``, ``slipped``, ``not_actuated``,
+``not_held``)
 and each cell of a figure counts them.
 
 The experiments follow the paper's figures, plus its own comparison "grasp synergy with
@@ -33,6 +34,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from typing import Any
 
 from app.sim.hold import CAUSES
 from synergies.approximation import ScheduleEntry, approximate_sequence
@@ -197,9 +199,10 @@ def _ignore_sigint() -> None:
 
 
 def _run_pool(
-    jobs: list[tuple[str, str, tuple[ScheduleEntry, ...]]],
+    jobs: Sequence[tuple[Any, ...]],
     n_workers: int,
     progress: Callable[[int, int], None] | None,
+    trial: Callable[[Any], str] | None = None,
 ) -> list[str]:
     """Causes in job order. On any interruption (KeyboardInterrupt, the SIGTERM the
     command turns into an exception) pending jobs are cancelled and every worker is
@@ -208,7 +211,7 @@ def _run_pool(
     pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
     try:
         futures: dict[Future[str], int] = {
-            pool.submit(_trial, job): i for i, job in enumerate(jobs)
+            pool.submit(trial or _trial, job): i for i, job in enumerate(jobs)
         }
         pending = set(futures)
         done_count = 0

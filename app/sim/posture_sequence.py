@@ -9,9 +9,11 @@ whether the task succeeded and, if not, why (``TaskStatus.cause``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from app.sim.grip import GripForce
@@ -165,8 +167,16 @@ def replay_demo(
     )
 
 
-def run_demo(scene: str, demo: Demo, postures: np.ndarray | None = None) -> TaskStatus:
+def run_demo(
+    scene: str,
+    demo: Demo,
+    postures: np.ndarray | None = None,
+    adjust: Callable[[mujoco.MjModel], None] | None = None,
+) -> TaskStatus:
     """Fresh ``scene`` from its keyframe, replay ``demo`` (its arm path, ``postures`` or its
-    own hand postures), return the status."""
+    own hand postures), return the status. ``adjust`` changes the model first (in memory:
+    a sensitivity variant, ``app.evaluation.sensitivity``)."""
     with Simulation(scene) as sim:
+        if adjust is not None:
+            adjust(sim.model)
         return replay_demo(sim, demo, postures).status
