@@ -36,6 +36,11 @@ THUMB_FORCE_LIMIT = 0.4  # N·m (presses the switch button and the pen's knock)
 DAMPING = 0.08  # N·m·s/rad
 ARMATURE = 5e-4  # kg·m², keeps the light phalanges stable at a 2 ms step
 
+# Skin: sliding 1.0; torsional 0.005 m, a finger pad's contact patch (it acts only where
+# an object's geom asks for condim 4, the spray's neck; the old 0.02 m was 4-6x a pad's
+# and held the bottle by itself); rolling 0.001.
+SKIN_FRICTION = "1 0.005 0.001"
+
 PALM_HALF = (0.042, 0.013, 0.048)  # half extents of the palm box, centred at z = 0.048
 PALM_STOP_FROMTO = (-0.035, -0.023, 0.064, 0.035, -0.023, 0.064)
 PALM_STOP_RADIUS = 0.010
@@ -78,7 +83,7 @@ def add_defaults(default_root: ET.Element) -> None:
     collision = sub(hand, "default", class_="hand_collision")
     # Hand geoms collide with the world and task objects (conaffinity 1 there), never
     # with each other or with the arm.
-    sub(collision, "geom", group=3, contype=1, conaffinity=0, friction="1 0.02 0.001", density=1100)
+    sub(collision, "geom", group=3, contype=1, conaffinity=0, friction=SKIN_FRICTION, density=1100)
     for i, name in enumerate(HAND.joints):
         joint_class = sub(hand, "default", class_=name)
         bounds = (float(HAND.lower[i]), float(HAND.upper[i]))

@@ -12,7 +12,7 @@
           <geom group="2" contype="0" conaffinity="0" density="0" rgba="0.87 0.72 0.62 1" />
         </default>
         <default class="hand_collision">
-          <geom group="3" contype="1" conaffinity="0" friction="1 0.02 0.001" density="1100" />
+          <geom group="3" contype="1" conaffinity="0" friction="1 0.005 0.001" density="1100" />
         </default>
         <default class="thumb_rot">
           <joint range="0 1.6" />
