@@ -3,7 +3,9 @@
 For every task and every evaluation demonstration:
 
 * the raw demonstration succeeds, squeezing at mid-hold at most 20x the object's weight
-  (median over the demos: the total hand–object normal force, ``mj_contactForce``);
+  (median over the demos: the total hand–object normal force, ``mj_contactForce``),
+  and carrying it by friction: contact normals carry at most 25 % of it (nothing rests
+  on a phalanx from above);
 * with every hand servo's force taken away once the object is lifted, or the holding
   (F) fingers' from the manipulation on, the object is lost: ``dropped`` or
   ``slipped``, never ``ok`` and never still "held";
@@ -27,6 +29,9 @@ from synergies.datasets.demos import EVAL_COUNT, load_demo
 
 TASKS = ("switch", "scissors", "spray", "pen")
 MAX_GRIP_TO_WEIGHT = 20.0
+# A power grasp of an upright handle carries ~0 of the weight by contact normals (the
+# switch, the spray, the scissors: 0-4 %); a pen hanging by its knock on the index ~65 %.
+MAX_NORMALS_SHARE = 0.25
 LOST = {"dropped", "slipped"}
 
 
@@ -50,6 +55,9 @@ def test_raw_demos_succeed_with_a_squeeze_of_a_real_hand(task: str) -> None:
     assert statistics.median(ratios) <= MAX_GRIP_TO_WEIGHT, ratios
     # A grip at all: the hand carries at least the object's weight in normal force.
     assert min(ratios) >= 1.0, ratios
+    # By friction: nothing rests on a phalanx or hangs on a finger by a lug.
+    shares = [round(r.grip.normals_share, 3) for r in results if r.grip is not None]
+    assert max(shares) <= MAX_NORMALS_SHARE, shares
 
 
 @pytest.mark.parametrize("perturb", ["release", "release:holding"])

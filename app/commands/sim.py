@@ -131,6 +131,9 @@ def run(args: argparse.Namespace) -> int:
         # the object's weight; null when the run ends before the hold.
         "grip_normal_N": None if grip is None else round(grip.normal_n, 3),
         "grip_to_weight": None if grip is None else round(grip.to_weight, 2),
+        # The share of the weight the contact normals carry (an object resting on a
+        # phalanx or hanging on a lug); a grip carries it by friction.
+        "grip_normals_share": None if grip is None else round(grip.normals_share, 3),
         "perturb": args.perturb,
         "task": {"name": result.name, "text": result.text, **result.detail},
         "warnings": warnings,

@@ -43,15 +43,26 @@ def free_root(model: mujoco.MjModel, body: int) -> int:
 
 @dataclass(frozen=True)
 class GripForce:
-    """Total normal force of every hand–object contact, and its ratio to the weight."""
+    """Total normal force of every hand–object contact, and its ratio to the weight.
+
+    ``normals_lift_n`` is the upward (against gravity) part of those normal forces: what
+    the hand carries by the object resting on it. A grip carries the weight by friction
+    (a power grasp of an upright handle: ~0); an object that sits on a phalanx, or hangs
+    on a finger by a lug, carries it by normals."""
 
     normal_n: float
     weight_n: float
     contacts: int
+    normals_lift_n: float = 0.0
 
     @property
     def to_weight(self) -> float:
         return self.normal_n / self.weight_n if self.weight_n > 0 else float("inf")
+
+    @property
+    def normals_share(self) -> float:
+        """Share of the weight that the contact normals carry (friction carries the rest)."""
+        return self.normals_lift_n / self.weight_n if self.weight_n > 0 else 0.0
 
 
 class HandObjectContacts:
@@ -77,29 +88,39 @@ class HandObjectContacts:
                     digit_of_body[b] = i
         self.digit = digit_of_body[model.geom_bodyid]
 
-    def _pairs(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """Indices of the hand–object contacts and the hand geom's digit of each."""
+    def _pairs(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Indices of the hand–object contacts, the hand geom's digit of each, and +1
+        where the object is the contact's geom2 (its normal points from the hand into
+        the object), -1 where it is geom1."""
         n = data.ncon
+        empty = np.zeros(0, dtype=int)
         if not n:
-            return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+            return empty, empty, empty
         g1 = data.contact.geom1[:n]
         g2 = data.contact.geom2[:n]
         d1, d2 = self.digit[g1], self.digit[g2]
         a = (d1 >= 0) & self.object_geom[g2]
         b = (d2 >= 0) & self.object_geom[g1]
         index = np.flatnonzero(a | b)
-        return index, np.where(a[index], d1[index], d2[index])
+        return index, np.where(a[index], d1[index], d2[index]), np.where(a[index], 1, -1)
 
     def digits_touching(self, data: mujoco.MjData) -> int:
         """How many digits (palm, thumb, fingers) touch the object now."""
-        _, digits = self._pairs(data)
+        _, digits, _ = self._pairs(data)
         return len(set(digits.tolist()))
 
     def grip_force(self, data: mujoco.MjData) -> GripForce:
-        index, _ = self._pairs(data)
+        index, _, sign = self._pairs(data)
         force = np.zeros(6)
-        total = 0.0
-        for i in index:
+        up = -np.asarray(self.model.opt.gravity) / max(
+            np.linalg.norm(self.model.opt.gravity), 1e-12
+        )
+        total = lift = 0.0
+        for i, s in zip(index, sign, strict=True):
             mujoco.mj_contactForce(self.model, data, int(i), force)
             total += abs(float(force[0]))
-        return GripForce(total, self.weight_n, len(index))
+            # The frame's first row is the normal, from geom1 to geom2; the force on the
+            # object is along it when the object is geom2.
+            normal = data.contact.frame[int(i), :3]
+            lift += float(s) * float(normal @ up) * float(force[0])
+        return GripForce(total, self.weight_n, len(index), lift)
