@@ -76,10 +76,13 @@ def unit_labels(demo: demo_data.Demo, plan: TaskPlan) -> tuple[str, ...]:
     return tuple(labels)
 
 
-def labelled_demo(name: str) -> LabelledDemo:
-    demo = demo_data.load_demo(name)
+def labelled(demo: demo_data.Demo) -> LabelledDemo:
     labels = unit_labels(demo, TaskPlan.builtin(demo.task))
-    return LabelledDemo(name, demo.t, demo.postures, labels)
+    return LabelledDemo(demo.name, demo.t, demo.postures, labels)
+
+
+def labelled_demo(name: str) -> LabelledDemo:
+    return labelled(demo_data.load_demo(name))
 
 
 def embedded_demos(split: str) -> list[LabelledDemo]:

@@ -57,6 +57,19 @@ def test_evaluate_auto_without_sim_writes_the_report(tmp_path):
     }
     assert document["recording"]["segments"][0]["unit"] == "MMMMM"
     assert not (tmp_path / "report.md").exists()
+    # Beside the same-generator figure, every other operator style, per task, from the data.
+    from synergies.datasets.styles import STYLES
+
+    by_style = document["selection_by_style"]
+    assert list(by_style) == list(STYLES)
+    assert "| same generator (evaluation demos) | none |" in report
+    for name, entry in by_style.items():
+        assert set(entry["tasks"]) == {"switch", "scissors", "spray", "pen"}
+        assert entry["all"]["frames"] > 0 and entry["description"] == STYLES[name].description
+        accuracy = f"{100 * entry['all']['frame_accuracy']:.1f} %"
+        assert f"| {name} | {entry['description']} | {accuracy} |" in report
+    # Other demos, not the evaluation demos again: slower moves have more frames.
+    assert by_style["slow"]["all"]["frames"] > document["selection"]["all"]["frames"]
     bad = fdms("evaluate", "--auto", "--pcs", "1,2", "--no-sim")
     assert bad.returncode == 2 and "--pcs" in bad.stderr
 

@@ -137,6 +137,7 @@ def markdown(document: dict) -> str:
                  f"{s['false_switches_per_min']:.2f} |")  # fmt: skip
     lines.append("\nLatency: from the labelled phase change to the first sample where the "
                  "selector has the labelled unit (the 150 ms causal window is part of it).\n")  # fmt: skip
+    lines += _style_tables(selection, document.get("selection_by_style") or {})
     glove = document["glove_stream"]
     lines += ["## Selection behind the pipeline on the synthetic CyberGlove\n",
               f"`synthetic:TASK` ({glove['seconds']:.0f} s of stream time per task: the "
@@ -253,6 +254,7 @@ def run_auto(args: argparse.Namespace) -> int:
     model = SynergyDatabase.build_default().auto_selector()
     selection = auto.selection_results(model, args.demos, tasks)
     training = auto.selection_results(model, args.demos, tasks, split="train")["all"]
+    by_style = auto.style_selection_results(model, args.demos, tasks)
     success = None
     sweep: dict[int, dict[str, dict[str, int]]] = {}
     ablation: dict[int, dict[str, int]] = {}
@@ -288,6 +290,7 @@ def run_auto(args: argparse.Namespace) -> int:
         "goals": auto.goals(selection, success),
         "selection": selection,
         "selection_on_training_demos": training,
+        "selection_by_style": by_style,
         "glove_stream": {"seconds": GLOVE_SECONDS, "tasks": glove},
         "success": None
         if success is None
@@ -314,6 +317,49 @@ def run_auto(args: argparse.Namespace) -> int:
         if output is not None:
             print(f"wrote {output / 'auto.md'} and auto.json")
     return 0
+
+
+def _cell(s: dict[str, Any]) -> str:
+    latency = "–" if s["median_latency_ms"] is None else f"{s['median_latency_ms']:.0f} ms"
+    return f"{100 * s['frame_accuracy']:.1f} % · {latency} · {s['false_switches_per_min']:.2f}"
+
+
+def _style_tables(selection: dict[str, Any], by_style: dict[str, Any]) -> list[str]:
+    """The same-generator figure beside the other operator styles': all tasks, then per
+    task (frame accuracy · median latency · false switches per minute)."""
+    if not by_style:
+        return []
+    rows = [("same generator (evaluation demos)", "none", selection),
+            *((name, s["description"], s) for name, s in by_style.items())]  # fmt: skip
+    tasks = list(selection["tasks"])
+    lines = ["## Selection on other operator styles (held out from the generator)\n",
+             "The evaluation demos above come from the generator of the training demos. "
+             "Here the same demos (the same random draws) are performed in other styles "
+             "(`synergies/datasets/styles.py`; demo names `TASK-style-STYLE-I`), which "
+             "the fit never saw. The styles are parametric changes of one generator, not a "
+             "different script or a real second person.\n",
+             "| style | what differs | frame accuracy | median latency [ms] | missed changes "
+             "| false switches | per min |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, what, s in rows:
+        a = s["all"]
+        latency = "–" if a["median_latency_ms"] is None else f"{a['median_latency_ms']:.0f}"
+        lines.append(f"| {name} | {what} | {100 * a['frame_accuracy']:.1f} % | {latency} | "
+                     f"{a['missed_changes']} | {a['false_switches']} | "
+                     f"{a['false_switches_per_min']:.2f} |")  # fmt: skip
+    lines += ["\nPer task: frame accuracy · median latency · false switches per minute.\n",
+              "| style | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]  # fmt: skip
+    for name, _, s in rows:
+        lines.append(f"| {name} | " + " | ".join(_cell(s["tasks"][t]) for t in tasks) + " |")
+    lines.append("")
+    missed = {  # the selection goals (not task success), read off the rows
+        name: [g["goal"].split(" (")[0] for g in auto.goals(s, None)[:3] if not g["met"]]
+        for name, _, s in rows
+    }
+    if any(missed.values()):
+        lines.append("Selection goals (the three above) not met:\n")
+        lines += [f"- {name}: {', '.join(goals)}" for name, goals in missed.items() if goals]
+        lines.append("")
+    return lines
 
 
 def _sweep_findings(success: dict[str, Any], sweep: dict[str, Any]) -> list[str]:

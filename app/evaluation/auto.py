@@ -4,7 +4,11 @@
   fitting): frame accuracy of the active unit against the labels, switch latency
   (labelled phase change -> the selector's switch to that unit), false switches per
   minute. The online :class:`~synergies.selection.UnitSelector` runs sample by sample,
-  exactly as in the pipe and the dashboard.
+  exactly as in the pipe and the dashboard. The same on the evaluation demos performed
+  in other operator styles (:mod:`synergies.datasets.styles`: timing, amplitude,
+  tremor, finger coupling, calibration offsets), which the generator of the training
+  demos never produced: the held-out figure that can show (or fail to show)
+  generalisation.
 * **Task success** in simulation, at the paper's PCs, for three ways of choosing the
   synergy: automatic selection, the hand-scripted task plan (switching at the labelled
   phase starts), and the grasp synergy alone. Every trial goes through
@@ -25,10 +29,13 @@ from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.auto import PAPER_PCS, approximate_with_selector
 from synergies.database import SynergyDatabase
 from synergies.datasets.demos import Demo, load_demo
+from synergies.datasets.styles import STYLES, style_demos
 from synergies.selection import SelectorModel, UnitSelector
 from synergies.selection_fit import (
     EMPTY_SCORE,
+    LabelledDemo,
     SelectionScore,
+    labelled,
     labelled_demo,
     phase_unit,
     run_selector,
@@ -71,21 +78,42 @@ def score_dict(score: SelectionScore) -> dict[str, object]:
     }
 
 
-def selection_results(
-    model: SelectorModel, n_demos: int, tasks: Sequence[str] = TASKS, split: str = "eval"
-) -> dict:
-    """Selection scores per task on ``split`` ("eval": held out; "train": the fit's data)."""
+def scores_by_task(model: SelectorModel, demos: dict[str, Sequence[LabelledDemo]]) -> dict:
+    """The online selector over each task's demos: scores per task and over all."""
     per_task: dict[str, dict[str, object]] = {}
     total = EMPTY_SCORE
-    for task in tasks:
+    for task, sequences in demos.items():
         score = EMPTY_SCORE
-        for i in range(n_demos):
-            demo = labelled_demo(f"{task}-{split}-{i}")
+        for demo in sequences:
             decided, _ = run_selector(model, demo)
             score = score + selection_metrics(demo.t, demo.labels, decided)
         per_task[task] = score_dict(score)
         total = total + score
     return {"tasks": per_task, "all": score_dict(total)}
+
+
+def selection_results(
+    model: SelectorModel, n_demos: int, tasks: Sequence[str] = TASKS, split: str = "eval"
+) -> dict:
+    """Selection scores per task on ``split`` ("eval": held out; "train": the fit's data)."""
+    demos = {t: [labelled_demo(f"{t}-{split}-{i}") for i in range(n_demos)] for t in tasks}
+    return scores_by_task(model, demos)
+
+
+def style_selection_results(
+    model: SelectorModel, n_demos: int, tasks: Sequence[str] = TASKS
+) -> dict[str, dict]:
+    """Per operator style: what differs, and the scores on the first ``n_demos``
+    evaluation demos of each task performed in that style."""
+    return {
+        name: {
+            "description": style.description,
+            **scores_by_task(
+                model, {t: [labelled(d) for d in style_demos(t, name, n_demos)] for t in tasks}
+            ),
+        }
+        for name, style in STYLES.items()
+    }
 
 
 def segments(t: np.ndarray, units: Sequence[str], p: np.ndarray) -> list[dict[str, object]]:

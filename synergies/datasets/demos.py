@@ -37,11 +37,15 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from synergies.errors import UnknownNameError
 from synergies.hand import HAND
+
+if TYPE_CHECKING:  # styles.py imports this module
+    from synergies.datasets.styles import Style
 
 RATE_HZ = 100.0
 TRAIN_COUNT = 10
@@ -154,10 +158,17 @@ def demo_names() -> tuple[str, ...]:
 def load_demo(name: str) -> Demo:
     if name not in demo_names():
         raise UnknownNameError("demo", name, demo_names())
-    task = name.split("-")[0]
-    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    return generate_demo(name, name.split("-")[0], name)
+
+
+def generate_demo(name: str, task: str, seed: str, style: Style | None = None) -> Demo:
+    """``task``'s script with the random draws of the demo named ``seed``, performed in
+    ``style`` (:mod:`synergies.datasets.styles`; None: as embedded), named ``name``."""
+    rng = np.random.default_rng(zlib.crc32(seed.encode()))
     keyframes = _SCRIPTS[task](rng)
-    return _render(name, task, keyframes, rng)
+    if style is not None:
+        keyframes = style.keyframes(keyframes, seed)
+    return _render(name, task, keyframes, rng, style)
 
 
 def broken_demo(name: str) -> Demo:
@@ -332,7 +343,9 @@ _SCRIPTS = {
 }
 
 
-def _render(name: str, task: str, script: list[Keyframe], rng: np.random.Generator) -> Demo:
+def _render(
+    name: str, task: str, script: list[Keyframe], rng: np.random.Generator, style: Style | None
+) -> Demo:
     dt = 1.0 / RATE_HZ
     segments = []
     palm_segments = []
@@ -357,7 +370,11 @@ def _render(name: str, task: str, script: list[Keyframe], rng: np.random.Generat
         count += n
     palm_path = np.vstack([np.zeros((1, 3)), *palm_segments]) if moves_arm else None
     path = np.vstack([script[0][2][None, :], *segments])
-    path[1:] += _tremor(rng, len(path) - 1)
+    tremor = _tremor(rng, len(path) - 1)
+    if style is None:
+        path[1:] += tremor
+    else:
+        path = style.perform(path, tremor)
     path = HAND.clamp(path)
     t = np.arange(len(path)) * dt
     # Sample 0 is the start keyframe exactly; phase indices count from sample 1.
