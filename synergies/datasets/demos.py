@@ -37,15 +37,12 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from synergies.errors import UnknownNameError
 from synergies.hand import HAND
-
-if TYPE_CHECKING:  # styles.py imports this module
-    from synergies.datasets.styles import Style
 
 RATE_HZ = 100.0
 TRAIN_COUNT = 10
@@ -161,7 +158,15 @@ def load_demo(name: str) -> Demo:
     return generate_demo(name, name.split("-")[0], name)
 
 
-def generate_demo(name: str, task: str, seed: str, style: Style | None = None) -> Demo:
+class StyleLike(Protocol):
+    """How an operator performs the scripts (:class:`synergies.datasets.styles.Style`)."""
+
+    def keyframes(self, script: list[Keyframe], seed: str) -> list[Keyframe]: ...
+
+    def perform(self, path: np.ndarray, tremor: np.ndarray) -> np.ndarray: ...
+
+
+def generate_demo(name: str, task: str, seed: str, style: StyleLike | None = None) -> Demo:
     """``task``'s script with the random draws of the demo named ``seed``, performed in
     ``style`` (:mod:`synergies.datasets.styles`; None: as embedded), named ``name``."""
     rng = np.random.default_rng(zlib.crc32(seed.encode()))
@@ -344,7 +349,7 @@ _SCRIPTS = {
 
 
 def _render(
-    name: str, task: str, script: list[Keyframe], rng: np.random.Generator, style: Style | None
+    name: str, task: str, script: list[Keyframe], rng: np.random.Generator, style: StyleLike | None
 ) -> Demo:
     dt = 1.0 / RATE_HZ
     segments = []
