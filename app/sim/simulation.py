@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -83,6 +83,10 @@ class Simulation:
         self._stop = threading.Event()
         self._realtime_factor: float | None = None
         self._ik: ArmIK | None = None
+        # Called with the data wherever the task detectors look (every DETECT_PERIOD and
+        # after each step() call's last step), after them: per-step analyses that are
+        # not the task's success (grasp quality, probes). Keep them cheap, or sample.
+        self.observers: list[Callable[[mujoco.MjData], None]] = []
         self.reset()
 
     # -- state -----------------------------------------------------------------
@@ -255,6 +259,8 @@ class Simulation:
                 mujoco.mj_step(self.model, self.data, nstep=chunk)
                 done += chunk
                 self.detector.update(self.data)
+                for observe in self.observers:
+                    observe(self.data)
 
     def run_for(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
