@@ -11,6 +11,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -213,3 +214,47 @@ def test_progress_shows_done_rate_and_eta() -> None:
 def test_condition_keys_are_shell_safe() -> None:
     key = Condition("switch", "grasp -> FDMS MFFFF (1 PC)", 3).key
     assert key == "switch/grasp-fdms-mffff-1-pc/3"
+
+
+def _side_files(path: Path) -> list[Path]:
+    return [p for p in (path.with_name(path.name + s) for s in ("-wal", "-shm")) if p.exists()]
+
+
+def test_reading_the_committed_store_writes_nothing(capsys: pytest.CaptureFixture[str]) -> None:
+    """``--compare`` (and any read-only open) of docs/results/trials/trials.sqlite, a store
+    in WAL mode, leaves it byte for byte as committed and creates no -wal/-shm beside it."""
+    committed = ROOT / "docs" / "results" / "trials" / "trials.sqlite"
+    assert committed.read_bytes()[18] == 2  # the case that matters: a WAL-mode store
+    assert not _side_files(committed)
+    before = committed.read_bytes()
+    try:
+        assert main(["evaluate", "--compare", str(committed), str(committed)]) == 0
+        assert "| spray |" in capsys.readouterr().out
+        with ResultStore.open_existing(committed) as store:
+            assert store.count() > 0 and store.settings() is not None
+            assert not _side_files(committed)  # not even while it is open
+    finally:
+        created = _side_files(committed)
+        for path in created:  # a failing run must not leave them in the checkout
+            path.unlink()
+    assert not created
+    assert committed.read_bytes() == before
+
+
+def test_a_read_only_open_beside_a_running_writer_sees_its_trials(tmp_path: Path) -> None:
+    path = tmp_path / "s.sqlite"
+    with ResultStore(path) as writer:
+        writer.start(SPRAY_2, resume=False)
+        writer.append(_a_record())
+        assert _side_files(path)  # the writer's WAL: the reader must not open immutable
+        with ResultStore.open_existing(path) as reader:
+            assert reader.count() == 1
+            writer.append(replace(_a_record(), index=1))
+            assert reader.count() == 2  # a live view, not a snapshot taken at open
+            with pytest.raises(sqlite3.OperationalError, match="readonly"):
+                reader.append(replace(_a_record(), index=2))
+    assert not _side_files(path)
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a database\n" * 100)
+    with pytest.raises(Exception, match="not a result store"):
+        ResultStore(notes, read_only=True)

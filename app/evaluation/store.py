@@ -70,12 +70,40 @@ def key_of(record: TrialRecord) -> TrialKey:
     return (record.task, record.line, record.k, record.seed, record.index)
 
 
+def _read_only_uri(path: Path) -> str:
+    """The URI that opens ``path`` for reading without writing anything beside it.
+
+    ``mode=ro`` alone is not enough for a store in WAL mode (a sweep's stores are): to
+    read one, SQLite creates ``-wal`` and ``-shm`` files next to it and leaves them. A
+    WAL writer keeps both files while it has the store open, so when they are absent
+    nobody is writing and the file is read as ``immutable`` (no locks, no side files);
+    when they are present they already exist and are used as they are.
+    """
+    uri = path.resolve().as_uri() + "?mode=ro"
+    try:
+        with path.open("rb") as f:
+            header = f.read(20)
+    except OSError:
+        return uri  # sqlite3 reports it
+    wal_mode = len(header) == 20 and header[18] == 2  # header byte 18 (write version): 2 = WAL
+    if wal_mode and not any(path.with_name(path.name + s).exists() for s in ("-wal", "-shm")):
+        uri += "&immutable=1"
+    return uri
+
+
 class ResultStore:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, read_only: bool = False) -> None:
+        """``read_only``: for reports and comparisons; the file and its directory are
+        left byte for byte as they were (a committed store stays clean)."""
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise FdmsError(f"{self.path}: its directory does not exist")
         try:
+            if read_only:
+                uri = _read_only_uri(self.path)
+                self._db = sqlite3.connect(uri, uri=True, isolation_level=None)
+                self._db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+                return
             # isolation_level=None: autocommit; each insert is its own transaction.
             self._db = sqlite3.connect(self.path, isolation_level=None)
             self._db.execute("PRAGMA journal_mode=WAL")
@@ -85,11 +113,12 @@ class ResultStore:
             raise FdmsError(f"{self.path}: not a result store ({err})") from None
 
     @classmethod
-    def open_existing(cls, path: Path) -> ResultStore:
+    def open_existing(cls, path: Path, *, read_only: bool = True) -> ResultStore:
+        """An existing store (read-only unless asked), refused if it holds no sweep."""
         path = Path(path)
         if not path.is_file():
             raise FdmsError(f"{path}: no such result store")
-        store = cls(path)
+        store = cls(path, read_only=read_only)
         if store.settings() is None:
             store.close()
             raise FdmsError(f"{path}: not an fdms result store (no sweep settings)")
@@ -106,7 +135,10 @@ class ResultStore:
 
     # -- settings ----------------------------------------------------------------
     def settings(self) -> SweepSettings | None:
-        row = self._db.execute("SELECT value FROM sweep WHERE key = 'settings'").fetchone()
+        try:
+            row = self._db.execute("SELECT value FROM sweep WHERE key = 'settings'").fetchone()
+        except sqlite3.OperationalError:  # read-only open of a database without our tables
+            return None
         return None if row is None else SweepSettings.from_json(row[0])
 
     def start(self, settings: SweepSettings, *, resume: bool) -> None:
