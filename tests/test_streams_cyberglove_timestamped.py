@@ -81,11 +81,20 @@ class StampedGlove:
                 self.index += 1
 
 
+class WideGlove(StampedGlove):
+    """A glove of the same framing that uses the whole 16-bit word (0..65535)."""
+
+    @staticmethod
+    def counts(j: int) -> list[int]:
+        return [4096 + (97 * j + 131 * i) % (65535 - 4096 + 1) for i in range(22)]
+
+
 @pytest.fixture
-def pty_glove():
+def pty_glove(request):
     master, slave = os.openpty()
     tty.setraw(slave)
-    glove = StampedGlove(lambda data: os.write(master, data))
+    kind = getattr(request, "param", StampedGlove)
+    glove = kind(lambda data: os.write(master, data))
     stop = threading.Event()
     thread = threading.Thread(
         target=serve_glove,
@@ -151,6 +160,41 @@ def test_a_glove_that_sends_nothing_is_a_runtime_error(tmp_path):
     finally:
         os.close(master)
         os.close(slave)
+
+
+@pytest.mark.parametrize("pty_glove", [WideGlove], indirect=True)
+def test_a_glove_sending_full_16_bit_values_is_told_to_use_full_scale_65535(pty_glove, capsys):
+    from app.cli import main
+
+    glove, path = pty_glove
+    with pytest.raises(StreamUnavailableError) as err:
+        open_source(f"serial:{path}?protocol=timestamped")
+    message = str(err.value)
+    assert glove.index > 0  # packets did arrive ...
+    assert "no time-stamped packet" not in message  # ... so that is not what we say
+    assert "values above full_scale=4095 (up to " in message and "out_of_range" in message
+    assert "full_scale=65535" in message and "\n" not in message
+    # The command line: one line, exit 1 (the device, not the command, is at odds).
+    assert main(["project", "--source", f"serial:{path}?protocol=timestamped"]) == 1
+    out, stderr = capsys.readouterr()
+    assert out == "" and stderr.count("\n") == 1 and "full_scale=65535" in stderr
+    # With the option the same glove streams, every value read on the whole word.
+    with open_source(f"serial:{path}?protocol=timestamped&full_scale=65535") as source:
+        assert wait_for(lambda: source.stats().received >= 20)
+        sent = [np.array(glove.counts(j)) / 65535 for j in range(glove.index + 1)]
+        for sample in source.drain():
+            assert any(np.array_equal(sample.values, v) for v in sent)
+        assert source.stats().dropped == {}
+
+
+def test_out_of_range_packets_after_a_good_start_are_named_in_the_status(pty_glove):
+    glove, path = pty_glove
+    with open_source(f"serial:{path}?protocol=timestamped") as source:
+        assert wait_for(lambda: source.stats().received >= 5)
+        assert "out_of_range" not in source.stats().status
+        glove.inject(encode_packet([65535] + [7] * 21))
+        assert wait_for(lambda: "full_scale=65535" in source.stats().status)
+        assert source.stats().dropped == {"out_of_range": 1}
 
 
 def test_wifi_glove_speaking_the_timestamped_framing():

@@ -15,8 +15,10 @@ The driver finds packet boundaries by that time-stamp pattern and resynchronises
 It does not decode the time stamp or the trailer, and neither do we: a sample is
 stamped on arrival. Values are normalised by ``full_scale`` (4095 by default: the
 CyberGlove III's 12-bit readings in 16-bit words, the range our own 16-bit mode
-reads); a value above it is dropped as out of range. The driver streams 22 sensors
-only.
+reads); a value above it is dropped as out of range. A glove whose packets arrive but
+all read above ``full_scale`` (one sending full 16-bit values) is told apart from one
+that sends nothing, and the message suggests ``full_scale=65535``. The driver streams
+22 sensors only.
 """
 
 from __future__ import annotations
@@ -65,6 +67,8 @@ class TimestampedParser:
     def __init__(self, full_scale: int = DEFAULT_FULL_SCALE) -> None:
         self.full_scale = full_scale
         self._buf = bytearray()
+        self.out_of_range = 0  # packets dropped for a value above full_scale ...
+        self.largest_value = 0  # ... and the largest value they held
 
     def pending(self) -> int:
         return len(self._buf)
@@ -99,9 +103,23 @@ class TimestampedParser:
 
     def decode(self, packet: bytes) -> np.ndarray | DropReason:
         raw = np.frombuffer(packet, dtype=">u2", count=N_SENSORS, offset=STAMP_LEN)
-        if int(raw.max()) > self.full_scale:
+        largest = int(raw.max())
+        if largest > self.full_scale:
+            self.out_of_range += 1
+            self.largest_value = max(self.largest_value, largest)
             return DropReason.OUT_OF_RANGE
         return raw.astype(np.float64) / float(self.full_scale)
+
+
+def out_of_range_hint(parser: TimestampedParser) -> str:
+    """What to say when packets arrive but read above ``full_scale``."""
+    n = parser.out_of_range
+    return (
+        f"{n} time-stamped packet{'s' if n != 1 else ''} arrived with values above "
+        f"full_scale={parser.full_scale} (up to {parser.largest_value}), dropped as "
+        "out_of_range; a glove that sends full 16-bit values needs full_scale=65535 "
+        "(e.g. ?protocol=timestamped&full_scale=65535)"
+    )
 
 
 def encode_packet(counts: np.ndarray, stamp: bytes = b"00:00:00:00:0S") -> bytes:
@@ -122,6 +140,7 @@ class TimestampedSession:
         self._parser = TimestampedParser(options.full_scale)
         self._early: list[np.ndarray | DropReason] = []
         self._host_t = 0.0
+        self._hinted = False  # the out-of-range hint was put in the source's status
 
     def handshake(self) -> p.FrameFormat:
         """Stop a stream left running, configure, start, and wait for a first packet."""
@@ -135,6 +154,12 @@ class TimestampedSession:
         while not any(isinstance(item, np.ndarray) for item in self._early):
             left = deadline - time.perf_counter()
             if left <= 0:
+                # Packets that arrived but read out of range are not "no packet".
+                if self._parser.out_of_range:
+                    raise StreamUnavailableError(
+                        f"no usable packet from the CyberGlove within "
+                        f"{FIRST_PACKET_TIMEOUT_S:g} s of '1S': {out_of_range_hint(self._parser)}"
+                    )
                 raise StreamUnavailableError(
                     "no time-stamped packet from the CyberGlove within "
                     f"{FIRST_PACKET_TIMEOUT_S:g} s of '1S' (protocol=timestamped)"
@@ -154,6 +179,10 @@ class TimestampedSession:
         for item in items:
             if isinstance(item, DropReason):
                 source._drop(item)
+                if item is DropReason.OUT_OF_RANGE and not self._hinted:
+                    # Some packets were in range (the handshake passed), most may not be.
+                    self._hinted = True
+                    source._set_status(f"connected, but {out_of_range_hint(self._parser)}")
                 continue
             # Stamped on arrival, strictly ordered (one read may hold several packets).
             t = self._host_t = max(now, self._host_t + 1e-6)
