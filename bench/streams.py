@@ -9,8 +9,12 @@
   second each; a rate passes when every datagram sent came out as a target and
   nothing was dropped. Goal >= 1 kHz; compared with the CyberGlove's own 100 Hz and
   with the pipeline alone (no I/O, no threads), measured in the same run.
+* LSL end to end (bench/streams_lsl.py): an outlet here at 100 Hz, ``fdms project
+  --source lsl:NAME`` in its own process, its targets read back (JSON lines and an LSL
+  outlet); latency = receive time - push time on ``pylsl.local_clock()``. Goal: median
+  <= 5 ms; baseline: the old inlet (``pull_chunk(timeout=0.05)``) in the same run.
 
-    python bench/streams.py [--seconds 5] [--max-rate 64000]
+    python bench/streams.py [--seconds 5] [--max-rate 64000] [--lsl-seconds 5] [--only udp|lsl]
 """
 
 from __future__ import annotations
@@ -19,21 +23,26 @@ import argparse
 import json
 import multiprocessing
 import socket
+import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from app.streams.base import Sample
-from app.streams.jointstate import encode_jointstate
-from app.streams.pipeline import Pipeline
-from app.streams.sources.udp import UdpSource
-from synergies.database import SynergyDatabase
-from synergies.datasets import grasp_set
-from synergies.glove import GLOVE_22, glove_angles_from_hand
-from synergies.hand import HAND
-from synergies.switching import SynergySwitcher
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's code, not an installed copy
+
+from app.streams.base import Sample  # noqa: E402
+from app.streams.jointstate import encode_jointstate  # noqa: E402
+from app.streams.pipeline import Pipeline  # noqa: E402
+from app.streams.sources.udp import UdpSource  # noqa: E402
+from synergies.database import SynergyDatabase  # noqa: E402
+from synergies.datasets import grasp_set  # noqa: E402
+from synergies.glove import GLOVE_22, glove_angles_from_hand  # noqa: E402
+from synergies.hand import HAND  # noqa: E402
+from synergies.switching import SynergySwitcher  # noqa: E402
 
 LATENCY_GOAL_MS = 10.0
 RATE_GOAL_HZ = 1000.0
@@ -127,7 +136,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=5.0, help="duration of the 100 Hz run")
     parser.add_argument("--max-rate", type=float, default=64000.0)
+    parser.add_argument("--lsl-seconds", type=float, default=5.0, help="each LSL run")
+    parser.add_argument("--only", choices=("udp", "lsl"), help="one part of the bench")
     args = parser.parse_args()
+    report: dict[str, Any] = {"bench": "streams"}
+    if args.only != "udp":
+        import streams_lsl  # beside this file
+
+        streams_lsl.configure_lsl()  # before anything loads liblsl
+        report["lsl_latency_ms"] = streams_lsl.lsl_latency(_angles(512), GLOVE_22, args.lsl_seconds)
+    if args.only != "lsl":
+        report.update(udp_report(args))
+    print(json.dumps(report))
+
+
+def udp_report(args: argparse.Namespace) -> dict[str, Any]:
     db = SynergyDatabase.build(grasp_set())
     baseline = pipeline_only_rate(db)
     at_100 = run_path(db, 100.0, args.seconds)
@@ -144,29 +167,24 @@ def main() -> None:
             break
         best = rate
         rate *= 2
-    print(
-        json.dumps(
-            {
-                "bench": "streams",
-                "latency_100hz_ms": {
-                    "p50": round(at_100["p50_ms"], 4),
-                    "p99": round(at_100["p99_ms"], 4),
-                    "wire_p50": round(at_100["wire_p50_ms"], 4),
-                    "wire_p99": round(at_100["wire_p99_ms"], 4),
-                    "samples": at_100["targets"],
-                    "goal_p99": LATENCY_GOAL_MS,
-                    "goal_ratio": round(LATENCY_GOAL_MS / at_100["p99_ms"], 2),
-                },
-                "max_rate_without_drops_hz": best,
-                "rates_tried": tried,
-                "rate_goal_hz": RATE_GOAL_HZ,
-                "rate_goal_ratio": round(best / RATE_GOAL_HZ, 2),
-                "rate_vs_glove_100hz": round(best / BASELINE_RATE_HZ, 1),
-                "pipeline_only_rate_hz": round(baseline),
-                "udp_path_vs_pipeline_only": round(best / baseline, 3),
-            }
-        )
-    )
+    return {
+        "latency_100hz_ms": {
+            "p50": round(at_100["p50_ms"], 4),
+            "p99": round(at_100["p99_ms"], 4),
+            "wire_p50": round(at_100["wire_p50_ms"], 4),
+            "wire_p99": round(at_100["wire_p99_ms"], 4),
+            "samples": at_100["targets"],
+            "goal_p99": LATENCY_GOAL_MS,
+            "goal_ratio": round(LATENCY_GOAL_MS / at_100["p99_ms"], 2),
+        },
+        "max_rate_without_drops_hz": best,
+        "rates_tried": tried,
+        "rate_goal_hz": RATE_GOAL_HZ,
+        "rate_goal_ratio": round(best / RATE_GOAL_HZ, 2),
+        "rate_vs_glove_100hz": round(best / BASELINE_RATE_HZ, 1),
+        "pipeline_only_rate_hz": round(baseline),
+        "udp_path_vs_pipeline_only": round(best / baseline, 3),
+    }
 
 
 if __name__ == "__main__":

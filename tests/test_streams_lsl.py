@@ -8,10 +8,15 @@ leaves this machine nor sees other people's streams.
 from __future__ import annotations
 
 import functools
+import json
 import os
+import re
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 import uuid
 
 _CFG = os.path.join(tempfile.mkdtemp(prefix="fdms-lsl-"), "lsl_api.cfg")
@@ -187,3 +192,143 @@ def test_liblsl_info_log_line_is_silenced():
     assert result.returncode == 2
     assert "INFO|" not in result.stderr, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+# ---- issue 21: the inlet without bursts, the outlet's rate, the coordinates outlet -------
+
+
+def _labels(info: pylsl.StreamInfo) -> list[str]:
+    labels = []
+    ch = info.desc().child("channels").child("channel")
+    while not ch.empty():
+        labels.append(ch.child_value("label"))
+        ch = ch.next_sibling("channel")
+    return labels
+
+
+def test_the_inlet_hands_on_each_sample_as_it_arrives_not_in_bursts():
+    """Samples pushed 10 ms apart reach the queue one by one: each has its own arrival
+    time. The old pull_chunk(timeout=0.05) waited its whole 50 ms and handed on ~5 at
+    once, sharing one arrival time (at most ~n/5 distinct ones)."""
+    name = f"fdms-burst-{uuid.uuid4().hex[:8]}"
+    outlet = make_outlet(name, JOINTS, "radians")
+    with open_source(f"lsl:{name}") as source:
+
+        def connected() -> bool:
+            outlet.push_sample([0.2] * 10)
+            return source.stats().queued >= 1
+
+        assert wait_for(connected)
+        assert wait_for(lambda: not source.drain() and source.stats().queued == 0)
+        n = 40
+        for _ in range(n):
+            outlet.push_sample([0.3] * 10)
+            time.sleep(0.01)
+        assert wait_for(lambda: source.stats().queued >= n)
+        arrivals = {sample.received_at for sample in source.drain()}
+        assert len(arrivals) >= n // 2, len(arrivals)
+
+
+def test_project_from_lsl_writes_each_line_when_its_sample_arrives():
+    """Through ``fdms project --source lsl:`` into a pipe: each line comes out before the
+    next sample is pushed (a block-buffered stdout would hold them back), and its ``t``
+    is the sample's LSL time stamp (our push time: same machine, same clock)."""
+    name = f"fdms-pipe-{uuid.uuid4().hex[:8]}"
+    outlet = make_outlet(name, JOINTS, "radians")
+    # As a user's shell runs it: stdout to a pipe is block-buffered unless told otherwise.
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "project", "--source", f"lsl:{name}?timeout=30",
+         "--seconds", "600"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    lines: list[dict] = []
+    reader = threading.Thread(
+        target=lambda: [lines.append(json.loads(line)) for line in proc.stdout], daemon=True
+    )
+    reader.start()
+    try:
+
+        def first_line() -> bool:
+            outlet.push_sample([0.2] * 10)
+            return bool(lines)
+
+        assert wait_for(first_line)
+        time.sleep(0.3)  # let the warm-up lines drain before pairing one push to one line
+        for i in range(5):
+            seen = len(lines)
+            stamp = pylsl.local_clock()
+            outlet.push_sample([0.1 + 0.05 * i] * 10, stamp)
+            assert wait_for(lambda seen=seen: len(lines) > seen), f"line {i} held back"
+            assert lines[-1]["t"] == pytest.approx(stamp, abs=1e-3)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(WAIT)
+        reader.join(WAIT)
+    assert proc.returncode == 143 and "summary" in lines[-1]
+
+
+def test_project_outlets_advertise_the_source_rate_and_carry_coordinates_and_unit():
+    name = f"fdms-rate-{uuid.uuid4().hex[:8]}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "project", "--source", "synthetic:switch?rate=40",
+         "--synergy", "auto", "--out", f"lsl:{name}?coords=1", "--seconds", "600"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        found = {}
+        for stream in (name, f"{name}-coords"):
+            infos = pylsl.resolve_bypred(f"name='{stream}'", 1, WAIT)
+            assert infos, stream
+            found[stream] = infos[0]
+        assert found[name].nominal_srate() == 40.0  # the source's rate, not 100
+        coords_info = found[f"{name}-coords"]
+        assert coords_info.nominal_srate() == 40.0 and coords_info.type() == "Synergy"
+        targets = pylsl.StreamInlet(found[name])
+        coords = pylsl.StreamInlet(coords_info)
+        labels = _labels(coords.info(timeout=WAIT))
+        k = len(labels) - 2
+        assert labels == [f"z{i + 1}" for i in range(k)] + ["unit", "unit_p"]
+        assert k == 4  # the most PCs any unit has under automatic selection (MMMFF)
+        got_t: dict[float, list[float]] = {}
+        got_c: dict[float, list[float]] = {}
+
+        def both() -> bool:
+            for inlet, into in ((targets, got_t), (coords, got_c)):
+                sample, stamp = inlet.pull_sample(timeout=0.05)
+                if stamp is not None:
+                    into[stamp] = sample
+            return len(set(got_t) & set(got_c)) >= 20
+
+        assert wait_for(both)
+        for stamp in set(got_t) & set(got_c):  # one stamp for a target and its coords
+            z, unit, unit_p = got_c[stamp][:k], got_c[stamp][k], got_c[stamp][k + 1]
+            assert unit == int(unit) and 1 <= unit <= 31  # a unit with an M finger
+            assert 0.0 <= unit_p <= 1.0
+            assert len(got_t[stamp]) == 10
+            finite = np.isfinite(z)  # the active unit's PCs, then NaN
+            used = int(finite.sum())
+            assert used >= 1 and finite[:used].all() and not finite[used:].any()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(WAIT)
+    assert proc.returncode == 143
+    assert "opens LSL outlets" in proc.stderr.read()
+
+
+def test_output_specs_and_the_unit_mask():
+    from app.streams.outputs import open_sink, parse_output, unit_mask
+
+    spec = parse_output("lsl:Hand?coords=1")
+    assert (spec.name, spec.coords, spec.lsl_names) == ("Hand", True, ("Hand", "Hand-coords"))
+    assert parse_output("lsl:Hand").lsl_names == ("Hand",)
+    for bad, message in [
+        ("lsl:Hand?coords=2", "must be 0 or 1"),
+        ("lsl:Hand?rate=40", "valid: coords=0|1"),
+        ("lsl:?coords=1", "printable name"),
+        ("udp:0", "port 0"),
+    ]:
+        with pytest.raises(StreamError, match=re.escape(message)):
+            open_sink(bad)
+    assert unit_mask("MFFFF") == 1.0 and unit_mask("FFFFM") == 16.0
+    assert unit_mask("MMMFF") == 7.0 and np.isnan(unit_mask(None))

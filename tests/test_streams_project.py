@@ -81,6 +81,8 @@ def test_project_bad_input_is_one_line_and_exit_2(capsys):
         (("--source", "synthetic", "--synergy", "task:juggling"), "unknown synergy"),
         (("--source", "synthetic", "--synergy", "fdms:MFFFF", "--pcs", "9"), "PCs"),
         (("--source", "synthetic", "--out", "mqtt:x"), "unknown output"),
+        (("--source", "synthetic", "--out", "lsl:X?coords=2"), "must be 0 or 1"),
+        (("--source", "synthetic", "--out", "lsl:X?colour=1"), "valid: coords=0|1"),
         (("--source", "sliders"), "sliders"),
         (("--source", "synthetic", "--calibration", "/no/such/cal.yaml"), "No such file"),
     ]:

@@ -19,7 +19,14 @@ from app.streams.base import QueueSource
 from app.streams.calibration import Calibration
 from app.streams.exposure import output_exposure_warning, print_warning, source_exposure_warning
 from app.streams.filters import check_cutoff
-from app.streams.outputs import OUTPUT_SYNTAX, JsonlSink, TargetSink, open_sink
+from app.streams.outputs import (
+    OUTPUT_SYNTAX,
+    JsonlSink,
+    TargetSink,
+    open_sink,
+    output_rate_hz,
+    parse_output,
+)
 from app.streams.pipeline import Pipeline
 from app.streams.registry import open_source
 from app.streams.retarget import RetargetMap
@@ -82,7 +89,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="number of principal components, 1..the synergy's PCs (default 2); with "
         "--synergy auto each unit gets min(K, its PCs) (default: the paper's PCs per unit)",
     )
-    p.add_argument("--out", default="jsonl", help=f"where targets go: {OUTPUT_SYNTAX}")
+    p.add_argument(
+        "--out",
+        default="jsonl",
+        help=f"where targets go: {OUTPUT_SYNTAX}. An LSL outlet advertises the source's "
+        "rate; ?coords=1 adds the outlet NAME-coords (z1..zK, unit, unit_p)",
+    )
     p.add_argument("--seconds", type=float, metavar="T", help=SECONDS_HELP)
     p.add_argument(
         "--calibration", help="calibration YAML (default: the glove's own or the default)"
@@ -126,6 +138,8 @@ def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: flo
             out = pipeline.process(sample)
             if out is not None:
                 sink.send(out)
+            if source.peek_latest() is None:  # the end of a burst: hand the lines on now
+                sink.flush()
             if deadline is None and seconds is not None:  # stream time, ends inclusive
                 first_t = sample.t if first_t is None else first_t
                 if sample.t - first_t >= seconds - 1e-9:
@@ -162,31 +176,34 @@ def run(args: argparse.Namespace) -> int:
         check_cutoff(args.lowpass, what="--lowpass")
     db = load_database(args.db)
     auto: AutoSwitcher | None = None
+    out_spec = parse_output(args.out)  # a bad --out is refused before anything opens
     if args.synergy == "auto":
         if args.pcs is not None and not 1 <= args.pcs <= HAND.n_joints:
             raise FdmsError(
                 f"--pcs must be in 1..{HAND.n_joints} with --synergy auto, got {args.pcs}"
             )
         switcher = SynergySwitcher(db, "grasp", posture=HAND.flat_posture())
-        auto = AutoSwitcher(switcher, db.auto_selector(), args.pcs)
+        model = db.auto_selector()
+        auto = AutoSwitcher(switcher, model, args.pcs)
+        coords = max(auto.pcs_for(unit) for unit in model.units)  # the most any unit has
     else:
         synergy = db.get(args.synergy)
-        pcs = check_pcs(synergy, 2 if args.pcs is None else args.pcs)
+        pcs = coords = check_pcs(synergy, 2 if args.pcs is None else args.pcs)
         switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=HAND.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     print_warning(source_exposure_warning(spec))
     print_warning(output_exposure_warning(args.out))
-    sink = open_sink(args.out)
     source = open_source(spec)
     try:
-        # The cutoff against the stream's rate (Nyquist), known once the source is open.
+        # The cutoff against the stream's rate (Nyquist), known once the source is open;
+        # so is the rate an LSL outlet advertises.
         pipeline = Pipeline.for_source(
             source, switcher, calibration, retarget, lowpass_hz=args.lowpass
         )
-    except FdmsError:
+        sink = open_sink(out_spec, output_rate_hz(source), coords_channels=coords)
+    except BaseException:
         source.close()
-        sink.close()
         raise
     pipeline.auto = auto
     if source.listen_address:

@@ -12,6 +12,7 @@ import socket
 import sys
 
 from app.streams.spec import SourceSpec
+from synergies.errors import FdmsError
 
 LISTENING_SOURCE_KINDS = ("udp", "cyberglove-wifi")
 
@@ -42,13 +43,24 @@ def source_exposure_warning(spec: SourceSpec) -> str | None:
 
 
 def output_exposure_warning(text: str) -> str | None:
-    """The warning for an output that listens, or None (UDP and JSONL only send)."""
-    kind, _, name = text.partition(":")
-    if kind != "lsl":
+    """The warning for an output that listens, or None (UDP and JSONL only send, and a
+    malformed one is refused when it is opened)."""
+    from app.streams.outputs import parse_output  # the pipeline's module: import on use
+
+    try:
+        spec = parse_output(text)
+    except FdmsError:
         return None
+    if spec.kind != "lsl":
+        return None
+    names = " and ".join(repr(name) for name in spec.lsl_names)
+    if len(spec.lsl_names) == 1:
+        what, streams = "is an LSL outlet, which listens", "stream"
+    else:
+        what, streams = "opens LSL outlets, which listen", "streams"
     return (
-        f"warning: output {text} is an LSL outlet, which listens on every network "
-        f"interface: any machine on the network can discover and read stream {name!r}."
+        f"warning: output {text} {what} on every network interface: any machine on the "
+        f"network can discover and read {streams} {names}."
     )
 
 

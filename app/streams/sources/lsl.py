@@ -10,6 +10,11 @@ with the same source_id restarts. Channel labels come from the stream descriptio
 readings, otherwise glove channels are radians. Without labels, 18/22 channels are read
 as that CyberGlove layout and 10 as the hand.
 
+The reader waits in ``pull_sample`` (which returns as soon as a sample is there) and
+then takes whatever else has arrived without waiting: ``pull_chunk`` with a timeout
+waits for that whole timeout unless its buffer fills, which delivered samples in
+bursts, up to 50 ms late (bench/streams.py measures both).
+
 liblsl logs at INFO level to stderr by default ("Loaded default config"); unless the
 user configured it (``LSLAPICFG`` or an ``lsl_api.cfg`` that has a ``[log]`` section),
 :func:`import_pylsl` lowers that to warnings before liblsl starts.
@@ -22,6 +27,7 @@ import os
 import time
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +38,8 @@ from synergies.glove import GLOVE_18, GLOVE_22, GLOVE_LAYOUTS
 from synergies.hand import JOINTS
 
 RESOLVE_WAIT_S = 0.5
+PULL_WAIT_S = 0.05  # longest wait for a sample before checking for close
+MAX_CHUNK = 1024
 LOG_SECTION = "[log]\nlevel = -1\n"  # warnings and errors only (liblsl's loguru levels)
 # Where liblsl looks for its configuration when LSLAPICFG is not set, in its order.
 CONFIG_FILES: tuple[str, ...] = ("lsl_api.cfg", "~/lsl_api/lsl_api.cfg", "/etc/lsl_api/lsl_api.cfg")
@@ -160,7 +168,7 @@ class LslSource(QueueSource):
             self._set_status(f"connected: LSL {self.stream_name!r}, {len(names)} channels ({kind})")
             cols = np.asarray(columns)
             while not self._stop.is_set():
-                chunk, stamps = inlet.pull_chunk(timeout=0.05, max_samples=1024)
+                chunk, stamps = self._pull(inlet)
                 if not stamps:
                     continue
                 now = time.perf_counter()
@@ -170,9 +178,18 @@ class LslSource(QueueSource):
         finally:
             inlet.close_stream()
 
+    def _pull(self, inlet: Any) -> tuple[list[Any], list[float]]:
+        """The samples that have arrived, oldest first: waits (up to PULL_WAIT_S) for the
+        first only, so each sample is handed on as soon as it is here."""
+        first, stamp = inlet.pull_sample(timeout=PULL_WAIT_S)
+        if stamp is None:
+            return [], []
+        more, stamps = inlet.pull_chunk(timeout=0.0, max_samples=MAX_CHUNK - 1)
+        return [first, *more], [stamp, *stamps]
+
     def _pull_and_drop(self, inlet: object, reason: DropReason) -> None:
         while not self._stop.is_set():
-            _, stamps = inlet.pull_chunk(timeout=0.05)  # type: ignore[attr-defined]
+            _, stamps = self._pull(inlet)
             if stamps:
                 self._drop(reason, len(stamps))
 
