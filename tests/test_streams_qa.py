@@ -165,6 +165,9 @@ class ListSink:
     def send(self, out: PipelineOutput) -> None:
         self.outputs.append(out)
 
+    def flush(self) -> None:
+        pass
+
     def close(self) -> None:
         pass
 
