@@ -33,7 +33,7 @@
     <geom name="table" type="box" size="0.45 0.45 0.02" pos="0.25 0 -0.02" material="table_top" contype="1" conaffinity="1" group="2" />
     <body name="switch" pos="0.366001 -0.0800126 0.054999" quat="1.8366e-06 0 0 -1" childclass="switch">
       <freejoint name="switch_free" />
-      <inertial pos="0 0 0.07" mass="0.12" diaginertia="0.00020368 0.00020368 1.536e-05" />
+      <inertial pos="0 0 0.07" mass="0.16" diaginertia="0.000271573 0.000271573 2.048e-05" />
       <geom class="switch_visual" material="switch_body" type="cylinder" size="0.016 0.07" pos="0 0 0.07" />
       <geom class="switch_collision" name="switch_handle_col" type="cylinder" size="0.016 0.07" pos="0 0 0.07" />
       <site name="switch_top" pos="0 0 0.14" size="0.004" group="4" />
@@ -43,7 +43,7 @@
       <geom class="switch_collision" name="switch_neck_col" type="capsule" size="0.004" fromto="-0.00732994 0.0103829 0.137 -0.0183249 0.0259573 0.155601" />
       <body name="switch_button" pos="-0.0184749 0.020566 0.156003" quat="0.966989 0.253586 -0.0241959 -0.0063452">
         <inertial pos="0 0 0.005" mass="0.005" diaginertia="1e-07 1e-07 1e-07" />
-        <joint name="switch_button" type="slide" axis="0 0 -1" range="0 0.007" stiffness="357.143" springref="-0.0028" damping="0.5" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
+        <joint name="switch_button" type="slide" axis="0 0 -1" range="0 0.007" stiffness="357.143" springref="-0.0056" damping="0.5" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
         <geom class="switch_visual" material="switch_button" type="cylinder" size="0.0075 0.00525" pos="0 0 0.00325" />
         <geom class="switch_collision" name="switch_button_col" type="cylinder" size="0.0075 0.00525" pos="0 0 0.00325" />
         <site name="switch_button_top" pos="0 0 0.0085" size="0.003" group="4" />

@@ -11,8 +11,9 @@ hand_assets/README.md). So the button stands on a head above the barrel top, off
 towards the thumb's path, facing the pad's travel: a flight-stick thumb button. Its
 place was measured at the held pose of the raw demonstrations' grasp.
 
-The spring pushes back with 1 N at rest (preload) rising to 3.5 N at full travel
-(7 mm); "pressed" is 90% of that travel.
+The spring pushes back with 2 N at rest (preload) rising to 4.5 N at full travel
+(7 mm), a push button's; "pressed" is 90% of that travel. (At 1 N, the loosely held
+handle let the grasp synergy's 3-PC thumb push it 30-37 % of the way.)
 """
 
 from __future__ import annotations
@@ -27,7 +28,10 @@ from hand_assets.thumb_button import ThumbButton, add_thumb_button
 
 HANDLE_RADIUS = 0.016
 HANDLE_LENGTH = 0.14
-HANDLE_MASS = 0.12  # kg, barrel and head; the button adds 5 g
+# kg, barrel and head (a flight-stick grip with its switch inside; solid plastic alone
+# would be 0.12); the button adds 5 g. At the hand's realistic servo force the fist
+# squeezes it with ~28 N, 17x its weight.
+HANDLE_MASS = 0.16
 # Where the handle stands at the grasp pose, in the hand frame of that pose: its axis
 # (hand x, up) at this palmar/distal offset, its top at HANDLE_TOP_X.
 HANDLE_AXIS_YZ = (-0.040, 0.086)
@@ -50,8 +54,8 @@ BUTTON = ThumbButton(
     travel=0.007,
     radius=0.0075,
     proud=0.0015,  # m out of the head at full travel: a round pad still reaches it
-    preload=1.0,  # N at rest
-    force_full=3.5,  # N at full travel
+    preload=2.0,  # N at rest
+    force_full=4.5,  # N at full travel
     head_half=HEAD_HALF,
     neck_radius=NECK_RADIUS,
     barrel_top=HANDLE_LENGTH,
