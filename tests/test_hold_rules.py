@@ -176,6 +176,21 @@ def test_a_drop_on_touching_the_support_again(rig: Rig) -> None:
     assert rig.monitor.state().cause(actuated=False) == "dropped"
 
 
+@pytest.mark.parametrize(("moved_mm", "cause"), [(40.0, "not_grasped"), (60.0, "dropped")])
+def test_knocked_off_its_place_onto_the_table_is_dropped(
+    rig: Rig, moved_mm: float, cause: str
+) -> None:
+    # The hand closes, the ball is pushed along the table top away from it (never picked up).
+    rig.monitor = HoldMonitor(rig.model, "ball")
+    rig.pose(START_Z)
+    rig.data.qpos[0] = 0.3  # the hand out of the way
+    rig.data.qpos[7] = moved_mm / 1000.0
+    mujoco.mj_forward(rig.model, rig.data)
+    rig.monitor.update(rig.data)
+    assert rig.monitor.touching_support
+    assert rig.monitor.state().cause(actuated=False) == cause
+
+
 @pytest.mark.parametrize(("seconds", "cause"), [(0.05, "not_held"), (0.15, "dropped")])
 def test_one_digit_touching_is_no_grip(rig: Rig, seconds: float, cause: str) -> None:
     rig.lift()

@@ -3,7 +3,8 @@
 A trial's object must be lifted off its support (table, pedestal, holder: any geom of
 the world body) by LIFT_CLEARANCE. Once it is off the support by PICKED_CLEARANCE it is
 in the hand, and from then on it must never touch the support again (``dropped``; a
-grasp that never carried it that far is ``not_grasped``) and move no more than SLIP_MM / SLIP_DEG relative to the palm since its
+grasp that never carried it that far is ``not_grasped``, unless it knocked the object
+more than DROP_MM from where it stood onto a support: ``dropped``) and move no more than SLIP_MM / SLIP_DEG relative to the palm since its
 reference pose (``slipped``). The reference is the object's pose in the palm frame at
 the end of the grasp phase when a replay marks it (``mark_grasped``: an evaluation
 replay, or the dashboard replaying a demonstration), else at lift-off (an operator's
@@ -109,6 +110,7 @@ class HoldMonitor:
 
     def reset(self) -> None:
         self._start_z: float | None = None
+        self._start_pos: np.ndarray | None = None
         self._reference: tuple[np.ndarray, np.ndarray] | None = None
         self.lifted = False
         self.picked = False
@@ -143,6 +145,7 @@ class HoldMonitor:
         z = float(data.xipos[self._root][2])
         if self._start_z is None:
             self._start_z = z
+            self._start_pos = data.xipos[self._root].copy()
         n = data.ncon
         touching = False
         if n:
@@ -187,6 +190,12 @@ class HoldMonitor:
                 self.dropped = self.out_of_grip = True
         if self.picked and (touching or self.drift_mm > DROP_MM):
             self.dropped = True
+        # Knocked off its place onto the table or floor, picked up or not: what the
+        # picture shows is a dropped object (one left where it stood is not_grasped).
+        if touching and not self.dropped and self._start_pos is not None:
+            moved = math.dist(data.xipos[self._root].tolist(), self._start_pos.tolist())
+            if moved * 1000.0 > DROP_MM:
+                self.dropped = True
         if self.lifted and not self.dropped:
             self.held_seconds = float(data.time) - self._lifted_at
             self.held_until = float(data.time)
