@@ -13,6 +13,7 @@ from dashboard_fixtures import wait_until
 from raw_tab import RawTab
 
 from app.dashboard.app import Dashboard
+from app.dashboard.uploads import MAX_UPLOADS_AT_ONCE
 
 pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
 
@@ -69,18 +70,22 @@ def test_listed_links_devices_and_fifos_are_not_downloaded(
 @pytest.mark.parametrize(
     ("spec", "why"),
     [
-        ("recording:/dev/zero", "not a regular file"),
-        ("recording:/nonexistent.mcap", "No such file"),
-        ("recording:/etc", "not a regular file"),
+        ("recording:{recordings}/fifo.mcap", "not a regular file"),
+        ("recording:{recordings}/nonexistent.mcap", "No such file"),
+        ("recording:{recordings}", "not a regular file"),
+        # Outside the recordings directory: refused before anything is opened
+        # (tests/test_dashboard_replay_scope.py has the links and ``..`` tricks).
+        ("recording:/dev/zero", "outside the recordings directory"),
+        ("recording:/etc", "outside the recordings directory"),
     ],
 )
 def test_bad_recording_sources_are_one_notification_and_change_nothing(
-    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], spec: str, why: str
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], recordings: Path, spec: str, why: str
 ) -> None:
     controller, _ = tabs
     before = str(dashboard.core.source_spec)  # type: ignore[union-attr]
     start = controller.mark()
-    controller.set_value("Custom", spec)
+    controller.set_value("Custom", spec.format(recordings=recordings))
     controller.click("Open custom source")
     controller.notification(why, start)
     wait_until(lambda: dashboard.opener.opening is None)
@@ -98,8 +103,15 @@ def test_a_nul_in_a_source_name_is_refused_with_a_message(
 
 # ---- uploads -------------------------------------------------------------------------------
 def _upload(
-    tab: RawTab, filename: str, data: bytes, part: int = 512 * 1024, size: int | None = None
-) -> None:
+    tab: RawTab,
+    filename: str,
+    data: bytes,
+    part: int = 512 * 1024,
+    size: int | None = None,
+    send_parts: int | None = None,
+) -> tuple[str, list[bytes]]:
+    """Upload ``data`` as a browser does; only the first ``send_parts`` parts if given
+    (a stalled upload). Returns the transfer id and the parts."""
     uuid = tab.widget("Upload .mcap")["uuid"]
     parts = [data[i : i + part] for i in range(0, len(data), part)]
     transfer = f"t-{filename}-{len(data)}-{os.urandom(4).hex()}"
@@ -114,16 +126,21 @@ def _upload(
             "size_bytes": len(data) if size is None else size,
         }
     )
-    for i, content in enumerate(parts):
-        tab.send(
-            {
-                "type": "FileTransferPart",
-                "source_component_uuid": uuid,
-                "transfer_uuid": transfer,
-                "part_index": i,
-                "content": content,
-            }
-        )
+    for i, content in enumerate(parts[:send_parts]):
+        _send_part(tab, transfer, i, content)
+    return transfer, parts
+
+
+def _send_part(tab: RawTab, transfer: str, index: int, content: bytes) -> None:
+    tab.send(
+        {
+            "type": "FileTransferPart",
+            "source_component_uuid": tab.widget("Upload .mcap")["uuid"],
+            "transfer_uuid": transfer,
+            "part_index": index,
+            "content": content,
+        }
+    )
 
 
 def _hidden_leftovers(folder: Path) -> list[str]:
@@ -180,3 +197,61 @@ def test_refused_uploads_leave_nothing_behind(
     tab.notification(why, start)
     wait_until(lambda: dashboard.uploads.in_progress == 0)
     assert sorted(p.name for p in recordings.iterdir()) == before
+
+
+# ---- upload slots: held only by the controller, only while it sends ---------------------
+def _stall_all_slots(dashboard: Dashboard, tab: RawTab) -> list[tuple[str, list[bytes]]]:
+    """Fill every upload slot with a transfer that sent one part of two, and stops."""
+    stalled = [
+        _upload(tab, f"stalled-{i}.mcap", os.urandom(600_000), send_parts=1)
+        for i in range(MAX_UPLOADS_AT_ONCE)
+    ]
+    wait_until(lambda: dashboard.uploads.in_progress == MAX_UPLOADS_AT_ONCE)
+    start = tab.mark()
+    _upload(tab, "one-more.mcap", b"x")
+    tab.notification("another upload is in progress", start)  # the slots are held
+    return stalled
+
+
+def test_a_former_controllers_stalled_uploads_do_not_block_the_next_controller(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], recordings: Path
+) -> None:
+    first, second = tabs
+    stalled = _stall_all_slots(dashboard, first)
+    start = first.mark()
+    first.click("Release control")
+    first.notification("no longer controls the hand", start)
+    wait_until(lambda: dashboard.uploads.in_progress == 0)
+    assert _hidden_leftovers(recordings) == []
+    second.click("Take control")
+    wait_until(lambda: dashboard.lock.state.controller_id == max(dashboard.sessions))
+    start = second.mark()
+    _upload(second, "handover.mcap", (recordings / "good.mcap").read_bytes())
+    second.notification("handover.mcap: choose it", start)
+    # The former controller's late parts are ignored: nothing of its files appears.
+    for transfer, parts in stalled:
+        _send_part(first, transfer, 1, parts[1])
+    start = first.mark()
+    first.set_value("Trace finger", "Bogus")  # answered after the parts were handled
+    first.notification("not one of its options", start)
+    assert not list(recordings.glob("stalled-*")) and _hidden_leftovers(recordings) == []
+    assert dashboard.uploads.in_progress == 0
+
+
+def test_an_upload_that_sends_nothing_is_dropped_after_the_idle_time(
+    dashboard: Dashboard,
+    tabs: tuple[RawTab, RawTab],
+    recordings: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    controller, _ = tabs
+    monkeypatch.setattr(dashboard.uploads, "idle_seconds", 0.5)  # 60 s in service
+    start = controller.mark()
+    _stall_all_slots(dashboard, controller)
+    # Nobody starts another upload: the watcher alone frees the slots and the files.
+    wait_until(lambda: dashboard.uploads.in_progress == 0)
+    controller.notification("no data for 0.5 s", start)
+    assert _hidden_leftovers(recordings) == []
+    start = controller.mark()
+    _upload(controller, "after-idle.mcap", (recordings / "good.mcap").read_bytes())
+    controller.notification("after-idle.mcap: choose it", start)

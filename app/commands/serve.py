@@ -80,6 +80,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_MAX_UPLOAD_MB,
         help=f"largest recording a tab may upload or download, MB (default {DEFAULT_MAX_UPLOAD_MB})",
     )
+    parser.add_argument(
+        "--allow-recordings-from",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="DIR",
+        help="also let tabs replay recordings from DIR (repeatable; default: only "
+        "recordings/, links resolved)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -93,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")) or origin.count("/") != 2:
             raise FdmsError(f"--allow-origin {origin!r}: expected scheme://host[:port]")
+    for folder in args.allow_recordings_from:
+        if not folder.is_dir():
+            raise FdmsError(f"--allow-recordings-from {folder}: not a directory")
     from app.dashboard.app import Dashboard
     from app.dashboard.server import exposure_warning
     from app.streams.exposure import print_warning, source_exposure_warning
@@ -108,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         token=args.token,
         allowed_origins=tuple(args.allow_origin),
         max_upload_mb=args.max_upload_mb,
+        allow_recordings_from=tuple(args.allow_recordings_from),
     )
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)

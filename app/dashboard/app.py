@@ -196,6 +196,7 @@ class Dashboard:
             opener=self.opener,
             source_view=self._shared_source_view,
             max_file_bytes=self.config.max_upload_mb * 1024**2,
+            more_recording_dirs=self.config.allow_recordings_from,
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
@@ -246,6 +247,7 @@ class Dashboard:
             return list(self.sessions.values())
 
     def _on_control_change(self, state: ControlState) -> None:
+        self.uploads.drop_all_but(state.controller_id)  # uploads are the controller's
         for session in self._all_sessions():
             session.apply_control(state)
 

@@ -28,6 +28,7 @@ class DashboardConfig:
     control_hz: float = CONTROL_HZ
     panel_hz: float = PANEL_HZ
     recordings_dir: Path = Path("recordings")
+    allow_recordings_from: tuple[Path, ...] = ()  # more directories a tab may replay from
     verbose: bool = False
     token: str | None = None  # None: none on loopback, a generated one elsewhere
     allowed_origins: tuple[str, ...] = ()  # besides the page's own origin

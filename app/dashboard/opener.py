@@ -5,20 +5,58 @@ recording can fail in many ways; none of that may hold up the tab or the live lo
 ``SourceOpener.open`` parses the spec at once (a typo is refused immediately), then
 opens it in a worker thread and installs it in the core. Every failure, whatever it
 is, becomes one notification to the tab that asked; one open runs at a time.
+
+What a tab may open passes ``tab_source`` first: a ``recording:PATH`` only from the
+recordings directory (or one given with ``fdms serve --allow-recordings-from``), links
+and ``..`` resolved, so a tab cannot make the server read any other file. The
+operator's own ``fdms serve --source`` and the other commands read any path.
 """
 
 from __future__ import annotations
 
+import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from app.dashboard.core import TeleopCore
 from app.streams.exposure import print_warning, source_exposure_warning
 from app.streams.registry import open_source
-from app.streams.spec import parse_source_spec
+from app.streams.spec import SourceSpec, parse_source_spec
 from synergies.errors import FdmsError
 
 Notify = Callable[[str, str], None]
+
+
+class OutsideRecordingsError(FdmsError):
+    """A tab asked to replay a file outside the directories it may replay from."""
+
+
+def tab_source(text: str, recording_dirs: Sequence[Path]) -> SourceSpec:
+    """The source a tab asked for, parsed; a ``recording:PATH`` whose real path (links,
+    ``..`` and relative parts resolved) is outside every one of ``recording_dirs``
+    (resolved too) is refused with one line. The check is on the path as it is now:
+    a tab cannot create links; the operator's own directories are trusted."""
+    if "\0" in text:
+        raise FdmsError("a source name cannot contain a NUL character")
+    spec = parse_source_spec(text)  # FdmsError at once: the tab's notification
+    if spec.kind != "recording":
+        return spec
+    try:
+        real = Path(spec.target).resolve()
+        allowed = [d.resolve() for d in recording_dirs]
+    except (OSError, RuntimeError) as err:  # RuntimeError: a link loop
+        raise OutsideRecordingsError(f"{spec.target[:100]!r}: cannot resolve it ({err})") from None
+    if not any(real.is_relative_to(d) for d in allowed):
+        named = Path(os.path.abspath(spec.target))  # ".." folded, links not followed
+        link = any(named.is_relative_to(os.path.abspath(d)) for d in recording_dirs)
+        shown = ", ".join(str(d) for d in recording_dirs) or "none"
+        raise OutsideRecordingsError(
+            f"{spec.target[:100]!r} {'links' if link else 'is'} outside the recordings "
+            f"directory ({shown}); a tab replays only from there "
+            "(fdms serve --allow-recordings-from DIR adds one)"
+        )
+    return spec
 
 
 class SourceOpener:
@@ -29,11 +67,11 @@ class SourceOpener:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
 
-    def open(self, text: str, notify: Notify, on_error: Callable[[BaseException], None]) -> None:
-        """Start opening ``text``; ``notify(title, body)`` reaches the asking tab."""
-        if "\0" in text:
-            raise FdmsError("a source name cannot contain a NUL character")
-        spec = parse_source_spec(text)  # FdmsError at once: the tab's notification
+    def open(
+        self, spec: SourceSpec, notify: Notify, on_error: Callable[[BaseException], None]
+    ) -> None:
+        """Start opening ``spec`` (from ``tab_source``); ``notify(title, body)`` reaches
+        the asking tab."""
         with self._lock:
             if self.opening is not None:
                 raise FdmsError(f"still opening {self.opening}; wait for it first")
@@ -50,11 +88,11 @@ class SourceOpener:
         thread.start()
 
     def _open(
-        self, spec: object, notify: Notify, on_error: Callable[[BaseException], None]
+        self, spec: SourceSpec, notify: Notify, on_error: Callable[[BaseException], None]
     ) -> None:
         try:
-            source = open_source(spec) if spec.is_stream else None  # type: ignore[attr-defined]
-            self.core.install_source(spec, source)  # type: ignore[arg-type]
+            source = open_source(spec) if spec.is_stream else None
+            self.core.install_source(spec, source)
         except (FdmsError, OSError, ValueError) as err:
             notify(
                 f"Cannot open {spec}", str(err).splitlines()[0] if str(err) else type(err).__name__

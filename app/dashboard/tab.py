@@ -31,6 +31,7 @@ import viser
 from app.dashboard import viser_guard
 from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
+from app.dashboard.opener import tab_source
 from synergies.errors import FdmsError, FdmsRuntimeError
 
 if TYPE_CHECKING:
@@ -90,6 +91,12 @@ class TabServices:
     opener: SourceOpener | None = None  # opens sources off the GUI thread; None: inline
     source_view: Callable[[], SourceView] | None = None  # one view per tick for all tabs
     max_file_bytes: int = 512 * 1024**2  # the largest download or upload
+    more_recording_dirs: tuple[Path, ...] = ()  # fdms serve --allow-recordings-from
+
+    @property
+    def recording_dirs(self) -> tuple[Path, ...]:
+        """Where a tab may replay recordings from."""
+        return (self.recordings_dir, *self.more_recording_dirs)
 
 
 class ClientSession:
@@ -215,13 +222,15 @@ class ClientSession:
             self.refresh()
 
     def open_source(self, text: str) -> None:
-        """Open a source off the GUI thread; its failure is this tab's notification."""
+        """Open a source off the GUI thread; its failure is this tab's notification.
+        Every source a tab picks, types or replays passes ``tab_source`` here."""
+        spec = tab_source(text, self.services.recording_dirs)
         opener = self.services.opener
         if opener is None:
-            self.core.set_source(text)
+            self.core.set_source(str(spec))
             return
         opener.open(
-            text, lambda title, body: self.notify(title, body, error=True), self.panel_error
+            spec, lambda title, body: self.notify(title, body, error=True), self.panel_error
         )
 
     def notify(self, title: str, body: str, *, error: bool = False) -> None:

@@ -8,6 +8,12 @@ within the cap; its parts must arrive in order and add up to the declared size. 
 go to a hidden temporary file in the recordings directory; the finished file is
 passed to the panel's callback (off the event loop), which validates it and links it
 under its final name. A refused, abandoned or failed transfer deletes its file.
+
+A transfer holds one of the few upload slots only while its tab controls the hand and
+keeps sending: it is dropped when the tab loses control (``drop_all_but``) or
+disconnects, and after ``idle_seconds`` without a part (a watcher thread that runs
+while transfers are open), so a former controller's stalled uploads cannot block the
+next controller's.
 """
 
 from __future__ import annotations
@@ -16,8 +22,9 @@ import contextlib
 import os
 import tempfile
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -28,6 +35,7 @@ if TYPE_CHECKING:
 
 MAX_PARTS_PER_MB = 64  # the browser sends 512 KiB parts; refuse absurd part counts
 MAX_UPLOADS_AT_ONCE = 2
+IDLE_SECONDS = 60.0  # a transfer with no part for this long is dropped
 
 
 @dataclass
@@ -41,15 +49,19 @@ class _Transfer:
     file: IO[bytes]
     next_part: int = 0
     received: int = 0
+    last_data: float = field(default_factory=time.monotonic)
 
 
 class UploadReceiver:
-    def __init__(self, directory: Path, max_bytes: int) -> None:
+    def __init__(self, directory: Path, max_bytes: int, idle_seconds: float = IDLE_SECONDS) -> None:
         self.directory = directory
         self.max_bytes = max_bytes
+        self.idle_seconds = idle_seconds
         self._transfers: dict[str, _Transfer] = {}
         self._lock = threading.Lock()
         self._workers = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdms-upload")
+        self._closed = threading.Event()
+        self._watcher: threading.Thread | None = None  # runs while transfers are open
 
     @property
     def in_progress(self) -> int:
@@ -67,6 +79,7 @@ class UploadReceiver:
         if callback is None:
             return
         name = str(message.filename)
+        self.expire()  # a stalled transfer's slot is free for this one
         why = None
         if not session.is_controller():
             why = "view only: take control to upload"
@@ -104,6 +117,9 @@ class UploadReceiver:
         )
         with self._lock:
             self._transfers[message.transfer_uuid] = transfer
+            if self._watcher is None and not self._closed.is_set():
+                self._watcher = threading.Thread(target=self._watch, name="fdms-upload-idle")
+                self._watcher.start()
         if transfer.part_count == 0:
             self._finish(message.transfer_uuid, transfer)
 
@@ -111,6 +127,9 @@ class UploadReceiver:
         with self._lock:
             transfer = self._transfers.get(message.transfer_uuid)
         if transfer is None or transfer.session is not session:
+            return
+        if not session.is_controller():  # control moved on before drop_all_but ran
+            self._abort(message.transfer_uuid, "this tab no longer controls the hand")
             return
         content = message.content
         if (
@@ -122,9 +141,12 @@ class UploadReceiver:
             return
         try:
             transfer.file.write(content)
+        except ValueError:  # closed meanwhile: dropped by the watcher or a control change
+            return
         except OSError as err:
             self._abort(message.transfer_uuid, f"cannot write it ({err.strerror})")
             return
+        transfer.last_data = time.monotonic()
         transfer.next_part += 1
         transfer.received += len(content)
         viser_guard.ack_upload_part(
@@ -142,7 +164,8 @@ class UploadReceiver:
 
     def _finish(self, transfer_uuid: str, transfer: _Transfer) -> None:
         with self._lock:
-            self._transfers.pop(transfer_uuid, None)
+            if self._transfers.pop(transfer_uuid, None) is not transfer:
+                return  # dropped meanwhile (its file is gone)
         transfer.file.close()
         callback = transfer.session.upload_callback(transfer.button_uuid)
         if callback is None:
@@ -167,6 +190,35 @@ class UploadReceiver:
         transfer.path.unlink(missing_ok=True)
         transfer.session.refuse(None, f"upload {transfer.filename[:80]!r} refused: {why}")
 
+    def drop_all_but(self, controller_id: int | None) -> None:
+        """Control changed: every other tab's transfers end (each tab is told)."""
+        with self._lock:
+            gone = [u for u, t in self._transfers.items() if t.session.client_id != controller_id]
+        for transfer_uuid in gone:
+            self._abort(transfer_uuid, "this tab no longer controls the hand")
+
+    def expire(self) -> None:
+        """Drop the transfers that sent nothing for ``idle_seconds``."""
+        now = time.monotonic()
+        with self._lock:
+            stale = [
+                u for u, t in self._transfers.items() if now - t.last_data >= self.idle_seconds
+            ]
+        for transfer_uuid in stale:
+            self._abort(transfer_uuid, f"no data for {self.idle_seconds:g} s")
+
+    def _watch(self) -> None:
+        while True:
+            with self._lock:
+                if not self._transfers or self._closed.is_set():
+                    self._watcher = None
+                    return
+                oldest = min(t.last_data for t in self._transfers.values())
+            wait = oldest + self.idle_seconds - time.monotonic()
+            if self._closed.wait(max(wait, 0.0) + 0.01):
+                continue  # closing: the loop ends under the lock above
+            self.expire()
+
     def drop_client(self, client_id: int) -> None:
         """A tab that left mid-upload: delete what it had sent."""
         with self._lock:
@@ -178,6 +230,11 @@ class UploadReceiver:
             transfer.path.unlink(missing_ok=True)
 
     def close(self) -> None:
+        self._closed.set()
+        with self._lock:
+            watcher = self._watcher
+        if watcher is not None:
+            watcher.join()
         self._workers.shutdown(wait=True)
         with self._lock:
             ids = list(self._transfers)
