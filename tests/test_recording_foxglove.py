@@ -11,7 +11,7 @@ import jsonschema
 import numpy as np
 import pytest
 
-import app.recording.recorder as recorder_module
+import app.recording.feed as feed_module
 from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.foxglove import time_payload
 from app.mcapfile.metadata import SessionInfo
@@ -106,7 +106,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory):
     path = recorder.start(tmp_path_factory.mktemp("fox") / "fox.mcap", SessionInfo(scene="switch"))
     states = []
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(recorder_module, "TF_PERIOD_NS", 0)  # every frame, not 30 per second
+        patch.setattr(feed_module, "TF_PERIOD_NS", 0)  # every frame, not 30 per second
         for fraction in (0.1, 0.5, 0.9):
             sim.set_hand_target(HAND.lower + fraction * (HAND.upper - HAND.lower))
             sim.run_for(0.2)
@@ -129,7 +129,7 @@ def test_tf_is_written_at_most_30_times_a_second_the_joint_states_every_frame(tm
     assert len(rec[SIM_JOINT_STATE]) == 20
     tf_times = rec[FRAME_TRANSFORMS].log_time
     assert 1 <= len(tf_times) < 20
-    assert np.all(np.diff(tf_times) >= recorder_module.TF_PERIOD_NS)
+    assert np.all(np.diff(tf_times) >= feed_module.TF_PERIOD_NS)
 
 
 def test_a_recording_of_a_scene_carries_its_shapes_once_and_every_body_pose(recorded) -> None:

@@ -2,7 +2,8 @@
 
 One JSON line per target ``{"t", "target": {joint: rad}, "coords": [...]}`` (plus
 ``"unit"`` and ``"unit_p"`` with ``--synergy auto``: automatic FDMS selection) (or the
-same as JointState datagrams / an LSL outlet with ``--out``), then one summary line
+same as JointState datagrams / an LSL outlet with ``--out``; ``--out foxglove:PORT``
+publishes a recording's channels live for Foxglove instead), then one summary line
 ``{"summary": {"received", "accepted", "dropped": {reason: n}, "latency_ms"}}``.
 Stream lost / recovered is reported on stderr; bad input never stops the pipe.
 """
@@ -15,6 +16,10 @@ import math
 import sys
 import time
 
+from app.recording.live import process_sample
+from app.recording.live_foxglove import SYNTAX as FOXGLOVE_SYNTAX
+from app.recording.live_foxglove import FoxgloveLive, import_sdk, output_address
+from app.recording.live_foxglove import exposure_warning as foxglove_exposure_warning
 from app.streams.base import QueueSource
 from app.streams.calibration import Calibration
 from app.streams.exposure import output_exposure_warning, print_warning, source_exposure_warning
@@ -38,7 +43,9 @@ the active synergy's first K PCs, the fixed fingers locked.
 
 Output: one JSON line per target {"t", "target": {joint: rad}, "coords": [...]} (with
 --synergy auto also "unit": the active unit, and "unit_p": its posterior) (or the same
-as JointState datagrams / an LSL outlet with --out), then one summary line
+as JointState datagrams / an LSL outlet with --out; --out foxglove:[HOST:]PORT
+publishes a recording's channels live for Foxglove instead, a read-only websocket
+on 127.0.0.1 by default), then one summary line
 {"summary": {"received", "accepted", "dropped": {reason: n}, "latency_ms"}}. Stream
 lost / recovered is reported on stderr; bad input never stops the pipe.
 
@@ -82,7 +89,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="number of principal components, 1..the synergy's PCs (default 2); with "
         "--synergy auto each unit gets min(K, its PCs) (default: the paper's PCs per unit)",
     )
-    p.add_argument("--out", default="jsonl", help=f"where targets go: {OUTPUT_SYNTAX}")
+    p.add_argument(
+        "--out",
+        default="jsonl",
+        help=f"where targets go: {OUTPUT_SYNTAX}, {FOXGLOVE_SYNTAX} (every channel of a "
+        "recording, live; needs pip install -e .[foxglove])",
+    )
     p.add_argument("--seconds", type=float, metavar="T", help=SECONDS_HELP)
     p.add_argument(
         "--calibration", help="calibration YAML (default: the glove's own or the default)"
@@ -108,8 +120,29 @@ def _report(text: str) -> None:
     print(f"fdms project: {text}", file=sys.stderr, flush=True)
 
 
-def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: float | None) -> None:
-    """Project samples until ``seconds`` have passed or the source has finished.
+class _Published:
+    """``--out foxglove:``: each step was published with its raw sample and the switches
+    before it (``process_sample``), so there is nothing left to send."""
+
+    def __init__(self, live: FoxgloveLive) -> None:
+        self.live = live
+
+    def send(self, out: object) -> None:
+        pass
+
+    def close(self) -> None:
+        self.live.stop()
+
+
+def pump(
+    source: QueueSource,
+    pipeline: Pipeline,
+    sink: TargetSink,
+    seconds: float | None,
+    live: FoxgloveLive | None = None,
+) -> None:
+    """Project samples until ``seconds`` have passed or the source has finished; with
+    ``live``, every step (and every switch) also goes to it.
 
     ``seconds`` is wall-clock time for every source paced by the wall clock (live
     gloves, UDP, LSL, replays); a sender's timestamps never shorten or lengthen a run.
@@ -123,7 +156,11 @@ def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: flo
         wait = 0.05 if deadline is None else min(0.05, max(deadline - time.perf_counter(), 0.0))
         sample = source.read(timeout=wait)
         if sample is not None:
-            out = pipeline.process(sample)
+            out = (
+                pipeline.process(sample)
+                if live is None
+                else process_sample((live,), pipeline, sample)
+            )
             if out is not None:
                 sink.send(out)
             if deadline is None and seconds is not None:  # stream time, ends inclusive
@@ -156,6 +193,9 @@ def check_pcs(synergy: Synergy, pcs: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
+    foxglove = output_address(args.out)
+    if foxglove is not None:
+        import_sdk()  # not installed: one line naming the extra, exit 2
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
         raise FdmsError(f"--seconds must be a positive number, got {args.seconds:g}")
     if args.lowpass is not None:
@@ -177,7 +217,14 @@ def run(args: argparse.Namespace) -> int:
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     print_warning(source_exposure_warning(spec))
     print_warning(output_exposure_warning(args.out))
-    sink = open_sink(args.out)
+    live: FoxgloveLive | None = None
+    if foxglove is None:
+        sink: TargetSink = open_sink(args.out)
+    else:
+        print_warning(foxglove_exposure_warning(*foxglove))
+        live = FoxgloveLive(*foxglove)
+        live.start()  # a busy port: exit 1
+        sink = _Published(live)
     source = open_source(spec)
     try:
         # The cutoff against the stream's rate (Nyquist), known once the source is open.
@@ -191,9 +238,11 @@ def run(args: argparse.Namespace) -> int:
     pipeline.auto = auto
     if source.listen_address:
         _report(f"listening on {source.listen_address}")
+    if live is not None:
+        _report(f"foxglove live view on {live.url}")
     interrupted = False
     try:
-        pump(source, pipeline, sink, args.seconds)
+        pump(source, pipeline, sink, args.seconds, live)
     except KeyboardInterrupt:
         interrupted = True
     except BrokenPipeError:

@@ -80,7 +80,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_MAX_UPLOAD_MB,
         help=f"largest recording a tab may upload or download, MB (default {DEFAULT_MAX_UPLOAD_MB})",
     )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="[HOST:]PORT",
+        help="also publish the recording's channels live for Foxglove (a read-only "
+        "websocket; default 127.0.0.1:8765; needs pip install -e .[foxglove])",
+    )
     parser.set_defaults(func=run)
+
+
+def _foxglove_address(text: str | None) -> tuple[str, int] | None:
+    """``--foxglove``'s (host, port); the SDK is checked here, before anything binds."""
+    if text is None:
+        return None
+    from app.recording.live_foxglove import import_sdk, parse_address
+
+    address = parse_address(text, f"--foxglove {text}".rstrip())
+    import_sdk()  # not installed: one line naming the extra, exit 2
+    return address
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,8 +113,10 @@ def run(args: argparse.Namespace) -> int:
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")) or origin.count("/") != 2:
             raise FdmsError(f"--allow-origin {origin!r}: expected scheme://host[:port]")
+    foxglove = _foxglove_address(args.foxglove)
     from app.dashboard.app import Dashboard
     from app.dashboard.server import exposure_warning
+    from app.recording.live_foxglove import exposure_warning as foxglove_exposure_warning
     from app.streams.exposure import print_warning, source_exposure_warning
     from app.streams.spec import parse_source_spec
 
@@ -108,15 +130,20 @@ def run(args: argparse.Namespace) -> int:
         token=args.token,
         allowed_origins=tuple(args.allow_origin),
         max_upload_mb=args.max_upload_mb,
+        foxglove=foxglove,
     )
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)
     print_warning(warning)
     print_warning(source_exposure_warning(parse_source_spec(config.source)))
+    if foxglove is not None:
+        print_warning(foxglove_exposure_warning(*foxglove))
     dashboard.start()  # busy port or unavailable source: FdmsRuntimeError, exit 1
     print(
         f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}; Ctrl-C to stop)"
     )
+    if dashboard.foxglove is not None:
+        print(f"fdms foxglove: {dashboard.foxglove.url}  (read-only live view)")
     sys.stdout.flush()
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

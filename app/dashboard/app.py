@@ -40,6 +40,8 @@ from app.dashboard.server import access_policy, is_loopback_host, new_token, sta
 from app.dashboard.setup import LoadedInputs, load_inputs
 from app.dashboard.tab import ClientSession, Panel, TabServices
 from app.dashboard.uploads import UploadReceiver
+from app.recording.feed import Feeds
+from app.recording.live_foxglove import FoxgloveLive
 from app.sim.simulation import Simulation
 from hand_assets.ur3e import ARM_JOINTS
 
@@ -111,7 +113,10 @@ class Dashboard:
         core = TeleopCore(self.inputs.database, sim, self.inputs.plan, start_posture=start_q)
         self.core = core
         self.recorder = self.inputs.make_recorder()
-        core.recorder = self.recorder
+        self.foxglove = self._start_foxglove()
+        # The live loop feeds the recorder and the Foxglove view alike (app/recording/feed.py).
+        self.feeds = Feeds(self.recorder, self.foxglove)
+        core.recorder = self.feeds
         self.scene_sync = BodySceneSync(server, sim.model)
         self.ghost = GhostHand(server, sim.model, tuple(ARM_JOINTS))
         self.ghost.set_visible(False)
@@ -132,6 +137,14 @@ class Dashboard:
         self._loop_thread = threading.Thread(target=self._live_loop, name="fdms-dashboard-loop")
         self._loop_thread.start()
 
+    def _start_foxglove(self) -> FoxgloveLive | None:
+        if self.config.foxglove is None:
+            return None
+        host, port = self.config.foxglove
+        live = FoxgloveLive(host, port, scene=self.config.scene)
+        live.start()  # a busy port: FdmsRuntimeError, and stop() undoes the rest
+        return live
+
     def stop(self) -> None:
         self._stop.set()
         if self._loop_thread is not None:
@@ -146,6 +159,9 @@ class Dashboard:
             self.core.close()
         if getattr(self, "recorder", None) is not None and self.recorder.recording:
             self.recorder.stop()
+        if getattr(self, "foxglove", None) is not None:
+            self.foxglove.stop()
+            self.foxglove = None
         if self.sim is not None:
             self.sim.stop()  # joins the physics thread
         if self.server is not None:
@@ -344,7 +360,7 @@ class Dashboard:
 
     def _send_scene(self) -> None:
         assert self.core is not None and self.sim is not None
-        recorder = self.recorder
+        recorder = self.feeds
         # Not snapshot(): it also turns every MuJoCo contact into body names, most of
         # its cost (~0.4 ms a frame under load, ~2.5 % of a core), and neither the
         # scene nor the recording (time, joints, task, end-effector pose) uses them.

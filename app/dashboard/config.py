@@ -32,3 +32,4 @@ class DashboardConfig:
     token: str | None = None  # None: none on loopback, a generated one elsewhere
     allowed_origins: tuple[str, ...] = ()  # besides the page's own origin
     max_upload_mb: int = DEFAULT_MAX_UPLOAD_MB
+    foxglove: tuple[str, int] | None = None  # (host, port) of the live Foxglove view, if any

@@ -110,7 +110,8 @@ class TeleopCore:
         self.traces = TraceBuffer()
         self.input_posture: np.ndarray | None = None  # unprojected, for the ghost hand
         self.target = self.switcher.last_target
-        self.recorder: Any = None  # app.recording Recorder, when the dashboard records
+        # app.recording Recorder or Feeds (recorder + live Foxglove view), if any
+        self.recorder: Any = None
         self._listeners: list[Callable[[str], None]] = []
         self.structure_version = 0  # bumps when sliders must be regenerated
         self.auto_mode: AutoMode | None = None  # automatic FDMS selection, when chosen
@@ -381,11 +382,11 @@ class TeleopCore:
         """While recording with the sliders: switches, hand target and coordinates on the
         same topics a stream's steps use (a stream's come from ``Recorder.process``)."""
         recorder = self.recorder
-        if recorder is None or not recorder.recording:
+        if recorder is None or not recorder.active:
             return
         from app.mcapfile.schemas import HAND_TARGET, SYNERGY_COORDS
 
-        recorder.pipeline_tap.record_switches(recorder, SimpleNamespace(switcher=self.switcher))
+        recorder.record_switches(SimpleNamespace(switcher=self.switcher))
         synergy, pcs = self.switcher.active.name, self.switcher.pcs
         recorder.record(
             HAND_TARGET,

@@ -48,6 +48,14 @@ messages, bytes, dropped, error)``; ``status.text`` is a ready status line such 
 ``REC 01:23 · 4.2 MB · recordings/...``. ``recorder.error`` is set (and recording
 stops) when the disk fills mid-session; the file stays readable up to the last flush.
 
+Live Foxglove view
+------------------
+``live = FoxgloveLive(host, port, scene=scene); live.start()`` (``live_foxglove.py``;
+the ``[foxglove]`` extra) publishes the same channels live. It is a ``ChannelFeed``
+(``feed.py``) like the recorder, so it takes the same ``record_*`` calls;
+``Feeds(recorder, live)`` feeds both from one live loop (``feeds.process(pipeline,
+source)`` runs the pipeline once). ``live.stop()`` closes it.
+
 Sessions list, download, upload
 -------------------------------
 ``from app.recording.listing import list_sessions, save_upload``.

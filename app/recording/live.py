@@ -1,18 +1,21 @@
 """Record what the live pipeline does: every step, and every switch of the synergy.
 
-``process_and_record(recorder, pipeline, source)`` is a drop-in for
-``pipeline.run(source)``. Each sample is processed under ``Pipeline.lock`` (the lock the
-GUI holds while it switches synergies), and switcher events that happened since the
-previous sample are recorded before it, so the file holds switches and samples in the
-order the pipeline saw them -- which is what lets a replay with the recorded synergy
-reproduce the recorded hand targets exactly. A switch event's ``detail.stream_t`` is
-the switcher's time of the switch (the glove stream's sample clock, which the blend
-runs on); its ``t``, like every event's, is seconds since the recording started. Each new glove layout's calibration and
-retargeting map are attached the first time it appears.
+``process_and_record(feeds, pipeline, source)`` is a drop-in for
+``pipeline.run(source)`` that hands every step to each feed (a recording, the live
+Foxglove view); ``process_sample`` does it for one sample. Each sample is processed
+under ``Pipeline.lock`` (the lock the GUI holds while it switches synergies), and
+switcher events that happened since the previous sample are recorded before it, so
+the file holds switches and samples in the order the pipeline saw them -- which is
+what lets a replay with the recorded synergy reproduce the recorded hand targets
+exactly. A switch event's ``detail.stream_t`` is the switcher's time of the switch
+(the glove stream's sample clock, which the blend runs on); its ``t``, like every
+event's, is seconds since the recording started. Each new glove layout's calibration
+and retargeting map are attached the first time it appears.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 import yaml
@@ -25,13 +28,13 @@ if TYPE_CHECKING:
 
 
 class Recorder(Protocol):
-    """What the tap needs of ``app.recording.recorder.Recorder``.
-
-    A protocol, so this module does not import ``recorder.py`` (which imports it).
+    """What the tap needs of a ``app.recording.feed.ChannelFeed`` (a ``Recorder``, the
+    live Foxglove view). A protocol, so this module does not import ``feed.py`` (which
+    imports it).
     """
 
     @property
-    def recording(self) -> bool: ...
+    def active(self) -> bool: ...
 
     @property
     def pipeline_tap(self) -> PipelineTap: ...
@@ -125,20 +128,34 @@ def _yaml(document: dict) -> bytes:
 
 
 def process_and_record(
-    recorder: Recorder, pipeline: Pipeline, source: SampleBatch, max_items: int | None = None
+    feeds: Sequence[Recorder],
+    pipeline: Pipeline,
+    source: SampleBatch,
+    max_items: int | None = None,
 ) -> list[PipelineOutput]:
-    """``pipeline.run(source)`` that records while ``recorder`` is recording."""
-    if not recorder.recording:
+    """``pipeline.run(source)`` that hands every step to each of ``feeds`` (the active ones)."""
+    feeds = [feed for feed in feeds if feed.active]
+    if not feeds:
         return pipeline.run(source, max_items)
-    tap = recorder.pipeline_tap
     outputs = []
     for sample in source.drain(max_items):
-        with pipeline.lock:
-            tap.record_switches(recorder, pipeline)
-            tap.record_layout(recorder, pipeline, sample)
-            out = pipeline.process(sample)
-            switcher = pipeline.switcher
-            recorder.record_step(Step(sample, out, switcher.active.name, switcher.pcs))
+        out = process_sample(feeds, pipeline, sample)
         if out is not None:
             outputs.append(out)
     return outputs
+
+
+def process_sample(
+    feeds: Sequence[Recorder], pipeline: Pipeline, sample: Sample
+) -> PipelineOutput | None:
+    """``pipeline.process(sample)``, the switches before it and the step to each feed."""
+    with pipeline.lock:
+        for feed in feeds:
+            feed.pipeline_tap.record_switches(feed, pipeline)
+            feed.pipeline_tap.record_layout(feed, pipeline, sample)
+        out = pipeline.process(sample)
+        switcher = pipeline.switcher
+        step = Step(sample, out, switcher.active.name, switcher.pcs)
+        for feed in feeds:
+            feed.record_step(step)
+    return out
