@@ -5,8 +5,8 @@ the pipeline) that also hands a simulation state to the feed at 60 Hz (/sim/join
 /arm/pose, /tf at 30 Hz, the switch scene on /scene), in four phases of ``--seconds``
 each, in the same run: ``baseline`` (no live view: ``pipeline.process`` alone),
 ``nobody`` (the view running, no client), ``reader`` (a client that reads everything)
-and ``stalled`` (a client that subscribes to every channel and then never reads: a raw
-socket with a 4 kB receive buffer). Reported per phase: the live loop's time per step
+and ``stalled`` (``--stalled`` clients, default 8, that subscribe to every channel and
+then never read: raw sockets with a 4 kB receive buffer). Reported per phase: the live loop's time per step
 (p50, p99, max, ms: what the loop pays to project a sample and hand it over), the
 steps made, and the view's dropped objects; ratios are against ``baseline``. The
 goal: ``stalled`` costs the live loop no more than ``reader`` (no wait on a client).
@@ -17,11 +17,7 @@ goal: ``stalled`` costs the live loop no more than ``reader`` (no wait on a clie
 from __future__ import annotations
 
 import argparse
-import base64
 import json
-import os
-import socket
-import struct
 import sys
 import time
 from pathlib import Path
@@ -40,42 +36,9 @@ from app.streams.registry import open_source  # noqa: E402
 from synergies.database import SynergyDatabase  # noqa: E402
 from synergies.hand import HAND  # noqa: E402
 from synergies.switching import SynergySwitcher  # noqa: E402
-from tests.foxglove_ws import FoxgloveClient  # noqa: E402
+from tests.foxglove_ws import FoxgloveClient, stalled_client  # noqa: E402
 
 SIM_PERIOD_S = 1 / 60
-
-
-def _masked_text_frame(text: str) -> bytes:
-    payload, mask = text.encode(), os.urandom(4)
-    n = len(payload)
-    header = bytes([0x81]) + (
-        bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack(">H", n)
-    )
-    return header + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-
-
-def stalled_client(port: int, channel_ids: list[int]) -> socket.socket:
-    """A websocket client that subscribes to ``channel_ids`` and never reads again."""
-    sock = socket.socket()
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-    sock.connect(("127.0.0.1", port))
-    key = base64.b64encode(os.urandom(16)).decode()
-    sock.sendall(
-        (
-            f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-            "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
-        ).encode()
-    )
-    response = b""
-    while b"\r\n\r\n" not in response:
-        response += sock.recv(1)  # byte by byte: nothing past the handshake is read
-    assert b" 101 " in response.split(b"\r\n")[0], response
-    subscriptions = [{"id": i + 1, "channelId": c} for i, c in enumerate(channel_ids)]
-    sock.sendall(
-        _masked_text_frame(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
-    )
-    return sock
 
 
 def run_phase(
@@ -114,6 +77,7 @@ def run_phase(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="seconds per phase")
+    parser.add_argument("--stalled", type=int, default=8, help="clients that never read")
     args = parser.parse_args()
     db = SynergyDatabase.build_default()
     sim = Simulation("switch")
@@ -134,9 +98,10 @@ def main() -> None:
         received = len(reader.messages)
         reader.close()
         ids = [channel["id"] for channel in reader.channels.values()]
-        stalled = stalled_client(live.port, ids)
+        stalled = [stalled_client(live.port, ids) for _ in range(args.stalled)]
         phases["stalled"] = run_phase(args.seconds, pipeline, source, live, sim)
-        stalled.close()
+        for client in stalled:
+            client.close()
     finally:
         live.stop()
         source.close()
@@ -144,6 +109,7 @@ def main() -> None:
     result = {
         "benchmark": "foxglove_live",
         "seconds_per_phase": args.seconds,
+        "stalled_clients": args.stalled,
         "reader_received": received,
         **{
             f"{name}_{key}": value for name, phase in phases.items() for key, value in phase.items()

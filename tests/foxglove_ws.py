@@ -4,12 +4,16 @@ It speaks what the Foxglove app speaks (the ws-protocol spec): the subprotocol
 ``foxglove.sdk.v1`` (the SDK's name for the ``foxglove.websocket.v1`` messages), the
 ``serverInfo`` / ``advertise`` / ``status`` JSON messages from the server, ``subscribe``
 from the client, and binary message-data frames: opcode 0x01, the subscription id
-(uint32 LE), the log time (uint64 LE, ns) and the payload.
+(uint32 LE), the log time (uint64 LE, ns) and the payload. ``stalled_client`` is a
+client that subscribes and never reads again. ``bench/foxglove_live.py`` uses both.
 """
 
 from __future__ import annotations
 
+import base64
 import json
+import os
+import socket
 import struct
 import threading
 from dataclasses import dataclass
@@ -98,3 +102,36 @@ class FoxgloveClient:
     def close(self) -> None:
         self.socket.close()
         self._reader.join()
+
+
+def _masked_text_frame(text: str) -> bytes:
+    payload, mask = text.encode(), os.urandom(4)
+    n = len(payload)
+    header = bytes([0x81]) + (
+        bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack(">H", n)
+    )
+    return header + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+
+
+def stalled_client(port: int, channel_ids: list[int]) -> socket.socket:
+    """A websocket client that subscribes to ``channel_ids`` and never reads again."""
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        (
+            f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+            "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
+        ).encode()
+    )
+    response = b""
+    while b"\r\n\r\n" not in response:
+        response += sock.recv(1)  # byte by byte: nothing past the handshake is read
+    assert b" 101 " in response.split(b"\r\n")[0], response
+    subscriptions = [{"id": i + 1, "channelId": c} for i, c in enumerate(channel_ids)]
+    sock.sendall(
+        _masked_text_frame(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
+    )
+    return sock

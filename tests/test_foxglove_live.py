@@ -46,7 +46,7 @@ from synergies.database import SynergyDatabase
 from synergies.hand import HAND, JOINTS
 from synergies.switching import SynergySwitcher
 from tests.fdms_cli import run_fdms
-from tests.foxglove_ws import GUARD_SECONDS, FoxgloveClient
+from tests.foxglove_ws import GUARD_SECONDS, FoxgloveClient, stalled_client
 from tests.glove_loop import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -309,3 +309,37 @@ def test_the_live_view_carries_what_the_recording_holds(database, tmp_path: Path
     # The view's first message ever is that event: nothing was built while unwatched.
     assert events[0]["order"] == 0
     client.close()
+
+
+def test_a_client_that_never_reads_holds_up_nobody() -> None:
+    """30 MB published past a client that subscribed to everything and reads nothing: a
+    reading client gets every message and the feed drops none (the SDK drops the
+    oldest in the stalled client's own queue)."""
+    live = FoxgloveLive(port=0)
+    live.start()
+    try:
+        reader = FoxgloveClient(live.url)
+        _check_advertised(reader)
+        stalled = stalled_client(live.port, list(reader.channels))
+        reader.subscribe([FRAME_TRANSFORMS])
+        assert wait_for(lambda: live.watched)
+        frame = {
+            "timestamp": {"sec": 1, "nsec": 0},
+            "parent_frame_id": "world",
+            "child_frame_id": "palm",
+            "translation": {"x": 0.1, "y": 0.2, "z": 0.3},
+            "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        }
+        big = {"transforms": [frame] * 200}  # ~30 kB, a large /tf
+        sent = 0
+        for _ in range(10):  # in steps the feed's queue always holds
+            for _ in range(100):
+                live.record(FRAME_TRANSFORMS, big)
+            sent += 100
+            assert reader.wait(lambda c, n=sent: len(c.received(FRAME_TRANSFORMS)) >= n)
+        assert len(reader.received(FRAME_TRANSFORMS)) == sent
+        assert live.dropped == 0 and sent * len(reader.received(FRAME_TRANSFORMS)[0].data) > 25e6
+        stalled.close()
+        reader.close()
+    finally:
+        live.stop()

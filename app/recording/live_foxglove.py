@@ -20,11 +20,14 @@ starts, for the first viewer after nobody watched, with the current synergy stat
 
 It never makes the live loop wait: the live loop only queues (``ChannelFeed``); the
 feed's thread builds and encodes the messages and hands each to the SDK, whose ``log``
-copies it into a per-client queue of ``BACKLOG`` messages that drops the oldest when
-it is full (measured: 50 000 logs of 6 kB to a client that never reads took 0.18 s,
-none blocked; ``docs/architecture.md``). With no client subscribed nothing is built.
-If the thread falls behind, at most ``max_queued`` objects wait and newer ones are
-dropped (counted in ``dropped``).
+(foxglove-sdk 0.30, read in its source) copies it into each subscribed client's queue
+of ``BACKLOG`` messages with a non-blocking send, dropping the oldest when the queue is
+full; sockets are written by the SDK's own threads. That copy holds the GIL, so it
+costs in proportion to the clients: a 6 kB message took 0.9 us (p50) with no client,
+2.3 us with one that never reads, 36 us with 21 (and 50 000 such logs to a stalled
+client 0.18 s in all); ``bench/foxglove_live.py`` measures the live loop itself. With
+no client subscribed nothing is built. If the thread falls behind, at most
+``max_queued`` objects wait and newer ones are dropped (counted in ``dropped``).
 
 Read only: the server is started with no capabilities, so a client cannot publish,
 call services or get or set parameters (the SDK answers each with an error status;
