@@ -343,3 +343,44 @@ def test_a_client_that_never_reads_holds_up_nobody() -> None:
         reader.close()
     finally:
         live.stop()
+
+
+def test_the_dashboard_records_and_publishes_from_one_live_loop(tmp_path: Path) -> None:
+    """``fdms serve --foxglove`` while recording: the Record button's file and the view
+    carry the same hand targets and joint states (one live loop, ``Feeds``)."""
+    from app.dashboard.app import Dashboard
+    from app.dashboard.config import DashboardConfig
+    from app.mcapfile.metadata import SessionInfo
+
+    app = Dashboard(
+        DashboardConfig(
+            port=0,
+            scene="bare",
+            source="synthetic:grasps",
+            recordings_dir=tmp_path,
+            foxglove=("127.0.0.1", 0),
+        )
+    )
+    app.start()
+    try:
+        assert app.foxglove is not None
+        client = FoxgloveClient(app.foxglove.url)
+        _check_advertised(client)
+        client.subscribe([HAND_TARGET, SIM_JOINT_STATE])
+        path = app.recorder.start(None, SessionInfo(scene="bare"), directory=tmp_path)
+        assert client.wait(
+            lambda c: min(len(c.received(HAND_TARGET)), len(c.received(SIM_JOINT_STATE))) >= 60
+        )
+        assert app.recorder.stop().error is None
+    finally:
+        app.stop()
+    recording = load_recording(path)
+    for topic in (HAND_TARGET, SIM_JOINT_STATE):
+        recorded = {m["t"]: m for m in recording[topic].messages}
+        both = [m for m in _decoded(client, topic) if m["t"] in recorded]
+        assert len(both) >= 20, topic
+        for live_message in both:
+            mine, theirs = dict(live_message), dict(recorded[live_message["t"]])
+            mine.pop("order"), theirs.pop("order")
+            assert mine == theirs, topic
+    client.close()
