@@ -287,7 +287,7 @@ class ChannelFeed:
         """Called after each wake-up's messages; ``stopping`` on the last one."""
 
     def _fail(self, message: str) -> None:
-        self.last_problem = message
+        """The output failed (``_emit`` raised ``RecordingError``): the feed stops."""
         self._active = False
         self._stopped_ns = time.time_ns()
 
