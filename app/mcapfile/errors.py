@@ -28,3 +28,8 @@ PATH_ERRNOS = frozenset(
 
 class CorruptRecordingError(FdmsError):
     """A file is not a readable fdms recording: not MCAP, corrupt, or foreign encoding."""
+
+
+class DecompressionBombError(CorruptRecordingError):
+    """A file whose chunks would inflate past their declared sizes or the per-file limits
+    (``app.mcapfile.chunks``): refused whole, before the excess is inflated."""

@@ -3,6 +3,9 @@
 One front-to-back walk over the file serves every reader: record headers are read
 one at a time, each chunk is read, decompressed and CRC-checked on its own, and its
 records are handed to a sink; nothing holds more than one chunk of the file at once.
+Decompression is bounded (``app.mcapfile.chunks``): a chunk never inflates past its
+declared size, nor a file past a multiple of its own size; a file that would is
+refused whole with ``DecompressionBombError``, whatever the walk had read before.
 ``read_mcap`` keeps every message (a replay needs them all); ``scan_mcap`` keeps only
 counts and first/last times per channel, so ``fdms info`` and the dashboard's
 sessions list stay flat in memory on an hour-long recording.
@@ -22,17 +25,18 @@ import os
 import stat
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, TypeVar
 
-import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Metadata, Schema
 
-from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.chunks import Damaged as _Damaged
+from app.mcapfile.chunks import InflateBudget, inflate
+from app.mcapfile.errors import CorruptRecordingError, DecompressionBombError
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, record length
@@ -110,10 +114,6 @@ def scan_mcap(path: str | os.PathLike[str]) -> RawRecording:
     return _walk(Path(path), keep_messages=False)
 
 
-class _Damaged(Exception):
-    """A record that is not what its header says: reading stops here."""
-
-
 def _walk(path: Path, *, keep_messages: bool) -> RawRecording:
     stream, size = open_regular(path)
     with stream:
@@ -122,9 +122,11 @@ def _walk(path: Path, *, keep_messages: bool) -> RawRecording:
         if stream.read(len(MAGIC)) != MAGIC:
             raise CorruptRecordingError(f"{path}: not an MCAP file (bad magic bytes)")
         raw = RawRecording(path, recovered=True, problem=None)
-        sink = _Sink(raw, keep_messages)
+        sink = _Sink(raw, keep_messages, InflateBudget.for_file(size))
         try:
             end, complete = _walk_records(stream, size, sink)
+        except DecompressionBombError as err:  # refused whole, whatever came before
+            raise DecompressionBombError(f"{path}: refused, a decompression bomb: {err}") from None
         except _Damaged as err:
             if sink.n_messages == 0:
                 raise CorruptRecordingError(f"{path}: corrupt MCAP data ({err})") from None
@@ -150,7 +152,7 @@ def _walk_records(stream: BinaryIO, size: int, sink: _Sink) -> tuple[int, bool]:
             break
         if length > MAX_RECORD_BYTES:
             raise _Damaged(f"record of {length} bytes")
-        body = _read_exactly(stream, length)
+        body = memoryview(_read_exactly(stream, length))
         offset = end
         if opcode == Opcode.FOOTER:
             return (
@@ -168,10 +170,10 @@ def _walk_records(stream: BinaryIO, size: int, sink: _Sink) -> tuple[int, bool]:
     return offset, False
 
 
-def _guarded(visit: Callable[[int, bytes], None], opcode: int, body: bytes) -> None:
+def _guarded(visit: Callable[[int, memoryview], None], opcode: int, body: memoryview) -> None:
     try:
         visit(opcode, body)
-    except _Damaged:
+    except (_Damaged, DecompressionBombError):
         raise
     except Exception as err:  # parsing damaged bytes: struct, unicode, zstd, ... errors
         raise _Damaged(_why(err)) from None
@@ -180,15 +182,16 @@ def _guarded(visit: Callable[[int, bytes], None], opcode: int, body: bytes) -> N
 class _Sink:
     """Collects what one walk keeps."""
 
-    def __init__(self, raw: RawRecording, keep_messages: bool) -> None:
+    def __init__(self, raw: RawRecording, keep_messages: bool, budget: InflateBudget) -> None:
         self.raw = raw
         self.keep_messages = keep_messages
+        self.budget = budget
         self.n_messages = 0
 
-    def record(self, opcode: int, body: bytes) -> None:
+    def record(self, opcode: int, body: memoryview) -> None:
         raw = self.raw
         if opcode == Opcode.CHUNK:
-            for inner_opcode, inner in _chunk_records(body):
+            for inner_opcode, inner in _chunk_records(body, self.budget):
                 self.record(inner_opcode, inner)
         elif opcode == Opcode.MESSAGE:
             self._message(body)
@@ -211,9 +214,9 @@ class _Sink:
                 raw.attachment_names.append(attachment.name)
             else:  # log time, create time, then the name: read no further
                 (name_length,) = struct.unpack_from("<I", body, 16)
-                raw.attachment_names.append(body[20 : 20 + name_length].decode())
+                raw.attachment_names.append(bytes(body[20 : 20 + name_length]).decode())
 
-    def _message(self, body: bytes) -> None:
+    def _message(self, body: memoryview) -> None:
         channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(body)
         channel = self.raw.channels.get(channel_id)
         if channel is None:
@@ -224,56 +227,50 @@ class _Sink:
         count[1] = log_time if count[1] < 0 else min(count[1], log_time)
         count[2] = max(count[2], log_time)
         if self.keep_messages:
-            data = body[_MESSAGE_HEAD.size :]
+            data = bytes(body[_MESSAGE_HEAD.size :])  # a copy: the chunk can go
             self.raw.messages.append(
                 RawMessage(channel.topic, log_time, publish_time, sequence, data)
             )
 
 
-def _chunk_records(body: bytes) -> list[tuple[int, bytes]]:
-    """The records inside a chunk, after checking its CRC (all or none: a damaged
-    chunk contributes nothing)."""
+def _chunk_records(body: memoryview, budget: InflateBudget) -> Iterator[tuple[int, memoryview]]:
+    """The records inside a chunk, after checking its CRC and framing (all or none: a
+    damaged chunk contributes nothing). Slices of the inflated chunk, not copies: a
+    chunk of tiny records must not become a list of millions of objects."""
     _start, _end, uncompressed_size, crc = _CHUNK_HEAD.unpack_from(body)
     at = _CHUNK_HEAD.size
     (compression_length,) = struct.unpack_from("<I", body, at)
     at += 4
-    compression = body[at : at + compression_length].decode()
+    compression = bytes(body[at : at + compression_length]).decode()
     at += compression_length
     (data_length,) = struct.unpack_from("<Q", body, at)
     at += 8
     data = body[at : at + data_length]
-    if len(data) != data_length or uncompressed_size > MAX_RECORD_BYTES:
+    if len(data) != data_length:
         raise _Damaged("chunk length does not match its header")
-    if compression == "zstd":
-        records = zstandard.ZstdDecompressor().decompress(data, max_output_size=uncompressed_size)
-    elif compression == "":
-        records = data
-    elif compression == "lz4":
-        import lz4.frame  # optional: only foreign files use it
-
-        records = lz4.frame.decompress(data)
-    else:
-        raise _Damaged(f"unknown chunk compression {compression!r}")
-    if len(records) != uncompressed_size:
-        raise _Damaged("chunk size does not match its header")
+    budget.take(uncompressed_size)  # before inflating: a refusal inflates nothing
+    records = inflate(compression, data, uncompressed_size)
     if crc != 0 and zlib.crc32(records) != crc:
         raise _Damaged("chunk CRC mismatch")
-    out = []
+    offset = 0
+    while offset < len(records):  # framing first, so that a bad chunk yields nothing
+        _opcode, length = _RECORD_HEAD.unpack_from(records, offset)
+        offset += _RECORD_HEAD.size + length
+        if offset > len(records):
+            raise _Damaged("record runs past the end of its chunk")
+    view = memoryview(records)
     offset = 0
     while offset < len(records):
         opcode, length = _RECORD_HEAD.unpack_from(records, offset)
         start = offset + _RECORD_HEAD.size
         offset = start + length
-        if offset > len(records):
-            raise _Damaged("record runs past the end of its chunk")
-        out.append((opcode, records[start:offset]))
-    return out
+        yield opcode, view[start:offset]
 
 
 _Record = TypeVar("_Record", Attachment, Channel, Header, Metadata, Schema)
 
 
-def _parse(kind: type[_Record], body: bytes) -> _Record:
+def _parse(kind: type[_Record], body: memoryview) -> _Record:
     return kind.read(ReadDataStream(io.BytesIO(body)))
 
 

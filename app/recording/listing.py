@@ -86,8 +86,10 @@ def store_upload(
     try:
         try:
             scan_mcap(received)
-        except CorruptRecordingError as err:
-            raise CorruptRecordingError(f"upload {filename!r} refused: {err}") from None
+        except CorruptRecordingError as err:  # (a DecompressionBombError stays one)
+            # the temporary file's name tells the user nothing: the upload's name does
+            why = str(err).removeprefix(f"{received}: ").removeprefix("refused, ")
+            raise type(err)(f"upload {filename!r} refused: {why}") from None
         stem = upload_name(filename)
         for n in range(MAX_SAME_NAME):
             target = folder / (f"{stem}.mcap" if n == 0 else f"{stem}-{n}.mcap")
