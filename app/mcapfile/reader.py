@@ -3,7 +3,9 @@
 Every channel becomes a ``ChannelData`` with its MCAP log and publish times (int64 ns
 since the Unix epoch), the decoded JSON payloads, and columns: one numpy array per
 payload field (nested objects flattened with dots, lists of numbers stacked into
-``(n, k)`` arrays, JSON null back to NaN). ``Recording.recovered`` says the file was
+``(n, k)`` arrays, JSON null back to NaN, lists of strings as label tuples, anything
+else nested -- /tf's transforms, /scene's entities -- kept as it is, one value per
+message; ``table()`` writes those as JSON text). ``Recording.recovered`` says the file was
 cut short (a crash, a full disk) or damaged, and was read up to its last complete,
 intact chunk; ``Recording.problem`` says which.
 """
@@ -46,22 +48,33 @@ def _column(values: list[Any]) -> np.ndarray:
         return np.array(values, dtype=np.int64)
     if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values):
         return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+    column = np.empty(len(values), dtype=object)
     if present and all(isinstance(v, list) for v in values):
         lengths = {len(v) for v in values}
         flat = [x for v in values for x in v]
         numeric = all(
             x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in flat
         )
-        if len(lengths) == 1 and numeric:
+        if len(lengths) == 1 and numeric and flat:  # always empty: nested, stays a list
             k = lengths.pop()
             matrix = np.array([np.nan if x is None else x for x in flat], dtype=np.float64)
             return matrix.reshape(len(values), k)
-        column = np.empty(len(values), dtype=object)
-        column[:] = [tuple(v) for v in values]
-        return column
-    column = np.empty(len(values), dtype=object)
-    column[:] = values
+        if flat and all(isinstance(x, str) for x in flat):
+            values = [tuple(v) for v in values]  # labels: joint names
+    for i, value in enumerate(values):  # one by one: numpy would stack equal-length lists
+        column[i] = value  # nested values (lists of objects, ragged lists) as they are
     return column
+
+
+def _is_labels(column: np.ndarray) -> bool:
+    return column.dtype == object and len(column) > 0 and isinstance(column[0], tuple)
+
+
+def json_text(value: Any) -> Any:
+    """A nested value (object, list, tuple) as JSON text; anything else as it is."""
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, sort_keys=True)
+    return value
 
 
 @dataclass
@@ -96,18 +109,32 @@ class ChannelData:
                 f"channel {self.topic} has no field {name!r}; fields: {', '.join(self.columns)}"
             ) from None
 
+    def label_field(self, field_name: str) -> str:
+        """The field that names the entries of a vector field: ``position`` -> ``name``."""
+        return field_name.replace("position", "name") if "position" in field_name else ""
+
     def names_of(self, field_name: str) -> tuple[str, ...] | None:
-        """Labels for the entries of a vector field: ``position`` -> ``name``, etc."""
-        label_field = field_name.replace("position", "name") if "position" in field_name else ""
-        labels = self.columns.get(label_field)
-        if labels is None or not len(labels) or labels.dtype != object:
+        """Labels for the entries of a vector field, if every message has the same."""
+        labels = self.columns.get(self.label_field(field_name))
+        if labels is None or not _is_labels(labels):
             return None
         first = labels[0]
-        return tuple(first) if isinstance(first, tuple) else None
+        return first if all(names == first for names in labels) else None
+
+    def headed_labels(self) -> set[str]:
+        """The label fields that ``table()`` puts in the headers of a vector field (and
+        so leaves out as columns of their own)."""
+        return {
+            self.label_field(key)
+            for key, column in self.columns.items()
+            if column.ndim == 2 and len(self.names_of(key) or ()) == column.shape[1]
+        }
 
     def table(self) -> dict[str, np.ndarray]:
-        """Flat 1-D columns for CSV / DataFrame: vectors split into one column per entry."""
+        """Flat 1-D columns for CSV / DataFrame, one row per message: vectors split into
+        one column per entry, every other nested value as JSON text."""
         out: dict[str, np.ndarray] = {"log_time_ns": self.log_time}
+        headed = self.headed_labels()
         for key, column in self.columns.items():
             if column.ndim == 2:
                 names = self.names_of(key)
@@ -115,13 +142,10 @@ class ChannelData:
                     names = tuple(str(i) for i in range(column.shape[1]))
                 for i, name in enumerate(names):
                     out[f"{key}.{name}"] = column[:, i]
-            elif column.dtype == object and len(column) and isinstance(column[0], tuple):
-                continue  # label lists (joint names) are already in the column headers
+            elif key in headed:
+                continue  # joint names: already the headers of their vector's columns
             elif column.dtype == object:
-                out[key] = np.array(
-                    [json.dumps(v, sort_keys=True) if isinstance(v, dict) else v for v in column],
-                    dtype=object,
-                )
+                out[key] = np.array([json_text(v) for v in column], dtype=object)
             else:
                 out[key] = column
         return out

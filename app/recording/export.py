@@ -1,11 +1,15 @@
 """Export a recording to CSV (one file per topic) or one NPZ archive.
 
-CSV columns: ``log_time_ns`` then every payload field, vectors split into one column
-per entry named after their labels (``position.thumb_rot``); floats are written with
-``repr`` so they read back bit-identical. NPZ keys are ``<topic>.<field>`` (topic
-without the leading slash, inner slashes as dots: ``glove.raw.position``) holding
-the stacked arrays, with label lists as ``<field>.labels`` and the session metadata
-as JSON under ``_metadata``; it loads with ``allow_pickle=False``.
+Every channel, one row (CSV) or one array entry (NPZ) per message. CSV columns:
+``log_time_ns`` then every payload field, vectors split into one column per entry
+named after their labels (``position.thumb_rot``), every other nested value (/tf's
+``transforms``, /scene's ``entities``, an event's ``detail``) as JSON text; floats
+are written with ``repr`` (in JSON too) so they read back bit-identical. NPZ keys are
+``<topic>.<field>`` (topic without the leading slash, inner slashes as dots:
+``glove.raw.position``) holding the stacked arrays, nested values as an array of
+JSON strings (``tf.transforms``: one per message), label lists as
+``<field>.labels`` and the session metadata as JSON under ``_metadata``; it loads
+with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from app.mcapfile.errors import PATH_ERRNOS, RecordingError, RecordingRefusedError
-from app.mcapfile.reader import ChannelData, Recording
+from app.mcapfile.reader import ChannelData, Recording, json_text
 from synergies.errors import FdmsError
 
 EXPORT_FORMATS = ("csv", "npz")
@@ -39,8 +43,7 @@ def _cell(value: object) -> str:
 
 
 def _text(value: object) -> str:
-    if isinstance(value, dict):
-        return json.dumps(value, sort_keys=True)
+    value = json_text(value)
     return "" if value is None else str(value)
 
 
@@ -82,10 +85,11 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
         key = topic_key(topic)
         arrays[f"{key}.log_time_ns"] = channel.log_time
         arrays[f"{key}.publish_time_ns"] = channel.publish_time
+        headed = channel.headed_labels()
         for name, column in channel.columns.items():
             if column.dtype != object:
                 arrays[f"{key}.{name}"] = column
-            elif len(column) and isinstance(column[0], tuple):
+            elif name in headed:  # the same names in every message: stored once
                 arrays[f"{key}.{name}.labels"] = np.array(column[0], dtype=str)
             else:
                 arrays[f"{key}.{name}"] = np.array(

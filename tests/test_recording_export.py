@@ -1,0 +1,119 @@
+"""``fdms export`` keeps every channel: /tf's transforms and /scene's entities (and any
+other nested value) come back from the CSV and the NPZ exactly as mcap's own reader reads
+them from the recording, one row or array entry per message."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from app.cli import main
+from app.mcapfile.schemas import FRAME_TRANSFORMS, GLOVE_RAW, SCENE
+from app.mcapfile.writer import RecordingWriter
+from app.recording.export import topic_key
+
+# The nested fields of the Foxglove channels, each one JSON value per message.
+NESTED = {FRAME_TRANSFORMS: ("transforms",), SCENE: ("entities", "deletions")}
+
+
+def _by_mcap(path: Path) -> dict[str, list[tuple[int, dict[str, Any]]]]:
+    """Every message as mcap's reader reads it: topic -> [(log time, payload)]."""
+    messages: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    with open(path, "rb") as handle:
+        for _, channel, message in make_reader(handle).iter_messages(log_time_order=False):
+            payload = json.loads(message.data)
+            messages.setdefault(channel.topic, []).append((message.log_time, payload))
+    return messages
+
+
+def _covers(exported: list[str], payload: dict[str, Any], prefix: str = "") -> list[str]:
+    """The payload's fields that no exported name holds (a field, or a vector/object
+    split into ``field.part`` names); label lists may be in the vector's names."""
+    missing = []
+    for key in payload:
+        name = f"{prefix}{key}"
+        if name in exported or any(e.startswith(f"{name}.") for e in exported):
+            continue
+        if "name" in key and any(
+            e.startswith(f"{prefix}{key.replace('name', 'position')}.") for e in exported
+        ):
+            continue  # joint names: the headers of the position columns
+        missing.append(name)
+    return missing
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("export") / "scene.mcap"
+    argv = ["record", "--source", "synthetic:switch", "--seconds", "0.6", "--scene", "switch"]
+    assert main([*argv, "-o", str(path)]) == 0
+    return path
+
+
+def test_csv_keeps_every_channel_and_tf_and_scene_exactly(session: Path, tmp_path: Path) -> None:
+    expected = _by_mcap(session)
+    assert len(expected[FRAME_TRANSFORMS]) >= 5 and len(expected[SCENE]) == 1
+    assert main(["export", str(session), "--to", "csv", "-o", str(tmp_path / "csv")]) == 0
+    for topic, messages in expected.items():
+        with open(tmp_path / "csv" / f"{topic_key(topic)}.csv", newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        assert [int(r["log_time_ns"]) for r in rows] == [t for t, _ in messages], topic
+        for row, (_, payload) in zip(rows, messages, strict=True):
+            assert _covers(list(row), payload) == [], topic
+        for field in NESTED.get(topic, ()):
+            assert [json.loads(r[field]) for r in rows] == [p[field] for _, p in messages]
+    # the transforms are the numbers, not only the times (bit-identical floats)
+    with open(tmp_path / "csv" / "tf.csv", newline="") as handle:
+        first = json.loads(next(csv.DictReader(handle))["transforms"])
+    assert {"child_frame_id", "parent_frame_id", "rotation", "translation"} <= set(first[0])
+
+
+def test_npz_keeps_every_channel_and_tf_and_scene_exactly(session: Path, tmp_path: Path) -> None:
+    expected = _by_mcap(session)
+    out = tmp_path / "r.npz"
+    assert main(["export", str(session), "--to", "npz", "-o", str(out)]) == 0
+    with np.load(out, allow_pickle=False) as npz:
+        for topic, messages in expected.items():
+            key = topic_key(topic)
+            assert npz[f"{key}.log_time_ns"].tolist() == [t for t, _ in messages], topic
+            names = [k.removeprefix(f"{key}.") for k in npz.files if k.startswith(f"{key}.")]
+            for _, payload in messages:
+                assert _covers(names, payload) == [], topic
+            for name in names:  # one entry per message, whatever the field
+                assert len(npz[f"{key}.{name}"]) == len(messages) or name.endswith(".labels")
+        for topic, fields in NESTED.items():
+            for field in fields:
+                column = npz[f"{topic_key(topic)}.{field}"]
+                assert column.dtype.kind == "U"  # text, no pickles
+                assert [json.loads(v) for v in column] == [p[field] for _, p in expected[topic]]
+
+
+def test_ragged_vectors_and_changing_labels_are_kept_as_json(tmp_path: Path) -> None:
+    """A vector whose length or names change between messages has no one set of column
+    headers: it is exported as JSON text, not dropped."""
+    path = tmp_path / "ragged.mcap"
+    payloads = [
+        {"t": 0.0, "name": ["a", "b"], "position": [1.5, 2.5]},
+        {"t": 0.01, "name": ["a", "b", "c"], "position": [0.1, 0.2, 0.3]},
+    ]
+    with RecordingWriter(path) as writer:
+        for i, payload in enumerate(payloads):
+            writer.write(GLOVE_RAW, payload, 10**18 + i)
+    out = tmp_path / "glove.csv"
+    assert main(["export", str(path), "--to", "csv", "-o", str(out)]) == 0
+    with open(out, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [json.loads(r["position"]) for r in rows] == [p["position"] for p in payloads]
+    assert [json.loads(r["name"]) for r in rows] == [p["name"] for p in payloads]
+    assert main(["export", str(path), "--to", "npz", "-o", str(tmp_path / "g.npz")]) == 0
+    with np.load(tmp_path / "g.npz", allow_pickle=False) as npz:
+        assert [json.loads(v) for v in npz["glove.raw.position"]] == [
+            p["position"] for p in payloads
+        ]
+        assert "glove.raw.name.labels" not in npz.files
