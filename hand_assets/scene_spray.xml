@@ -47,7 +47,7 @@
       <site name="spray_nozzle" pos="0.212499 -0.012 0.052" size="0.003" group="4" />
       <body name="spray_trigger" pos="0.177999 -0.00160719 0.0165548" quat="0.231934 -0.972731 0 0">
         <inertial pos="0 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07" />
-        <joint name="spray_trigger" type="slide" axis="0 0 1" range="0 0.01" stiffness="150" springref="-0.00666667" damping="0.3" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
+        <joint name="spray_trigger" type="slide" axis="0 0 1" range="0 0.01" stiffness="100" springref="-0.008" damping="0.3" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
         <geom class="spray_visual" material="spray_trigger" type="box" size="0.007 0.0105 0.002" />
         <geom class="spray_collision" name="spray_trigger_col" type="box" size="0.007 0.0105 0.002" />
         <site name="spray_trigger_face" pos="0 0 -0.002" size="0.002" group="4" />

@@ -54,8 +54,11 @@ TRIGGER_HALF = (  # along hand x, along the slide, across
 )
 TRIGGER_TRAVEL = 0.010
 PULLED_FRACTION = 0.8
-TRIGGER_PRELOAD = 1.0  # N
-TRIGGER_FORCE_FULL = 2.5  # N
+# A fine-mist sprayer's light trigger: 0.8 N at rest to 1.8 N at full travel. With the
+# hand's realistic finger servos (0.1 N·m) the old 1 -> 2.5 N trigger was pulled to only
+# 91-93 % of its travel by the raw demos and 55-78 % in randomized trials.
+TRIGGER_PRELOAD = 0.8  # N
+TRIGGER_FORCE_FULL = 1.8  # N
 TRIGGER_STIFFNESS = (TRIGGER_FORCE_FULL - TRIGGER_PRELOAD) / TRIGGER_TRAVEL
 BOTTLE_MASS = 0.3
 # Torsional friction on the neck (condim 4; the skin's 0.02 m patch, hand.py): with
