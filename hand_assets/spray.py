@@ -3,7 +3,7 @@
 The middle, ring and little fingers (and the palm) hold the 32 mm neck; the index
 finger, above the neck, rests curled in front of the trigger in the grasp (~17 mm off
 it) and pulls it back towards the pump stem. The trigger is modelled as a plate
-sliding towards the stem, against a spring of 1 N at rest rising to 2.5 N at its
+sliding towards the stem, against a spring of 0.8 N at rest rising to 1.8 N at its
 10 mm travel; "pulled" is 80% of that travel. The plate sits deep in the index's curl
 (kinematics, bottle at its placed pose): the index's distal phalanx first touches it
 at MCP/PIP about 0.9/1.1, 0.8/1.2, 0.7/1.3 or 0.6/1.4 rad and would drive it to its
