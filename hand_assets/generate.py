@@ -1,4 +1,4 @@
-"""Write ``hand_arm.xml`` and every ``scene_*.xml`` of ``hand_assets/``.
+"""Write ``hand_arm.xml``, every ``scene_*.xml`` and the built-in hands' MJCF (``hands/``).
 
 Run ``python -m hand_assets.generate`` after changing the generator (or the joint table
 in ``synergies.hand``); ``--check`` exits 1 if a written file would change, which is
@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hand_assets import five_finger, four_finger
 from hand_assets.hand_arm import hand_arm_xml
 from hand_assets.scene import build_scene
 from hand_assets.scenes import SCENE_SPECS
@@ -23,6 +24,9 @@ def generated_files() -> dict[str, str]:
     files = {"hand_arm.xml": hand_arm_xml()}
     for spec in SCENE_SPECS:
         files[f"scene_{spec.name}.xml"] = build_scene(spec, files)
+    # The other built-in hands, each on a fixed mount with its bare scene.
+    files.update(four_finger.files())
+    files.update(five_finger.files())
     return files
 
 

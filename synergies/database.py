@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError
-from synergies.hand import HAND
+from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
 from synergies.selection import SelectorModel
 from synergies.synergy import (
@@ -38,7 +38,7 @@ from synergies.synergy import (
     fit_grasp_synergy,
     fit_task_synergy,
 )
-from synergies.units import STANDARD_UNITS, FunctionUnit, parse_unit
+from synergies.units import FunctionUnit, parse_unit, standard_units
 
 FORMAT = "fdms-synergy-database"
 # Version 2 keys the arrays by synergy name, lists each synergy's joints and writes the
@@ -82,6 +82,8 @@ class SynergyDatabase:
     synergies: dict[str, Synergy] = field(default_factory=dict)
     # The automatic unit selector (synergies/selection.py); saved as its own section.
     selector: SelectorModel | None = None
+    # The hand whose joint space the postures and synergies are in.
+    hand: HandDescription = field(default=HAND, repr=False, compare=False)
     _hash_cache: dict[str, str] = field(default_factory=dict, repr=False, compare=False)
 
     # -- building -------------------------------------------------------------
@@ -91,24 +93,37 @@ class SynergyDatabase:
         grasp_postures: np.ndarray,
         demos: dict[str, list[np.ndarray]] | None = None,
         mode: str = "centred",
-        units: Iterable[FunctionUnit] = STANDARD_UNITS,
+        units: Iterable[FunctionUnit] | None = None,
+        *,
+        hand: HandDescription = HAND,
     ) -> SynergyDatabase:
-        """Grasp synergy, the FDMS of every unit, and one task synergy per demo set."""
+        """Grasp synergy, the FDMS of every unit (default: the hand's standard units),
+        and one task synergy per demo set; postures are in ``hand``'s joint space."""
         check_mode(mode)
-        db = cls(np.array(grasp_postures, dtype=float), mode)
-        db.add(fit_grasp_synergy(db.grasp_postures, mode))
-        for unit in units:
-            db.add(fit_fdms(db.grasp_postures, unit, mode, source_hash=db.grasp_hash))
+        db = cls(np.array(grasp_postures, dtype=float), mode, hand=hand)
+        db.add(fit_grasp_synergy(db.grasp_postures, mode, hand=hand))
+        for unit in standard_units(hand) if units is None else units:
+            db.add(fit_fdms(db.grasp_postures, parse_unit(unit, hand), mode,
+                            source_hash=db.grasp_hash))  # fmt: skip
         for task, sequences in (demos or {}).items():
-            db.add(fit_task_synergy(task, sequences, mode))
+            db.add(fit_task_synergy(task, sequences, mode, hand=hand))
         return db
 
     @classmethod
-    def build_default(cls, mode: str = "centred") -> SynergyDatabase:
-        """The database on the embedded data: Feix grasps and the task demonstrations."""
-        from synergies.datasets import default_task_training_sets, grasp_set
+    def build_default(
+        cls, mode: str = "centred", *, hand: HandDescription = HAND
+    ) -> SynergyDatabase:
+        """The database on the embedded data: Feix grasps and the task demonstrations
+        (for another hand, both mapped through its hand mapping)."""
+        from synergies.datasets import default_task_training_sets, grasp_set, hand_grasp_set
 
-        return cls.build(grasp_set(), default_task_training_sets(), mode)
+        if hand is HAND:
+            return cls.build(grasp_set(), default_task_training_sets(), mode)
+        demos = {
+            task: [hand.from_human(d) for d in sequences]
+            for task, sequences in default_task_training_sets().items()
+        }
+        return cls.build(hand_grasp_set(hand), demos, mode, hand=hand)
 
     @property
     def grasp_hash(self) -> str:
@@ -138,7 +153,7 @@ class SynergyDatabase:
 
     def fdms(self, unit: str | FunctionUnit) -> Synergy:
         """The FDMS of ``unit``, fitted on the grasp posture set and cached."""
-        parsed = parse_unit(unit)
+        parsed = parse_unit(unit, self.hand)
         name = f"fdms:{parsed.code}"
         if name not in self.synergies:
             self.add(fit_fdms(self.grasp_postures, parsed, self.mode, source_hash=self.grasp_hash))
@@ -149,6 +164,12 @@ class SynergyDatabase:
         FDMS with joints) fitted on the embedded training demos."""
         if self.selector is None:
             from synergies.selection_fit import default_selector
+
+            if self.hand is not HAND:
+                raise FdmsError(
+                    f"automatic unit selection is trained on the paper's hand's labelled "
+                    f"demonstrations; it is not available for hand {self.hand.name!r}"
+                )
 
             units = (s.unit.code for s in self.synergies.values() if s.kind != "task")
             self.selector = default_selector(tuple(dict.fromkeys(u for u in units if "M" in u)))
@@ -182,11 +203,13 @@ class SynergyDatabase:
             "version": VERSION,
             "mode": self.mode,
             "arrays": npz_path.name,
-            "layout": dict(LAYOUT),
-            "grasp_postures_joints": list(HAND.joints),
+            "layout": self._layout(),
+            "grasp_postures_joints": list(self.hand.joints),
             "grasp_postures_hash": self.grasp_hash,
             "synergies": entries,
         }
+        if self.hand is not HAND:  # the paper's files stay as they were
+            document["hand"] = self.hand.name
         if self.selector is not None:
             document["selector"] = self.selector.to_document("selector")
             arrays.update(self.selector.arrays("selector"))
@@ -209,8 +232,17 @@ class SynergyDatabase:
             raise DatabaseError(f"cannot write {yaml_path}: {err.strerror or err}") from None
         return yaml_path
 
+    def _layout(self) -> dict[str, str]:
+        layout = dict(LAYOUT)
+        if self.hand is not HAND:
+            layout[GRASP_POSTURES_KEY] = layout[GRASP_POSTURES_KEY].replace(
+                "(n_postures, 10)", f"(n_postures, {self.hand.n_joints})"
+            )
+        return layout
+
     @classmethod
-    def load(cls, path: str | Path) -> SynergyDatabase:
+    def load(cls, path: str | Path, *, hand: HandDescription = HAND) -> SynergyDatabase:
+        """Read a database; its postures must be over ``hand``'s joints."""
         yaml_path = Path(path)
         if not yaml_path.is_file():
             raise DatabaseError(f"{yaml_path}: no such synergy database file")
@@ -229,8 +261,17 @@ class SynergyDatabase:
                 arrays = {key: npz[key] for key in npz.files}
         except (OSError, ValueError) as err:
             raise DatabaseError(f"{npz_path}: cannot read the database arrays ({err})") from None
+        joints = document.get("grasp_postures_joints")
+        if joints is not None and (
+            not isinstance(joints, list) or tuple(map(str, joints)) != hand.joints
+        ):
+            raise DatabaseError(
+                f"{yaml_path}: fitted over other joints than hand {hand.name!r} has "
+                f"({len(joints) if isinstance(joints, list) else '?'} joints, not "
+                f"{hand.n_joints}); give the hand it was fitted for (--hand FILE)"
+            )
         try:
-            db = cls(arrays[GRASP_POSTURES_KEY], check_mode(document["mode"]))
+            db = cls(arrays[GRASP_POSTURES_KEY], check_mode(document["mode"]), hand=hand)
             if db.grasp_hash != document["grasp_postures_hash"]:
                 raise DatabaseError(
                     f"{npz_path}: grasp postures do not match the sha256 in {yaml_path.name}"
@@ -247,7 +288,7 @@ class SynergyDatabase:
                 synergy = Synergy(
                     entry["name"],
                     entry["kind"],
-                    parse_unit(entry["unit"]),
+                    parse_unit(entry["unit"], hand),
                     pca,
                     entry["source_hash"],
                 )

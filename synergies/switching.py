@@ -23,7 +23,6 @@ import numpy as np
 
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
-from synergies.hand import HAND
 from synergies.synergy import Synergy
 from synergies.tasks import Phase, TaskPlan
 from synergies.units import FunctionUnit, parse_unit
@@ -33,7 +32,9 @@ DEFAULT_BLEND_SECONDS = 0.25
 
 @dataclass(frozen=True)
 class Projection:
-    target: np.ndarray  # (10,) hand target, clamped, F joints exactly the lock values
+    target: (
+        np.ndarray
+    )  # (n,) hand target (10 on the paper's hand), clamped, F joints exactly the lock values
     coords: np.ndarray  # (k,) synergy coordinates of the input, before clamping
 
 
@@ -60,16 +61,17 @@ class SynergySwitcher:
         if blend_seconds < 0:
             raise FdmsError(f"blend_seconds {blend_seconds} must be >= 0")
         self.database = database
+        self.hand = database.hand
         self.blend_seconds = float(blend_seconds)
         self.plan: TaskPlan | None = None
         self.phase_index: int | None = None
         self.events: list[SwitchEvent] = []
         self._active: Synergy = database.get(synergy)
         self._pcs = self._active.check_pcs(self._default_pcs(self._active) if pcs is None else pcs)
-        start = HAND.flat_posture() if posture is None else np.asarray(posture, dtype=float)
+        start = self.hand.flat_posture() if posture is None else np.asarray(posture, dtype=float)
         self._lock = start.copy()
         self._last_target = start.copy()
-        self._offset = np.zeros(HAND.n_joints)
+        self._offset = np.zeros(self.hand.n_joints)
         self._offset_pending = False
         self._switch_t = float(t)
         self._coords = self._active.coords(start, self._pcs)
@@ -128,14 +130,14 @@ class SynergySwitcher:
             pcs = min(self._pcs, new.max_pcs) if self._pcs else self._default_pcs(new)
         new_pcs = new.check_pcs(pcs)
         current = np.asarray(posture, dtype=float)
-        if current.shape != (HAND.n_joints,) or not np.all(np.isfinite(current)):
-            raise FdmsError(f"current posture must be {HAND.n_joints} finite angles")
+        if current.shape != (self.hand.n_joints,) or not np.all(np.isfinite(current)):
+            raise FdmsError(f"current posture must be {self.hand.n_joints} finite angles")
         self._active, self._pcs = new, new_pcs
         self._lock = current.copy()
         self._coords = new.coords(current, new_pcs)
         self._offset_pending = True
         self._switch_t = float(t)
-        self._last_target = HAND.clamp(current)
+        self._last_target = self.hand.clamp(current)
         self._record(t)
 
     def set_pcs(self, pcs: int, posture: np.ndarray, t: float) -> None:
@@ -143,7 +145,7 @@ class SynergySwitcher:
 
     def set_unit(self, unit: str | FunctionUnit, posture: np.ndarray, t: float) -> None:
         """Switch to the FDMS of ``unit`` (rebuilt from the grasp set if not cached)."""
-        self.activate(self.database.fdms(parse_unit(unit)), None, posture, t)
+        self.activate(self.database.fdms(parse_unit(unit, self.hand)), None, posture, t)
 
     def start_plan(self, plan: TaskPlan, posture: np.ndarray, t: float) -> None:
         self.plan = plan
@@ -199,10 +201,10 @@ class SynergySwitcher:
             return target
         elapsed = float(t) - self._switch_t
         if self.blend_seconds <= 0.0 or elapsed >= self.blend_seconds:
-            self._offset = np.zeros(HAND.n_joints)
+            self._offset = np.zeros(self.hand.n_joints)
             return target
         weight = 1.0 - max(elapsed, 0.0) / self.blend_seconds
-        return HAND.clamp(target + weight * self._offset)
+        return self.hand.clamp(target + weight * self._offset)
 
     def project(self, posture: np.ndarray, t: float) -> Projection:
         """Stream mode: project an input posture onto the active synergy."""

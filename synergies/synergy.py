@@ -9,8 +9,9 @@ full 10-joint posture p with k PCs gives
 and the result is clamped to the joint limits. Grasp and task-specific synergies
 are the unit ``MMMMM``; an FDMS is any unit, fitted on the grasp posture set.
 
-Per k the projection is kept as one 10x10 matrix ``A_k`` and offset ``b_k`` so a
-single sample costs one small mat-vec, and a batch one (n,10)x(10,10) product.
+Per k the projection is kept as one n x n matrix ``A_k`` (10 x 10 on the paper's hand)
+and offset ``b_k`` so a single sample costs one small mat-vec, and a batch one
+(m,n)x(n,n) product.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from typing import Literal
 import numpy as np
 
 from synergies.errors import FdmsError
-from synergies.hand import HAND
+from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, fit_pca
-from synergies.units import ALL_MANIPULATING, FunctionUnit, parse_unit
+from synergies.units import FunctionUnit, all_manipulating, parse_unit
 
 Kind = Literal["grasp", "fdms", "task"]
 
@@ -71,12 +72,17 @@ class Synergy:
             )
 
     @property
+    def hand(self) -> HandDescription:
+        """The hand whose joint space the synergy lives in (its unit's hand)."""
+        return self.unit.hand
+
+    @property
     def joint_indices(self) -> tuple[int, ...]:
         return self.unit.joint_indices
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        return tuple(HAND.joints[i] for i in self.joint_indices)
+        return tuple(self.hand.joints[i] for i in self.joint_indices)
 
     @property
     def max_pcs(self) -> int:
@@ -113,9 +119,10 @@ class Synergy:
         sub = np.array(self.joint_indices, dtype=int)
         sub_projection = basis @ basis.T
         center = self.pca.center
-        matrix = np.zeros((HAND.n_joints, HAND.n_joints))
-        offset = np.zeros(HAND.n_joints)
-        fixed_mask = np.ones(HAND.n_joints)
+        n = self.hand.n_joints
+        matrix = np.zeros((n, n))
+        offset = np.zeros(n)
+        fixed_mask = np.ones(n)
         if sub.size:
             matrix[np.ix_(sub, sub)] = sub_projection
             offset[sub] = center - sub_projection @ center
@@ -140,9 +147,10 @@ class Synergy:
         k = self.check_pcs(int(coords.shape[-1]))
         basis = self.basis(k)
         lock = np.asarray(lock_values, dtype=float)
-        out = np.broadcast_to(lock, coords.shape[:-1] + (HAND.n_joints,)).copy()
+        hand = self.hand
+        out = np.broadcast_to(lock, coords.shape[:-1] + (hand.n_joints,)).copy()
         out[..., list(self.joint_indices)] = self.pca.center + coords @ basis.T
-        return HAND.clamp(out) if clamp else out
+        return hand.clamp(out) if clamp else out
 
     def project(
         self, postures: np.ndarray, k: int, lock_values: np.ndarray, *, clamp: bool = True
@@ -155,6 +163,7 @@ class Synergy:
             projector = self._projector(self.check_pcs(k))
         p = np.asarray(postures, dtype=float)
         lock = np.asarray(lock_values, dtype=float)
+        hand = self.hand
         # F joints are copied, not computed, so they stay bit-identical to the lock.
         # (np.maximum / np.minimum clamp exactly like np.clip, without its overhead.)
         base = projector.offset + projector.fixed_mask * lock
@@ -165,22 +174,22 @@ class Synergy:
                 out = np.dot(projector.matrix, np.where(projector.fixed_mask > 0, 0.0, p))
             out += base
             if clamp:
-                np.maximum(out, HAND.lower, out=out)
-                np.minimum(out, HAND.upper, out=out)
+                np.maximum(out, hand.lower, out=out)
+                np.minimum(out, hand.upper, out=out)
             return out
         if base.ndim != 1:  # one lock per posture: plain broadcasting
             out = np.matmul(_zero_fixed_if_not_finite(p, projector), projector.matrix.T)
             out += base
-            return HAND.clamp(out) if clamp else out
+            return hand.clamp(out) if clamp else out
         rows_in = p.reshape(-1, p.shape[-1])
         n = rows_in.shape[0]
-        out = np.empty((n, HAND.n_joints))
+        out = np.empty((n, hand.n_joints))
         rows = max(1, min(n, _BATCH_BLOCK))
         # The element-wise steps run on the flattened block against vectors tiled to the
         # block: numpy's loops over a length-10 last axis with a broadcast (10,) operand
         # are several times slower than one contiguous loop.
         tiled_base = np.tile(base, rows)
-        lower, upper = np.tile(HAND.lower, rows), np.tile(HAND.upper, rows)
+        lower, upper = np.tile(hand.lower, rows), np.tile(hand.upper, rows)
         transposed = projector.matrix.T
         for start in range(0, n, rows):
             block = out[start : start + rows]
@@ -194,7 +203,7 @@ class Synergy:
             if clamp:
                 np.maximum(flat, lower[:size], out=flat)
                 np.minimum(flat, upper[:size], out=flat)
-        return out.reshape(p.shape[:-1] + (HAND.n_joints,))
+        return out.reshape(p.shape[:-1] + (hand.n_joints,))
 
 
 def _zero_fixed_if_not_finite(postures: np.ndarray, projector: _Projector) -> np.ndarray:
@@ -204,10 +213,10 @@ def _zero_fixed_if_not_finite(postures: np.ndarray, projector: _Projector) -> np
     return np.where(projector.fixed_mask > 0, 0.0, postures)
 
 
-def _check_matrix(postures: np.ndarray, what: str) -> np.ndarray:
+def _check_matrix(postures: np.ndarray, what: str, hand: HandDescription = HAND) -> np.ndarray:
     data = np.asarray(postures, dtype=float)
-    if data.ndim != 2 or data.shape[1] != HAND.n_joints:
-        raise FdmsError(f"{what}: posture matrix must be (n, {HAND.n_joints}), got {data.shape}")
+    if data.ndim != 2 or data.shape[1] != hand.n_joints:
+        raise FdmsError(f"{what}: posture matrix must be (n, {hand.n_joints}), got {data.shape}")
     return data
 
 
@@ -217,14 +226,16 @@ def fit_fdms(
     mode: str = "centred",
     *,
     source_hash: str | None = None,
+    hand: HandDescription = HAND,
 ) -> Synergy:
     """FDMS of a unit: PCA over J^sub of the grasp posture set.
 
     ``source_hash`` is :func:`data_hash` of ``grasp_postures`` when the caller has it
     already (hashing is half the cost of a rebuild; the database hashes its set once).
+    A :class:`FunctionUnit` brings its own hand; a code is parsed over ``hand``'s fingers.
     """
-    parsed = parse_unit(unit)
-    data = _check_matrix(grasp_postures, "FDMS")
+    parsed = unit if isinstance(unit, FunctionUnit) else parse_unit(unit, hand)
+    data = _check_matrix(grasp_postures, "FDMS", parsed.hand)
     joints = list(parsed.joint_indices)
     # All joints: fit the matrix itself, exactly as the grasp synergy does. Otherwise
     # take() gives the columns C-ordered (X[:, J] is Fortran-ordered, and fit_pca would
@@ -234,15 +245,21 @@ def fit_fdms(
     return Synergy(f"fdms:{parsed.code}", "fdms", parsed, pca, digest)
 
 
-def fit_grasp_synergy(grasp_postures: np.ndarray, mode: str = "centred") -> Synergy:
+def fit_grasp_synergy(
+    grasp_postures: np.ndarray, mode: str = "centred", *, hand: HandDescription = HAND
+) -> Synergy:
     """Grasp synergy: PCA over all joints of the grasp posture set (= FDMS MMMMM)."""
-    data = _check_matrix(grasp_postures, "grasp synergy")
+    data = _check_matrix(grasp_postures, "grasp synergy", hand)
     pca = fit_pca(data, mode)
-    return Synergy("grasp", "grasp", ALL_MANIPULATING, pca, data_hash(data))
+    return Synergy("grasp", "grasp", all_manipulating(hand), pca, data_hash(data))
 
 
 def fit_task_synergy(
-    task: str, demonstrations: list[np.ndarray] | np.ndarray, mode: str = "centred"
+    task: str,
+    demonstrations: list[np.ndarray] | np.ndarray,
+    mode: str = "centred",
+    *,
+    hand: HandDescription = HAND,
 ) -> Synergy:
     """Task-specific synergy: PCA over all joints of a task's demonstration sequences."""
     if isinstance(demonstrations, np.ndarray):
@@ -250,7 +267,7 @@ def fit_task_synergy(
     else:
         if not demonstrations:
             raise FdmsError(f"task {task!r}: no demonstrations given")
-        stacked = np.vstack([_check_matrix(d, f"task {task!r}") for d in demonstrations])
-    data = _check_matrix(stacked, f"task {task!r}")
+        stacked = np.vstack([_check_matrix(d, f"task {task!r}", hand) for d in demonstrations])
+    data = _check_matrix(stacked, f"task {task!r}", hand)
     pca = fit_pca(data, mode)
-    return Synergy(f"task:{task}", "task", ALL_MANIPULATING, pca, data_hash(data))
+    return Synergy(f"task:{task}", "task", all_manipulating(hand), pca, data_hash(data))

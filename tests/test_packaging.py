@@ -59,6 +59,7 @@ def test_the_wheel_carries_the_licence_markers_and_data(wheel: Path):
     assert {"synergies/py.typed", "app/py.typed"} <= names
     wanted = [
         *ROOT.glob("hand_assets/*.xml"),
+        *ROOT.glob("hand_assets/hands/*"),  # the built-in hands: hand files and MJCF
         *ROOT.glob("app/streams/configs/*.yaml"),
         *ROOT.glob("synergies/datasets/*.py"),
     ]
@@ -81,6 +82,7 @@ def test_the_unpacked_wheel_finds_its_own_data(wheel: Path, tmp_path: Path):
     probe = (
         "import app.sim.model as m, app.streams.calibrate_session as c, synergies.datasets as d\n"
         "m.load_model('switch'); c.load_thumb_poses(c.THUMB_POSES_FILE); d.grasp_set()\n"
+        "import hand_assets.handfile as h; h.load_hand(h.builtin_hand_path('five_finger'))\n"
         "print(m.ASSET_DIR); print(c.THUMB_POSES_FILE)\n"
     )
     # From an empty directory with only the unpacked wheel on the path (PYTHONPATH comes

@@ -6,15 +6,43 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from synergies.database import SynergyDatabase
-from synergies.datasets import grasp_set
+from synergies.datasets import grasp_set, hand_grasp_set
+from synergies.hand import HAND, HandDescription
 from synergies.io import load_postures
 from synergies.pca import MODES
 
+if TYPE_CHECKING:
+    from hand_assets.handfile import LoadedHand
+
 EMBEDDED_GRASPS = "embedded:feix-33"
+
+
+def add_hand_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--hand",
+        metavar="FILE",
+        help="the robot hand: a hand file (YAML, see docs/hands.md) or a built-in hand "
+        "(paper, four_finger, five_finger); default: the paper's 10-DoF hand",
+    )
+
+
+def load_hand_argument(args: argparse.Namespace) -> LoadedHand | None:
+    """``--hand FILE`` loaded and checked (MuJoCo reads its MJCF), or None."""
+    text = getattr(args, "hand", None)
+    if text is None:
+        return None
+    from hand_assets.handfile import hand_path, load_hand
+
+    return load_hand(hand_path(text))
+
+
+def hand_description(loaded: LoadedHand | None) -> HandDescription:
+    return HAND if loaded is None else loaded.description
 
 
 def add_data_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,22 +62,30 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def load_grasp_data(args: argparse.Namespace) -> tuple[str, np.ndarray]:
+def load_grasp_data(
+    args: argparse.Namespace, hand: HandDescription = HAND
+) -> tuple[str, np.ndarray]:
+    """The grasp postures in ``hand``'s joint space: the file's (or the embedded) human
+    postures, mapped through the hand's mapping for another hand than the paper's."""
     if args.data is None:
         if args.columns or args.degrees:
             from synergies.errors import FdmsError
 
             raise FdmsError("--columns and --degrees apply to --data FILE only")
+        if hand is not HAND:
+            return f"{EMBEDDED_GRASPS} mapped to hand {hand.name}", hand_grasp_set(hand)
         return EMBEDDED_GRASPS, np.asarray(grasp_set())
     data = load_postures(args.data, args.columns, degrees=args.degrees)
+    if hand is not HAND:
+        return f"{data.source} mapped to hand {hand.name}", hand.from_human(data.postures)
     return data.source, data.postures
 
 
-def load_database(path: str | None) -> SynergyDatabase:
+def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyDatabase:
     """``--db FILE`` or, when not given, the database built on the embedded data."""
     if path is None:
-        return SynergyDatabase.build_default()
-    return SynergyDatabase.load(Path(path))
+        return SynergyDatabase.build_default(hand=hand)
+    return SynergyDatabase.load(Path(path), hand=hand)
 
 
 def print_json(document: object) -> None:

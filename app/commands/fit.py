@@ -7,9 +7,17 @@ from pathlib import Path
 
 import numpy as np
 
-from app.commands.common import add_data_arguments, load_grasp_data, print_json
+from app.commands.common import (
+    add_data_arguments,
+    add_hand_argument,
+    hand_description,
+    load_grasp_data,
+    load_hand_argument,
+    print_json,
+)
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
+from synergies.hand import HAND
 from synergies.io import load_postures
 
 
@@ -22,9 +30,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "task-specific synergy per --demos TASK=FILE, and save the database as "
         "DB.yaml with its arrays in DB.npz beside it. Without --data and --demos the "
         "embedded grasps and task demonstrations are used. The automatic unit selector "
-        "(--synergy auto) is fitted on the embedded labelled demonstrations and saved too.",
+        "(--synergy auto) is fitted on the embedded labelled demonstrations and saved too. "
+        "With --hand, the database of another robot hand: grasps and demonstrations (human "
+        "postures) mapped through its hand file, its units the 12 reduced to its fingers; "
+        "the automatic selector is the paper's hand's only and is left out.",
     )
     add_data_arguments(parser)
+    add_hand_argument(parser)
     parser.add_argument(
         "--demos",
         action="append",
@@ -58,18 +70,23 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(f"-o {output}: the database file must end in .yaml")
     if output.parent != Path("") and not output.parent.is_dir():
         raise FdmsError(f"-o {output}: directory {output.parent} does not exist")
-    source, postures = load_grasp_data(args)
+    hand = hand_description(load_hand_argument(args))
+    source, postures = load_grasp_data(args, hand)
     if args.data is None and not args.demos:
         from synergies.datasets import default_task_training_sets
 
         demos = default_task_training_sets()
     else:
         demos = _parse_demos(args.demos, args)
+    if hand is not HAND:  # demonstrations are human postures, like the grasps
+        demos = {task: [hand.from_human(d) for d in runs] for task, runs in demos.items()}
     # Everything is read and fitted before anything is written.
-    database = SynergyDatabase.build(postures, demos, args.mode)
+    database = SynergyDatabase.build(postures, demos, args.mode, hand=hand)
     # The automatic unit selector is fitted on the embedded demonstrations, whose
-    # phase labels give the true unit per sample (user demo files carry no labels).
-    database.auto_selector()
+    # phase labels give the true unit per sample (user demo files carry no labels);
+    # they are the paper's hand's, so another hand's database has none.
+    if hand is HAND:
+        database.auto_selector()
     saved = database.save(output)
     summary = {
         "database": str(saved),
@@ -77,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
         "data": source,
         "mode": args.mode,
         "synergies": list(database.names),
-        "selector_units": list(database.auto_selector().units),
+        "selector_units": list(database.auto_selector().units) if hand is HAND else [],
     }
+    if hand is not HAND:
+        summary["hand"] = hand.name
     if args.format == "json":
         print_json(summary)
     else:

@@ -9,6 +9,7 @@ import argparse
 import json
 import time
 
+from app.commands.common import add_hand_argument, load_hand_argument
 from app.sim.arm_path import arm_joint_path
 from app.sim.model import SCENES
 from app.sim.perturb import check_kind, parse_release
@@ -62,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                      help="replay as trial INDEX of the randomized sweep seeded SEED")  # fmt: skip
     sim.add_argument("--line", help="with --trial-seed: approximate by this synergy line first")
     sim.add_argument("--pcs", type=int, metavar="K", help="with --line: its number of PCs")
+    add_hand_argument(sim)
     sim.set_defaults(func=run)
 
 
@@ -74,6 +76,16 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.broken and not args.demo:
         raise FdmsError("--broken needs --demo")
+    hand = load_hand_argument(args)
+    if hand is not None and not hand.is_paper:
+        from hand_assets.handfile import check_scene_for_hand
+
+        check_scene_for_hand(args.scene, hand)
+        if args.demo or args.trial_seed is not None or args.line is not None or args.perturb:
+            raise FdmsError(
+                "--demo, --perturb and --trial-seed replay the paper's hand's task "
+                f"demonstrations; hand {hand.name!r} runs the bare scene only"
+            )
     if args.trial_seed is not None or args.line is not None or args.pcs is not None:
         from app.commands.sim_trial import run as run_trial
 
@@ -101,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         spec = parse_release(args.perturb, demo)
         release = ServoRelease(spec.start, spec.joints)
     grip = None
-    with Simulation(args.scene) as sim:
+    with Simulation(args.scene, hand) as sim:
         wall0 = time.perf_counter()
         if args.realtime:
             if release is not None:
@@ -118,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
         warnings = sim.warnings()
     report = {
         "scene": args.scene,
+        **({"hand": hand.name} if hand is not None and not hand.is_paper else {}),
         "demo": demo.name if demo else None,
         "sim_seconds": round(sim_seconds, 4),
         "wall_seconds": round(wall, 4),

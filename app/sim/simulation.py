@@ -20,12 +20,14 @@ import numpy as np
 from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
+from hand_assets.handfile import check_scene_for_hand
 from hand_assets.ur3e import ARM_JOINTS
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 
 if TYPE_CHECKING:
     from app.sim.ik import ArmIK, IKResult
+    from hand_assets.handfile import LoadedHand
 
 # In real-time mode physics advances in slices of this much simulated time, then the
 # thread sleeps until the wall clock catches up.
@@ -66,15 +68,32 @@ class SimPoses:
 
 
 class Simulation:
-    def __init__(self, scene: str) -> None:
+    """One scene. ``hand`` (a loaded hand file) puts another hand in: its bare scene
+    only (the task scenes are built around the paper's hand), with or without an arm;
+    the paper's own hand file is the paper's hand, in every scene."""
+
+    def __init__(self, scene: str, hand: LoadedHand | None = None) -> None:
         self.scene = scene
-        self.model = load_model(scene)
+        self.hand_file = hand
+        self.hand = HAND if hand is None else hand.description
+        if hand is None or hand.is_paper:
+            self.model = load_model(scene)
+            actuators: tuple[str, ...] = tuple(f"act_{n}" for n in HAND.joints)
+        else:
+            check_scene_for_hand(scene, hand)
+            self.model = hand.bare_model()
+            actuators = hand.actuators
         self.data = mujoco.MjData(self.model)
         self._lock = threading.RLock()
-        self._hand_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in HAND.joints])
-        self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in ARM_JOINTS])
-        self._hand_qadr = np.array([self.model.joint(n).qposadr[0] for n in HAND.joints])
-        self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        self._hand_ctrl = np.array([self.model.actuator(a).id for a in actuators], dtype=int)
+        self._hand_qadr = np.array(
+            [self.model.joint(n).qposadr[0] for n in self.hand.joints], dtype=int
+        )
+        # A hand on a fixed mount has no arm: the arm's arrays are then empty.
+        self.has_arm = all(_has_actuator(self.model, f"act_{n}") for n in ARM_JOINTS)
+        arm = ARM_JOINTS if self.has_arm else ()
+        self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in arm], dtype=int)
+        self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in arm], dtype=int)
         self._arm_lo = self.model.actuator_ctrlrange[self._arm_ctrl, 0].copy()
         self._arm_hi = self.model.actuator_ctrlrange[self._arm_ctrl, 1].copy()
         self.detector: TaskDetector = make_detector(scene, self.model)
@@ -93,8 +112,15 @@ class Simulation:
     def reset(self) -> None:
         """Back to the scene's start keyframe, servo targets at the keyframe pose."""
         with self._lock:
-            key = self.model.key(START_KEY).id
-            mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            try:
+                key = self.model.key(START_KEY).id
+            except KeyError:  # a user's hand MJCF: its qpos0, the hand at its flat posture
+                mujoco.mj_resetData(self.model, self.data)
+                flat = self.hand.flat_posture()
+                self.data.qpos[self._hand_qadr] = flat
+                self.data.ctrl[self._hand_ctrl] = flat
+            else:
+                mujoco.mj_resetDataKeyframe(self.model, self.data, key)
             mujoco.mj_forward(self.model, self.data)
             self.detector.reset()
             self.detector.update(self.data)
@@ -191,15 +217,16 @@ class Simulation:
     # -- targets ---------------------------------------------------------------
     def set_hand_target(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
-        if q.shape != (HAND.n_joints,) or not np.all(np.isfinite(q)):
-            raise FdmsError(
-                f"hand target must be {HAND.n_joints} finite angles, got shape {q.shape}"
-            )
+        n = self.hand.n_joints
+        if q.shape != (n,) or not np.all(np.isfinite(q)):
+            raise FdmsError(f"hand target must be {n} finite angles, got shape {q.shape}")
         with self._lock:
-            self.data.ctrl[self._hand_ctrl] = HAND.clamp(q)
+            self.data.ctrl[self._hand_ctrl] = self.hand.clamp(q)
 
     def set_arm_target(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
+        if not self.has_arm:
+            raise FdmsError(f"hand {self.hand.name!r} is on a fixed mount: there is no arm")
         if q.shape != (len(ARM_JOINTS),) or not np.all(np.isfinite(q)):
             raise FdmsError(
                 f"arm target must be {len(ARM_JOINTS)} finite angles, got shape {q.shape}"
@@ -213,14 +240,15 @@ class Simulation:
         """A whole replay's targets (n, 10) and (n, 6), checked and clamped once, for
         :meth:`step_to`."""
         hand = np.asarray(hand, dtype=float)
-        if hand.ndim != 2 or hand.shape[1] != HAND.n_joints or not np.all(np.isfinite(hand)):
-            raise FdmsError(f"hand targets must be (n, {HAND.n_joints}) finite angles")
+        n = self.hand.n_joints
+        if hand.ndim != 2 or hand.shape[1] != n or not np.all(np.isfinite(hand)):
+            raise FdmsError(f"hand targets must be (n, {n}) finite angles")
         if arm is not None:
             arm = np.asarray(arm, dtype=float)
             if arm.shape != (len(hand), len(ARM_JOINTS)) or not np.all(np.isfinite(arm)):
                 raise FdmsError(f"arm targets must be ({len(hand)}, {len(ARM_JOINTS)}) finite")
             arm = np.clip(arm, self._arm_lo, self._arm_hi)
-        return HAND.clamp(hand), arm
+        return self.hand.clamp(hand), arm
 
     def step_to(self, hand: np.ndarray, arm: np.ndarray | None, n: int) -> None:
         """Set targets from :meth:`checked_targets` and step ``n`` times, in one lock:
@@ -304,3 +332,11 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _has_actuator(model: mujoco.MjModel, name: str) -> bool:
+    try:
+        model.actuator(name)
+    except KeyError:
+        return False
+    return True

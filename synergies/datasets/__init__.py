@@ -15,7 +15,7 @@ import numpy as np
 
 from synergies.datasets.feix import FEIX_GRASPS, Grasp, grasp_targets
 from synergies.datasets.trajectories import RATE_HZ, reach_trajectory
-from synergies.hand import HAND
+from synergies.hand import HAND, HandDescription
 
 GRASP_SEED = 20240601
 # Postures closer than this (max-abs, radians) to one already kept are "overlapping":
@@ -29,6 +29,7 @@ __all__ = [
     "grasp_targets",
     "grasp_trajectories",
     "grasp_set",
+    "hand_grasp_set",
     "default_task_training_sets",
 ]
 
@@ -81,6 +82,16 @@ def _grasp_set(seed: int) -> np.ndarray:
 def grasp_set(seed: int = GRASP_SEED) -> np.ndarray:
     """X^g: the grasp posture set, (n, 10)."""
     return _grasp_set(seed)
+
+
+def hand_grasp_set(hand: HandDescription = HAND, seed: int = GRASP_SEED) -> np.ndarray:
+    """The grasp posture set of ``hand``: X^g mapped through its hand mapping (the
+    joint-space map), with postures that the map made overlap removed again. For the
+    paper's hand (no mapping) it is :func:`grasp_set` itself."""
+    human = grasp_set(seed)
+    if hand.mapping is None:
+        return human
+    return remove_overlapping(hand.from_human(human))
 
 
 def default_task_training_sets() -> dict[str, list[np.ndarray]]:
