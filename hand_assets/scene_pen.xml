@@ -9,7 +9,7 @@
   </asset>
   <default>
     <default class="pen">
-      <geom condim="3" solref="0.005 1" solimp="0.95 0.99 0.001" friction="0.8 0.02 0.001" />
+      <geom condim="3" solref="0.005 1" solimp="0.95 0.99 0.001" friction="0.4 0.005 0.0001" />
       <default class="pen_visual">
         <geom group="2" contype="0" conaffinity="0" density="0" />
       </default>
@@ -32,30 +32,30 @@
     <light pos="0.3 -0.6 1.6" dir="0 0.35 -1" directional="true" />
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="floor" contype="1" conaffinity="1" group="2" />
     <geom name="table" type="box" size="0.45 0.45 0.02" pos="0.25 0 -0.02" material="table_top" contype="1" conaffinity="1" group="2" />
-    <body name="pen" pos="0.363001 -0.0895127 0.074999" quat="1.8366e-06 0 0 -1" childclass="pen">
+    <body name="pen" pos="0.360001 -0.0865127 0.074999" quat="1.8366e-06 0 0 -1" childclass="pen">
       <freejoint name="pen_free" />
-      <inertial pos="0 0 0.057" mass="0.018" diaginertia="1.9494e-05 1.9494e-05 3e-07" />
+      <inertial pos="0 0 0.057" mass="0.046" diaginertia="4.9818e-05 4.9818e-05 1.29567e-06" />
       <geom class="pen_visual" material="pen_barrel" type="box" size="0.0065 0.0065 0.057" pos="0 0 0.057" />
       <geom class="pen_collision" name="pen_barrel_col" type="box" size="0.0065 0.0065 0.057" pos="0 0 0.057" />
-      <geom class="pen_visual" material="pen_barrel" type="box" size="0.0028 0.0028 0.004" pos="-0.006 0.012 0.1145" quat="1 0 0 0" />
-      <geom class="pen_collision" name="pen_head_col" type="box" size="0.0028 0.0028 0.004" pos="-0.006 0.012 0.1145" quat="1 0 0 0" />
-      <geom class="pen_visual" material="pen_barrel" type="capsule" size="0.003" fromto="-0.0024 0.00536 0.111 -0.006 0.0134 0.1145" />
-      <geom class="pen_collision" name="pen_neck_col" type="capsule" size="0.003" fromto="-0.0024 0.00536 0.111 -0.006 0.0134 0.1145" />
-      <body name="pen_button" pos="-0.006 0.012 0.1185" quat="1 0 0 0">
+      <geom class="pen_visual" material="pen_barrel" type="box" size="0.003 0.003 0.00325" pos="-0.003 0.003 0.11725" quat="1 0 0 0" />
+      <geom class="pen_collision" name="pen_head_col" type="box" size="0.003 0.003 0.00325" pos="-0.003 0.003 0.11725" quat="1 0 0 0" />
+      <geom class="pen_visual" material="pen_barrel" type="capsule" size="0.0015" fromto="-0.0012 0.0018 0.111 -0.003 0.0045 0.11725" />
+      <geom class="pen_collision" name="pen_neck_col" type="capsule" size="0.0015" fromto="-0.0012 0.0018 0.111 -0.003 0.0045 0.11725" />
+      <body name="pen_button" pos="-0.003 0.003 0.1205" quat="1 0 0 0">
         <inertial pos="0 0 0.005" mass="0.002" diaginertia="1e-07 1e-07 1e-07" />
         <joint name="pen_button" type="slide" axis="0 0 -1" range="0 0.004" stiffness="250" springref="-0.004" damping="0.5" armature="0.05" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001" />
-        <geom class="pen_visual" material="pen_button" type="cylinder" size="0.004 0.00375" pos="0 0 0.00175" />
-        <geom class="pen_collision" name="pen_button_col" type="cylinder" size="0.004 0.00375" pos="0 0 0.00175" />
+        <geom class="pen_visual" material="pen_button" type="cylinder" size="0.0028 0.00375" pos="0 0 0.00175" />
+        <geom class="pen_collision" name="pen_button_col" type="cylinder" size="0.0028 0.00375" pos="0 0 0.00175" />
         <site name="pen_button_top" pos="0 0 0.0055" size="0.003" group="4" />
       </body>
     </body>
-    <geom name="pen_holder" size="0.025 0.025 0.0374995" pos="0.363001 -0.0895127 0.0374995" class="pen_collision" material="pen_holder" group="2" type="box" />
-    <geom name="pen_cup_wall0" size="0.002 0.0125 0.015" pos="0.373501 -0.0895127 0.089999" class="pen_collision" material="pen_holder" group="2" type="box" />
-    <geom name="pen_cup_wall1" size="0.002 0.0125 0.015" pos="0.352501 -0.0895127 0.089999" class="pen_collision" material="pen_holder" group="2" type="box" />
-    <geom name="pen_cup_wall2" size="0.0085 0.002 0.015" pos="0.363001 -0.0790127 0.089999" class="pen_collision" material="pen_holder" group="2" type="box" />
-    <geom name="pen_cup_wall3" size="0.0085 0.002 0.015" pos="0.363001 -0.100013 0.089999" class="pen_collision" material="pen_holder" group="2" type="box" />
+    <geom name="pen_holder" size="0.025 0.025 0.0374995" pos="0.360001 -0.0865127 0.0374995" class="pen_collision" material="pen_holder" group="2" type="box" />
+    <geom name="pen_cup_wall0" size="0.002 0.0145 0.004" pos="0.372501 -0.0865127 0.078999" class="pen_collision" material="pen_holder" group="2" type="box" />
+    <geom name="pen_cup_wall1" size="0.002 0.0145 0.004" pos="0.347501 -0.0865127 0.078999" class="pen_collision" material="pen_holder" group="2" type="box" />
+    <geom name="pen_cup_wall2" size="0.0105 0.002 0.004" pos="0.360001 -0.0740127 0.078999" class="pen_collision" material="pen_holder" group="2" type="box" />
+    <geom name="pen_cup_wall3" size="0.0105 0.002 0.004" pos="0.360001 -0.0990127 0.078999" class="pen_collision" material="pen_holder" group="2" type="box" />
   </worldbody>
   <keyframe>
-    <key name="start" qpos="1.7282 -1.30846 2.1011 -0.796407 0.157407 0.003753 0.4 0 0 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.363001 -0.089513 0.074999 2e-06 0 0 -1 0" ctrl="0.4 0 0.1 0.1 0.1 0.1 0.1 0.1 0.1 0.1 1.7282 -1.30846 2.1011 -0.796407 0.157407 0.003753" />
+    <key name="start" qpos="1.7282 -1.30846 2.1011 -0.796407 0.157407 0.003753 0.4 0 0 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.360001 -0.086513 0.074999 2e-06 0 0 -1 0" ctrl="0.4 0 0.1 0.1 0.1 0.1 0.1 0.1 0.1 0.1 1.7282 -1.30846 2.1011 -0.796407 0.157407 0.003753" />
   </keyframe>
 </mujoco>

@@ -6,8 +6,8 @@ the grasp alone does not actuate the task (for the raw grasp and its grasp-syner
 projections at 1-3 PCs). The figures are in hand_assets/README.md.
 
 Each scene was changed until these held (hand_assets/README.md says how and why): the
-pen's knock sits on its clip root, off the axis, clear of the grasp synergy's thumb;
-the spray trigger sits deep in the index's curl; the scissors start on the grasp
+pen's knock sits on a post in a corner of its end face, clear of the grasp synergy's
+thumb; the spray trigger sits deep in the index's curl; the scissors start on the grasp
 synergy's first PC, with the pin palmar of the finger loop.
 """
 

@@ -22,8 +22,9 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls in front of the trigger (off it), lift, pull (the index curls tighter onto the
   trigger and back), hold. Phases ``reach``, ``grasp``, ``lift``, ``pull``, ``hold``.
-- pen: reach, the four fingers close on the barrel, lift, the thumb prepares (turns a
-  little further into opposition) and clicks the knock on the clip root, hold. Phases
+- pen: reach, the fingers close round the barrel (the little finger squeezes it), lift,
+  the thumb prepares (turns a little further into opposition) and clicks the knock on
+  its post (flexing and turning further), hold. Phases
   ``reach``, ``grasp``, ``lift``, ``click`` (prepare and click), ``hold``.
 
 ``broken_demo(name)`` returns the same demonstration with the manipulating digits held
@@ -78,12 +79,24 @@ SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
 # Spray: middle (MCP, PIP) and ring, little fingers close on the neck.
 SPRAY_GRASP_MIDDLE = np.array([1.43, 1.26])
 SPRAY_GRASP_FINGERS = np.array([1.42, 1.19, 1.17, 0.88])
-# Pen: the four fingers' MCP, PIP round the barrel. The little finger stops on the
-# barrel at ~1.1 rad, so it closes to 1.3 (a squeeze under 0.3 rad: the loosened-grip
-# control must let go); the thumb prepares to this opposition and clicks with its MCP.
-PEN_GRASP_FINGERS = np.array([1.4, 1.4, 1.4, 1.4, 1.4, 1.4, 1.3, 1.3])
+# Pen: the four fingers' MCP, PIP round the barrel. Only the little finger closes past
+# the barrel (it stops on it at ~1.05-1.15 / 1.1-1.2 rad) and squeezes it against the palm stop:
+# a finger's servo gives its full ±0.1 N·m 0.02 rad past contact, ~4 N, and each
+# finger that touches adds that (hand_assets/pen.py). The index, middle and ring curl
+# round the barrel short of it; all stay under 0.3 rad past contact, so the
+# loosened-grip control lets go. The grip holds still for PEN_GRASP_SETTLE before the
+# lift: the finger servos close the PIPs at ~0.7 rad/s (force limit over damping), and
+# a lift that starts earlier slides the barrel down the fist.
+PEN_GRASP_FINGERS = np.array([1.3, 1.3, 1.35, 1.3, 1.35, 1.3, 1.3, 1.2])
+PEN_GRASP_SETTLE = 1.3  # s
+# The thumb prepares to this opposition, then clicks: its MCP flexes and it turns
+# PEN_CLICK_TURN further into opposition, which brings the proximal phalanx lying across
+# the pen's top down onto the knock (MCP flexion alone moves it ~2 mm per 0.1 rad
+# there). The knock reaches 90 % at MCP 0.74-0.77; the targets stay close past it, so
+# the thumb (4-9 N on the knock) does not push the pen down the fist with its full force.
 PEN_CLICK_ROT = 0.6
-PEN_CLICK_MCP = (0.88, 0.97)
+PEN_CLICK_TURN = 0.15
+PEN_CLICK_MCP = (0.80, 0.84)
 
 _THUMB = HAND.finger_joint_indices("thumb")
 _INDEX = HAND.finger_joint_indices("index")
@@ -303,8 +316,8 @@ def _spray_script(rng: np.random.Generator) -> list[Keyframe]:
 def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
     # The paper's pen-knocking phases: grasp, (lift,) prepare the thumb's posture,
     # click downward on the top. The thumb waits extended beside the top while the
-    # fist closes, then turns a little further into opposition and flexes far down
-    # onto the knock on the clip root (hand_assets/pen.py).
+    # fist closes, then turns a little further into opposition and flexes down onto
+    # the knock on its post (hand_assets/pen.py).
     grasp = PEN_START.copy()
     grasp[2:] = PEN_GRASP_FINGERS + rng.normal(0.0, 0.03, 8)
     grasp[_THUMB[0]] = float(rng.normal(0.5, 0.02))
@@ -314,13 +327,14 @@ def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
     prepare[_THUMB[1]] = 0.05
     click = prepare.copy()
     click[_THUMB[1]] = float(rng.uniform(*PEN_CLICK_MCP))
+    click[_THUMB[0]] += PEN_CLICK_TURN
     reach = np.asarray(SWITCH_REACH)
     lifted = reach + np.array([0.0, 0.0, LIFT_HEIGHT])
     return [
         ("reach", _jitter(rng, 0.2), PEN_START),
         (None, _jitter(rng, 0.8), PEN_START, reach),
         ("grasp", _jitter(rng, 0.8), grasp),
-        (None, _jitter(rng, 0.4), grasp),
+        (None, _jitter(rng, PEN_GRASP_SETTLE), grasp),
         ("lift", _jitter(rng, 1.0), grasp, lifted),
         (None, _jitter(rng, 0.3), grasp),
         ("click", _jitter(rng, 0.3), prepare),
