@@ -162,3 +162,12 @@ def test_evaluate_stops_on_a_signal_and_leaves_no_worker_behind(
     assert process.wait() == code
     assert not any(_alive(pid) for pid in workers)
     assert process.stdout is not None and process.stdout.read() == ""
+
+
+def test_an_experiment_result_round_trips_through_its_dict() -> None:
+    from app.evaluation.success import ExperimentResult, LineResult
+
+    result = ExperimentResult("switch", "switch", ["switch-eval-0", "switch-eval-1"])
+    result.lines = [LineResult("grasp synergy", [1, 2], [0, 1], 2, [{"ok": 0}, {"ok": 1}])]
+    again = ExperimentResult.from_dict(result.to_dict())
+    assert again.to_dict() == result.to_dict()

@@ -157,6 +157,22 @@ class ExperimentResult:
     demos: list[str]
     lines: list[LineResult] = field(default_factory=list)
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentResult:
+        """The inverse of :meth:`to_dict` (a results.json experiment)."""
+        result = cls(str(data["task"]), str(data["scene"]), list(data["demos"]))
+        result.lines = [
+            LineResult(
+                str(line["label"]),
+                list(line["pcs"]),
+                list(line["successes"]),
+                int(line["trials"]),
+                [dict(c) for c in line["causes"]],
+            )
+            for line in data["lines"]
+        ]
+        return result
+
     def to_dict(self) -> dict[str, object]:
         return {
             "task": self.task,
