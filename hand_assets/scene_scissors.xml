@@ -11,16 +11,13 @@
       <default class="scissors_collision">
         <geom group="3" contype="1" conaffinity="1" density="0" />
       </default>
-      <default class="scissors_loop">
+      <default class="scissors_wire">
         <geom group="3" contype="1" conaffinity="1" friction="0.2 0.005 0.0001" priority="1" density="0" type="capsule" size="0.0022" />
       </default>
     </default>
   </default>
   <contact>
     <exclude body1="scissors_thumb_piece" body2="scissors_finger_piece" />
-    <exclude body1="ring_proximal" body2="scissors_finger_piece" />
-    <exclude body1="ring_middle" body2="scissors_finger_piece" />
-    <exclude body1="ring_distal" body2="scissors_finger_piece" />
   </contact>
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0" />
@@ -36,52 +33,48 @@
     <light pos="0.3 -0.6 1.6" dir="0 0.35 -1" directional="true" />
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="floor" contype="1" conaffinity="1" group="2" />
     <geom name="table" type="box" size="0.45 0.45 0.02" pos="0.25 0 -0.02" material="table_top" contype="1" conaffinity="1" group="2" />
-    <body name="scissors_thumb_piece" pos="0.442001 -0.0700124 0.181999" quat="1.29867e-06 -0.707107 -1.29867e-06 -0.707107" childclass="scissors">
+    <body name="scissors_thumb_piece" pos="0.372001 -0.116013 0.104999" quat="1.29867e-06 -0.707107 -1.29867e-06 -0.707107" childclass="scissors">
       <freejoint name="scissors_free" />
       <site name="scissors_pivot" size="0.004" group="4" />
-      <geom class="scissors_visual" type="cylinder" size="0.005 0.006" quat="0.5 0.5 0.5 0.5" rgba="0.75 0.77 0.8 1" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_0" fromto="0.0453079 0.0132043 -0.0924753 0.0411411 0.0225924 -0.0870126" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0453079 0.0132043 -0.0924753 0.0411411 0.0225924 -0.0870126" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_1" fromto="0.0411411 0.0225924 -0.0870126 0.0310814 0.0253118 -0.0818407" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0411411 0.0225924 -0.0870126 0.0310814 0.0253118 -0.0818407" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_2" fromto="0.0310814 0.0253118 -0.0818407 0.0210218 0.0197696 -0.0799893" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0310814 0.0253118 -0.0818407 0.0210218 0.0197696 -0.0799893" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_3" fromto="0.0210218 0.0197696 -0.0799893 0.0168549 0.00921231 -0.082543" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0210218 0.0197696 -0.0799893 0.0168549 0.00921231 -0.082543" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_4" fromto="0.0168549 0.00921231 -0.082543 0.0210218 -0.000175751 -0.0880057" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0168549 0.00921231 -0.082543 0.0210218 -0.000175751 -0.0880057" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_5" fromto="0.0210218 -0.000175751 -0.0880057 0.0310814 -0.00289518 -0.0931776" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0210218 -0.000175751 -0.0880057 0.0310814 -0.00289518 -0.0931776" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_6" fromto="0.0310814 -0.00289518 -0.0931776 0.0411411 0.00264702 -0.095029" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0310814 -0.00289518 -0.0931776 0.0411411 0.00264702 -0.095029" />
-      <geom class="scissors_loop" name="scissors_thumb_loop_7" fromto="0.0411411 0.00264702 -0.095029 0.0453079 0.0132043 -0.0924753" />
-      <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0411411 0.00264702 -0.095029 0.0453079 0.0132043 -0.0924753" />
-      <geom class="scissors_visual" type="capsule" size="0.003" fromto="0.0310814 0.0112083 -0.0875091 0 0 0" rgba="0.1 0.35 0.75 1" />
-      <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
-      <geom class="scissors_collision" name="scissors_blade_col" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
-      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.027 0.01 0.016" pos="-0.055 0.008 -0.094" quat="0.995004 -0.0998334 0 0" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="capsule" size="0.004" fromto="-0.028 0.008 -0.094 0.0310814 0.0112083 -0.0875091" />
-      <inertial pos="-0.0308 -0.000488668 -0.0369059" mass="0.05" diaginertia="6e-05 6e-05 1e-05" />
+      <geom class="scissors_visual" type="cylinder" size="0.005 0.003" quat="0.5 0.5 0.5 0.5" rgba="0.75 0.77 0.8 1" />
+      <geom class="scissors_wire" name="scissors_thumb_fork_0" fromto="0.108396 -0.0548662 -0.0306596 0.07686 -0.0548662 -0.0306596" />
+      <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.108396 -0.0548662 -0.0306596 0.07686 -0.0548662 -0.0306596" />
+      <geom class="scissors_wire" name="scissors_thumb_fork_1" fromto="0.07686 -0.0548662 -0.0306596 0.07686 -0.0300433 -0.0168616" />
+      <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.07686 -0.0548662 -0.0306596 0.07686 -0.0300433 -0.0168616" />
+      <geom class="scissors_wire" name="scissors_thumb_fork_2" fromto="0.07686 -0.0300433 -0.0168616 0.108396 -0.0300433 -0.0168616" />
+      <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.07686 -0.0300433 -0.0168616 0.108396 -0.0300433 -0.0168616" />
+      <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
+      <geom class="scissors_collision" name="scissors_blade_a" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
+      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.024 0.01 0.016" pos="0.019 -0.038 -0.024" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.024 0.01 0.016" pos="0.019 -0.038 -0.024" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.043 -0.038 -0.024 0.07686 -0.038 -0.024" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.07686 -0.038 -0.024 0.07686 -0.0424547 -0.0237606" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="-0.001 -0.038 -0.024 0 -0.038 -0.024" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0 -0.038 -0.024 0 0 0" rgba="0.1 0.35 0.75 1" />
+      <inertial pos="0.00565957 -0.0376489 -0.00714894" mass="0.047" diaginertia="6e-05 6e-05 1e-05" />
       <body name="scissors_finger_piece">
-        <joint name="scissors_hinge" type="hinge" axis="1 0 0" range="-0.3 1.2" damping="0.002" frictionloss="0.03" armature="2e-05" />
-        <geom class="scissors_loop" name="scissors_finger_loop_0" fromto="0.0106204 0.0146507 -0.0117532 -0.0386204 0.0146507 -0.0117532" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0106204 0.0146507 -0.0117532 -0.0386204 0.0146507 -0.0117532" />
-        <geom class="scissors_loop" name="scissors_finger_loop_1" fromto="-0.0386204 0.0146507 -0.0117532 -0.0386204 0.00355659 -0.0396265" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.0386204 0.0146507 -0.0117532 -0.0386204 0.00355659 -0.0396265" />
-        <geom class="scissors_loop" name="scissors_finger_loop_2" fromto="-0.0386204 0.00355659 -0.0396265 0.0106204 0.00355659 -0.0396265" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="-0.0386204 0.00355659 -0.0396265 0.0106204 0.00355659 -0.0396265" />
-        <geom class="scissors_loop" name="scissors_finger_loop_3" fromto="0.0106204 0.00355659 -0.0396265 0.0106204 0.0146507 -0.0117532" />
-        <geom class="scissors_visual" type="capsule" size="0.00308" rgba="0.1 0.35 0.75 1" fromto="0.0106204 0.00355659 -0.0396265 0.0106204 0.0146507 -0.0117532" />
-        <geom class="scissors_visual" type="capsule" size="0.003" fromto="-0.014 0.00910363 -0.0256898 0 0 0" rgba="0.1 0.35 0.75 1" />
-        <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0112924 0.0357593" quat="0.988328 0.152344 0 0" />
-        <inertial pos="0 -0.0112924 0.0357593" mass="0.022" diaginertia="4e-05 4e-05 4e-06" />
+        <joint name="scissors_hinge" type="hinge" axis="-1 0 0" range="-0.3 1.2" damping="0.002" frictionloss="0.03" armature="2e-05" />
+        <geom class="scissors_wire" name="scissors_finger_fork0_0" fromto="0.04608 -0.0670488 0.0359809 0.08765 -0.0670488 0.0359809" />
+        <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.04608 -0.0670488 0.0359809 0.08765 -0.0670488 0.0359809" />
+        <geom class="scissors_wire" name="scissors_finger_fork1_0" fromto="0.04608 -0.0596599 0.065153 0.08765 -0.0596599 0.065153" />
+        <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.04608 -0.0596599 0.065153 0.08765 -0.0596599 0.065153" />
+        <geom class="scissors_wire" name="scissors_finger_fork2_0" fromto="0.063 -0.0670488 0.0359809 0.063 -0.0881974 0.0413375" />
+        <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.063 -0.0670488 0.0359809 0.063 -0.0881974 0.0413375" />
+        <geom class="scissors_wire" name="scissors_finger_fork2_1" fromto="0.063 -0.0881974 0.0413375 0.063 -0.0808085 0.0705097" />
+        <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.063 -0.0881974 0.0413375 0.063 -0.0808085 0.0705097" />
+        <geom class="scissors_wire" name="scissors_finger_fork2_2" fromto="0.063 -0.0808085 0.0705097 0.063 -0.0596599 0.065153" />
+        <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.063 -0.0808085 0.0705097 0.063 -0.0596599 0.065153" />
+        <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.063 -0.0808085 0.0705097 0 -0.0808085 0.0705097" rgba="0.1 0.35 0.75 1" />
+        <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0 -0.0808085 0.0705097 0 0 0" rgba="0.1 0.35 0.75 1" />
+        <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
+        <geom class="scissors_collision" name="scissors_blade_b" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
+        <inertial pos="0 -0.0375 0" mass="0.033" diaginertia="4e-05 4e-05 4e-06" />
       </body>
     </body>
     <geom name="scissors_pedestal" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0499995" pos="0.348001 -0.0780127 0.0499995" />
-    <geom name="scissors_blade_post" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0897495" pos="0.47776 -0.0587198 0.0897495" />
+    <geom name="scissors_blade_post" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.005 0.005 0.0517495" pos="0.372001 -0.0485126 0.0517495" />
   </worldbody>
   <keyframe>
-    <key name="start" qpos="1.8021 -1.5177 2.3644 -0.8467 0.2313 0 0.781 0.319 0.29 0.555 0.592 0.538182 0.612 0.625 0.568182 0.689 0.723 0.657273 0.744 0.786 0.714545 0.442001 -0.070012 0.181999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="0.781 0.319 0.555 0.592 0.612 0.625 0.689 0.723 0.744 0.786 1.8021 -1.5177 2.3644 -0.8467 0.2313 0" />
+    <key name="start" qpos="1.8021 -1.5177 2.3644 -0.8467 0.2313 0 1.2 0.3 0.272727 0.75 0.3 0.272727 0.75 0.3 0.272727 0.1 0.1 0.090909 0.1 0.1 0.090909 0.372001 -0.116013 0.104999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="1.2 0.3 0.75 0.3 0.75 0.3 0.1 0.1 0.1 0.1 1.8021 -1.5177 2.3644 -0.8467 0.2313 0" />
   </keyframe>
 </mujoco>

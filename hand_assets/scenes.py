@@ -15,13 +15,11 @@ OPEN_HAND = (0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 # Switch start: open hand around the handle, thumb partly opposed above the button.
 SWITCH_START = (0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 
-# Scissors start: a relaxed half-curled hand, thumb half opposed in its loop,
-# index/middle half curled in theirs. It lies on the grasp synergy's first PC (its
-# centre + 0.3 x PC1, rounded), so the grasp synergy at any number of PCs reproduces
-# it and a grasp-synergy replay does not jerk the fingers in the loops at t=0 (from
-# the previous start, thumb opposed at 1.25, the 1-PC projection moved the thumb by
-# 0.5 rad in the first 50 ms). The scissors are built around it (scissors.py).
-SCISSORS_START = (0.781, 0.319, 0.555, 0.592, 0.612, 0.625, 0.689, 0.723, 0.744, 0.786)
+# Scissors: the hand posture at which the forks are placed round the fingers (thumb
+# half opposed, index and middle half curled, ring and little open: the handle bar
+# stands palmar of them).
+SCISSORS_IN_FORKS = (1.2, 0.3, 0.75, 0.3, 0.75, 0.3, 0.1, 0.1, 0.1, 0.1)
+SCISSORS_START = SCISSORS_IN_FORKS
 # Pen start: open hand around the barrel, thumb slightly opposed above the top.
 PEN_START = (0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 # Spray start: open hand by the neck, thumb flat beside the head.

@@ -1,49 +1,8 @@
 """Scissors: a free two-piece tool on its own hinge, held by the grip alone.
 
-The thumb piece has the thumb loop and a flat **handle bar** below it, which the ring
-and little fingers close on against the palm stop (shears-like: one handle held in the
-fist); the finger piece has the index/middle loop and turns about the hinge pin when
-those fingers open and close. Nothing but contacts holds the scissors: they start with
-their handle's foot on a pedestal, the ring and little fingers grip the bar, the arm
-lifts them, index and middle open and close them three times.
-
-The hand has only flexion joints, so fingers cannot be threaded into loops: the start
-keyframe has the thumb and the index/middle fingers already in the loops (the paper
-does not say how they got there). The thumb loop is a ring of thin capsules around the
-thumb's proximal phalanx; the finger loop a rectangle whose bars run across the index
-and middle middle phalanges (along the flexion axis, so the phalanges turning faster
-than the hinge do not jam it, as an oval ring did). Loop friction is low (mu 0.2, with
-contact priority over the skin) so the loops slide along the phalanges.
-
-Facts measured while designing this (hand_assets/README.md): a round handle spins in
-the fist under the hinge's reaction (13-22 deg), a flat bar does not; most of each
-piece's mass sits in its blade, as in steel scissors, so a grip that lets go of the
-handle lets the scissors tip forward on the loops (the loosened-grip control).
-
-A still hand keeps the hinge still: the grasp alone, raw or through the grasp synergy
-at 1-3 PCs, opens it < 0.01 rad (issue 9, point 5). What that took, each measured with
-the rest as it is now (``scripts/measure_hold.py``; eval demos 0-2 for the ablations):
-- the start posture lies on the grasp synergy's first PC (``hand_assets/scenes.py``),
-  so a grasp-synergy replay starts where the keyframe does. From the previous start
-  (thumb opposed at 1.25) the 1-PC projection de-opposed the thumb by 0.5 rad in the
-  first 50 ms with the thumb in its loop: the hinge opened 0.06 rad there and the tool
-  then slid 20 mm down the fingers (0.37-0.48 rad in later variants of the geometry);
-- the handle bar stands where the closing fist puts it (11 mm proximal and tilted
-  against the palm stop): upright, the fist pushes it there and turns the whole tool
-  with it (raw demos slip 19-20 mm; the raw grasp alone opens the hinge 0.20-0.23 rad);
-- the pin (``PIVOT_IN_HAND``) palmar of the finger loop, where index/middle flexed past
-  the grasp (as the grasp synergy's projections flex them) close the hinge rather than
-  push the tool round in the hand; at the previous pin the 1-3 PC grasp alone opened
-  it 0.13-0.19 rad and the raw demos could not open it to the threshold;
-- the blades point distal-palmar from the pin (``BLADE_DIRECTION``); in line with each
-  shank they point the thumb piece's blade steeply down, as the thumb loop sits
-  25-50 mm above the pin (the raw grasp alone opened the hinge 0.49-0.52 rad);
-- the thumb loop on the proximal phalanx: on the distal phalanx of the half-opposed
-  thumb, the thumb alone (MCP swept 0-0.6 with the scissors on the stand) opens the
-  hinge 0.38 rad; on the proximal phalanx 0.05.
-
-Hinge angle: 0 at the start (closed), positive opening. A cycle is OPEN_ANGLE then
-CLOSED_ANGLE.
+DRAFT (issue 17): the thumb and the index/middle fingertips sit in forks open at the top,
+the ring and little fingers grip a vertical handle bar, the pin is on the index MCP's
+axis below the little finger. See hand_assets/README.md.
 """
 
 from __future__ import annotations
@@ -55,49 +14,51 @@ import numpy as np
 from hand_assets.mjcf import add_object_classes, frame_from_z, quat_from_matrix, sub
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
-LOOP_CAPSULE_RADIUS = 0.0022
+WIRE_RADIUS = 0.0022
 LOOP_FRICTION = "0.2 0.005 0.0001"
-THUMB_LOOP_SEGMENTS = 8
-# Which phalanx each loop encircles, and how far along it (m).
-THUMB_LOOP_ON, THUMB_LOOP_AT = "proximal", 0.025  # 8 mm short of the thumb's IP joint
-FINGER_LOOP_ON, FINGER_LOOP_AT = "middle", 0.013
-THUMB_LOOP_CLEARANCE = 0.004  # gap between the skin and the ring's inner surface
-FINGER_LOOP_CLEARANCE = 0.004
-# Hinge pin in the hand frame: ~27 mm distal and palmar of the finger loop, near the
-# perpendicular bisector of the loop's closed and open (index/middle 0.2-0.28 rad)
-# positions, placed by a measured sweep along it (module docstring: why palmar).
-PIVOT_IN_HAND = (0.032, -0.050, 0.162)
-# Handle of the thumb piece: a bar the ring and little fingers close on against the
-# palm stop, standing along the hand's x (up) at this palmar/distal offset; its foot
-# stands on the pedestal at the start. Offset and tilt are where the raw grasp holds
-# it (measured: the closing fist pushes an upright bar 10-11 mm proximal and tilts it
-# 11-15 deg about x, turning the whole tool and the hinge with it).
+# Thumb fork: round the thumb's proximal phalanx this far along it; gap beyond the skin
+# on either side, and under it.
+THUMB_FORK_AT = 0.018
+THUMB_FORK_CLEARANCE = 0.0025
+THUMB_FORK_BELOW = 0.002
+THUMB_RADIUS = 0.0095
+# Finger fork: round the index and middle distal phalanges this far along them.
+FINGER_FORK_AT = 0.010
+FINGER_FORK_CLEARANCE = 0.0015
+FINGER_FORK_BEYOND = 0.016  # fork line to the loop round the tips (the middle tip is 12.6 mm on)
+DISTAL_RADIUS = (0.0085 * 0.9, 0.0088 * 0.9)  # index, middle (hand.py: 0.9 x finger)
+FORK_TOP = 0.008  # the bars stand this far above the highest finger surface
+# Hinge pin on the index MCP's axis (so the finger fork turns with the fingers about
+# it), below the little finger: the pin and blades stay under the fingers while the
+# hand comes down onto the scissors.
+PIVOT_X = -0.045
+# Handle bar of the thumb piece, closed on by the ring and little fingers against the
+# palm stop: along the hand's x at this palmar/distal offset and tilt.
 HANDLE_AXIS_YZ = (-0.042, 0.068)
-HANDLE_TILT = -0.2  # rad about the hand's x: its distal edge towards the palm
-HANDLE_X = (-0.050, 0.004)  # bottom and top of the gripped (colliding) part
-HANDLE_HALF_YZ = (0.010, 0.016)  # flat bar: thin across the palm, wide along it
-HANDLE_MASS = 0.028
-PEDESTAL_HALF = 0.02
-BLADE_SUPPORT_GAP = 0.0025  # post top below the blade's centre: half its thickness, sloped
-OPEN_ANGLE = 0.28  # rad; raw demonstrations reach 0.32-0.35, a still hand < 0.01
+HANDLE_TILT = -0.2  # rad about the hand's x
+HANDLE_X = (-0.050, -0.002)
+HANDLE_HALF_YZ = (0.010, 0.016)
+HANDLE_MASS = 0.014
+PIECE_MASS = 0.033
+BLADE_LENGTH = 0.075
+BLADE_HALF = (0.0015, 0.006)  # thickness (along the hinge), width
+BLADE_DIRECTION = (0.0, -1.0, 0.0)
+OPEN_ANGLE = 0.28  # rad
 CLOSED_ANGLE = 0.10  # rad
 HINGE_RANGE = (-0.3, 1.2)
-BLADE_LENGTH = 0.075
-# Both blades point this way from the pin (hand frame), so closed blades lie on each
-# other: distal and a little palmar, clear of the extending index. Offset handles, as
-# on bent-handle shears: the loops sit off the blades' line (module docstring).
-BLADE_DIRECTION = (0.0, -0.3, 0.95)
-PIECE_MASS = 0.022
+PEDESTAL_HALF = 0.02
+POST_HALF = 0.005
+BLADE_SUPPORT_GAP = 0.0
 STEEL = "0.75 0.77 0.8 1"
 GRIP = "0.1 0.35 0.75 1"
+HOLDER = "0.3 0.3 0.32 1"
 
 
 def add_sections(root: ET.Element, palm: PalmFrame) -> None:
-    # The loops have their own class; the handle bar takes the common object contacts.
     obj = add_object_classes(root, "scissors", collision={"density": 0})
-    loop = sub(obj, "default", class_="scissors_loop")
+    wire = sub(obj, "default", class_="scissors_wire")
     sub(
-        loop,
+        wire,
         "geom",
         group=3,
         contype=1,
@@ -106,120 +67,116 @@ def add_sections(root: ET.Element, palm: PalmFrame) -> None:
         priority=1,
         density=0,
         type="capsule",
-        size=LOOP_CAPSULE_RADIUS,
+        size=WIRE_RADIUS,
     )
     contact = sub(root, "contact")
     sub(contact, "exclude", body1="scissors_thumb_piece", body2="scissors_finger_piece")
-    # The finger loop's 2.2 mm wire runs between the middle and ring fingers, which
-    # touch (rigid capsules; real fingers squash aside): the ring finger does not
-    # collide with the finger piece, so it can close past the loop onto the handle.
-    for segment in ("proximal", "middle", "distal"):
-        sub(contact, "exclude", body1=f"ring_{segment}", body2="scissors_finger_piece")
 
 
-def _ring(
-    center: np.ndarray,
-    axis: np.ndarray,
-    across: np.ndarray,
-    semi: tuple[float, float],
-    segments: int,
-) -> list[np.ndarray]:
-    """Vertices of an ellipse around ``axis``; ``semi`` along ``across`` and the third axis."""
-    frame = frame_from_z(axis, across)
-    u, v = frame[:, 0], frame[:, 1]
-    phis = 2 * np.pi * np.arange(segments) / segments
-    return [center + semi[0] * np.cos(p) * u + semi[1] * np.sin(p) * v for p in phis]
-
-
-def _add_loop(
-    body: ET.Element, name: str, vertices: list[np.ndarray], origin: np.ndarray, rgba: str
-) -> np.ndarray:
-    """Capsules between consecutive vertices (coordinates relative to ``origin``)."""
-    n = len(vertices)
-    for i in range(n):
-        a, b = vertices[i] - origin, vertices[(i + 1) % n] - origin
-        seg = dict(fromto=(*a, *b))
-        sub(body, "geom", class_="scissors_loop", name=f"{name}_{i}", **seg)
+def _wires(body: ET.Element, name: str, points: list[np.ndarray], origin: np.ndarray) -> None:
+    """Colliding and visual capsules along the polyline ``points``."""
+    for i in range(len(points) - 1):
+        seg = dict(fromto=(*(points[i] - origin), *(points[i + 1] - origin)))
+        sub(body, "geom", class_="scissors_wire", name=f"{name}_{i}", **seg)
         sub(
             body,
             "geom",
             class_="scissors_visual",
             type="capsule",
-            size=LOOP_CAPSULE_RADIUS * 1.4,
-            rgba=rgba,
+            size=WIRE_RADIUS * 1.3,
+            rgba=GRIP,
             **seg,
         )
-    return np.mean(vertices, axis=0) - origin
 
 
-def _add_piece(
-    body: ET.Element,
-    loop_center: np.ndarray,
-    pivot: np.ndarray,
-    inertial: bool = True,
-    blade_collides: bool = False,
-) -> np.ndarray:
-    """Shank from the loop to the pin (visual), blade continuing beyond the pin (visual,
-    and colliding if ``blade_collides``: the blade the stand supports). Returns the
-    blade's middle (the steel blade carries most of a piece's mass)."""
-    rel = loop_center - pivot
+def _fork(
+    center_yz: np.ndarray, through_yz: np.ndarray, half_gap: float, x_bottom: float, x_top: float
+) -> list[np.ndarray]:
+    """Polyline of a fork open at the top: up one bar, across the bottom, up the other.
+    The bars stand along x at ``center_yz`` +- ``half_gap`` across ``through_yz`` (the
+    direction the phalanx runs through the fork)."""
+    t = np.asarray(through_yz, dtype=float) / np.linalg.norm(through_yz)
+    n = np.array([-t[1], t[0]])
+    a, b = center_yz + half_gap * n, center_yz - half_gap * n
+    return [
+        np.array([x_top, *a]),
+        np.array([x_bottom, *a]),
+        np.array([x_bottom, *b]),
+        np.array([x_top, *b]),
+    ]
+
+
+def _blade(body: ET.Element, name: str) -> np.ndarray:
+    """A colliding steel blade from the pin (the body origin)."""
     direction = np.asarray(BLADE_DIRECTION) / np.linalg.norm(BLADE_DIRECTION)
-    blade_end = direction * BLADE_LENGTH
-    sub(
-        body,
-        "geom",
-        class_="scissors_visual",
-        type="capsule",
-        size=0.003,
-        fromto=(*rel, 0, 0, 0),
-        rgba=GRIP,
-    )
     blade = dict(
         type="box",
-        size=(0.0015, 0.006, BLADE_LENGTH / 2),
-        pos=blade_end / 2,
+        size=(*BLADE_HALF, BLADE_LENGTH / 2),
+        pos=direction * BLADE_LENGTH / 2,
         quat=quat_from_matrix(frame_from_z(direction, (1, 0, 0))),
     )
     sub(body, "geom", class_="scissors_visual", rgba=STEEL, **blade)
-    if blade_collides:
-        sub(body, "geom", class_="scissors_collision", name="scissors_blade_col", **blade)
-    if inertial:
-        sub(body, "inertial", pos=blade_end / 2, mass=PIECE_MASS, diaginertia=(4e-5, 4e-5, 4e-6))
-    return blade_end / 2
+    sub(body, "geom", class_="scissors_collision", name=name, **blade)
+    return direction * BLADE_LENGTH / 2
+
+
+def _strut(body: ET.Element, points: list[np.ndarray], origin: np.ndarray) -> None:
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        sub(
+            body,
+            "geom",
+            class_="scissors_visual",
+            type="capsule",
+            size=0.0035,
+            fromto=(*(a - origin), *(b - origin)),
+            rgba=GRIP,
+        )
 
 
 def build(world: ET.Element, palm: PalmFrame) -> None:
     lp, lr = palm.local_pos, palm.local_rot
-    pivot = np.asarray(PIVOT_IN_HAND)
-    x_hand = np.array([1.0, 0.0, 0.0])
-    # Thumb loop around the middle of the proximal phalanx: the bent IP joint keeps
-    # it from sliding off the tip.
-    thumb_axis = lr[f"thumb_{THUMB_LOOP_ON}"][:, 2]
-    thumb_center = lp[f"thumb_{THUMB_LOOP_ON}"] + THUMB_LOOP_AT * thumb_axis
-    thumb_r = 0.009 + THUMB_LOOP_CLEARANCE + LOOP_CAPSULE_RADIUS
-    thumb_ring = _ring(thumb_center, thumb_axis, x_hand, (thumb_r, thumb_r), THUMB_LOOP_SEGMENTS)
-    # Finger loop: an oval around the middle phalanges of index and middle.
-    mids = []
-    axes = []
-    for finger in ("index", "middle"):
-        axis = lr[f"{finger}_{FINGER_LOOP_ON}"][:, 2]
-        mids.append(lp[f"{finger}_{FINGER_LOOP_ON}"] + FINGER_LOOP_AT * axis)
-        axes.append(axis)
-    finger_axis = np.mean(axes, axis=0)
-    finger_center = np.mean(mids, axis=0)
-    half_span = float(np.linalg.norm(mids[0] - mids[1])) / 2
-    # The finger loop is a rectangle: two bars across the phalanges (along the flexion
-    # axis x), dorsal and palmar of them, joined beyond the index and middle fingers'
-    # sides. The phalanges turn about x as they curl, so bars along x do not jam when
-    # the fingers turn more than the hinge does (an oval ring around them did).
-    across = np.cross(finger_axis, x_hand)
-    across /= np.linalg.norm(across)
-    half_x = half_span + 0.0088 + FINGER_LOOP_CLEARANCE + LOOP_CAPSULE_RADIUS
-    half_y = 0.0088 + FINGER_LOOP_CLEARANCE + LOOP_CAPSULE_RADIUS
-    finger_ring = [
-        finger_center + sx * half_x * x_hand + sy * half_y * across
-        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))
+    mcp = lp["index_proximal"]
+    pivot = np.array([PIVOT_X, mcp[1], mcp[2]])
+
+    # Thumb fork round the proximal phalanx.
+    t_axis = lr["thumb_proximal"][:, 2]
+    t_point = lp["thumb_proximal"] + THUMB_FORK_AT * t_axis
+    t_half = THUMB_RADIUS / np.sqrt(1 - t_axis[0] ** 2)  # the tilted phalanx's x extent
+    thumb_fork = _fork(
+        t_point[1:],
+        t_axis[1:],
+        THUMB_RADIUS + THUMB_FORK_CLEARANCE + WIRE_RADIUS,
+        t_point[0] - t_half - THUMB_FORK_BELOW - WIRE_RADIUS,
+        t_point[0] + t_half + FORK_TOP,
+    )
+    # Finger fork round the index and middle distal phalanges: two bars along x on
+    # either side of them, joined by a loop round the fingertips (nothing passes under
+    # the middle finger, where the ring finger sweeps as it closes on the handle).
+    points = {
+        f: lp[f"{f}_distal"] + FINGER_FORK_AT * lr[f"{f}_distal"][:, 2] for f in ("index", "middle")
+    }
+    through = lr["index_distal"][1:, 2] + lr["middle_distal"][1:, 2]
+    t = through / np.linalg.norm(through)
+    n = np.array([-t[1], t[0]])
+    offset = points["middle"][1:] - points["index"][1:]
+    center = (points["index"][1:] + points["middle"][1:]) / 2
+    half_gap = abs(float(offset @ n)) / 2 + max(DISTAL_RADIUS) + FINGER_FORK_CLEARANCE + WIRE_RADIUS
+    reach = abs(float(offset @ t)) / 2 + FINGER_FORK_BEYOND + WIRE_RADIUS
+    x_low = points["middle"][0] - DISTAL_RADIUS[1]
+    x_top = points["index"][0] + DISTAL_RADIUS[0] + FORK_TOP
+    x_loop = (points["index"][0] + points["middle"][0]) / 2
+    side_a, side_b = center + half_gap * n, center - half_gap * n
+    finger_fork = [
+        [np.array([x_low, *side_a]), np.array([x_top, *side_a])],
+        [np.array([x_low, *side_b]), np.array([x_top, *side_b])],
+        [
+            np.array([x_loop, *side_a]),
+            np.array([x_loop, *(side_a + reach * t)]),
+            np.array([x_loop, *(side_b + reach * t)]),
+            np.array([x_loop, *side_b]),
+        ],
     ]
+    tip_corner = np.array([x_loop, *(side_b + reach * t)])
 
     thumb_piece = sub(
         world,
@@ -236,68 +193,75 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
         "geom",
         class_="scissors_visual",
         type="cylinder",
-        size=(0.005, 0.006),
+        size=(0.005, 0.003),
         quat=quat_from_matrix(frame_from_z((1, 0, 0), (0, 1, 0))),
         rgba=STEEL,
     )
-    loop_a = _add_loop(thumb_piece, "scissors_thumb_loop", thumb_ring, pivot, GRIP)
-    blade_a = _add_piece(thumb_piece, loop_a, np.zeros(3), inertial=False, blade_collides=True)
-    # The handle bar (gripped part collides) and a visual strut from its top to the
-    # thumb loop, all rigid with the thumb piece.
-    bottom = np.array([HANDLE_X[0], *HANDLE_AXIS_YZ]) - pivot
-    top = np.array([HANDLE_X[1], *HANDLE_AXIS_YZ]) - pivot
-    # A flat bar, not a round one: the hinge's reaction turns the handle about its
-    # own axis, and a round handle spins in the fist (measured 13-22 deg).
+    _wires(thumb_piece, "scissors_thumb_fork", thumb_fork, pivot)
+    blade_a = _blade(thumb_piece, "scissors_blade_a")
     c, s = np.cos(HANDLE_TILT), np.sin(HANDLE_TILT)
+    bar_bottom = np.array([HANDLE_X[0], *HANDLE_AXIS_YZ])
+    bar_top = np.array([HANDLE_X[1], *HANDLE_AXIS_YZ])
     bar = dict(
         type="box",
-        size=((top[0] - bottom[0]) / 2, *HANDLE_HALF_YZ),
-        pos=(bottom + top) / 2,
+        size=((HANDLE_X[1] - HANDLE_X[0]) / 2, *HANDLE_HALF_YZ),
+        pos=(bar_bottom + bar_top) / 2 - pivot,
         quat=quat_from_matrix(np.array([[1, 0, 0], [0, c, -s], [0, s, c]])),
     )
     sub(thumb_piece, "geom", class_="scissors_visual", rgba=GRIP, **bar)
     sub(thumb_piece, "geom", class_="scissors_collision", name="scissors_handle_col", **bar)
-    strut = dict(type="capsule", size=0.004, fromto=(*top, *loop_a))
-    sub(thumb_piece, "geom", class_="scissors_visual", rgba=GRIP, **strut)
+    fork_bottom = (thumb_fork[1] + thumb_fork[2]) / 2
+    _strut(thumb_piece, [bar_top, np.array([fork_bottom[0], *bar_top[1:]]), fork_bottom], pivot)
+    _strut(
+        thumb_piece,
+        [bar_bottom + np.array([0.004, 0, 0]), np.array([PIVOT_X, *bar_bottom[1:]]), pivot],
+        pivot,
+    )
     sub(
         thumb_piece,
         "inertial",
-        # Blade and handle bar: the tool is front-heavy, as steel scissors are, so a
-        # grip that lets go of the handle lets it tip forward.
-        pos=((bottom + top) / 2 * HANDLE_MASS + blade_a * PIECE_MASS) / (HANDLE_MASS + PIECE_MASS),
+        pos=((bar_bottom + bar_top) / 2 - pivot) * HANDLE_MASS / (HANDLE_MASS + PIECE_MASS)
+        + blade_a * PIECE_MASS / (HANDLE_MASS + PIECE_MASS),
         mass=HANDLE_MASS + PIECE_MASS,
         diaginertia=(6e-5, 6e-5, 1e-5),
     )
     finger_piece = sub(thumb_piece, "body", name="scissors_finger_piece")
-    # Axis +x: opening (thumb loop palmar, finger loop dorsal) is a positive angle.
+    # Axis -x: extending index and middle (the fork moves dorsal and distal, away from
+    # the thumb) opens the scissors, a positive angle.
     sub(
         finger_piece,
         "joint",
         name="scissors_hinge",
         type="hinge",
-        axis="1 0 0",
+        axis="-1 0 0",
         range=HINGE_RANGE,
         damping=0.002,
         frictionloss=0.03,
         armature=2e-5,
     )
-    loop_b = _add_loop(finger_piece, "scissors_finger_loop", finger_ring, pivot, GRIP)
-    _add_piece(finger_piece, loop_b, np.zeros(3))
+    for i, line in enumerate(finger_fork):
+        _wires(finger_piece, f"scissors_finger_fork{i}", line, pivot)
+    _strut(finger_piece, [tip_corner, np.array([PIVOT_X, *tip_corner[1:]]), pivot], pivot)
+    blade_b = _blade(finger_piece, "scissors_blade_b")
+    sub(finger_piece, "inertial", pos=blade_b, mass=PIECE_MASS, diaginertia=(4e-5, 4e-5, 4e-6))
 
-    # Stand: a pedestal under the handle's foot and a post under the blade (the tool
-    # is front-heavy and would tip off one pedestal). Both support it from below only.
-    foot = palm.point(np.array([HANDLE_X[0], *HANDLE_AXIS_YZ]))
-    blade_mid = palm.point(pivot + blade_a)
-    for name, top in (("scissors_pedestal", foot), ("scissors_blade_post", blade_mid)):
+    # Stand: a pedestal under the handle bar's foot and a post under the blades (the
+    # tool would tip over on one); both support it from below only.
+    foot = palm.point(bar_bottom)
+    blade_bottom = palm.point(pivot + 1.8 * blade_a - np.array([BLADE_HALF[0], 0, 0]))
+    for name, top, half in (
+        ("scissors_pedestal", foot, PEDESTAL_HALF),
+        ("scissors_blade_post", blade_bottom, POST_HALF),
+    ):
         height = float(top[2] - TABLE_TOP) - (BLADE_SUPPORT_GAP if "blade" in name else 0.0)
         sub(
             world,
             "geom",
             name=name,
             class_="scissors_collision",
-            rgba="0.3 0.3 0.32 1",
+            rgba=HOLDER,
             group=2,
             type="box",
-            size=(PEDESTAL_HALF, PEDESTAL_HALF, height / 2),
+            size=(half, half, height / 2),
             pos=(top[0], top[1], TABLE_TOP + height / 2),
         )

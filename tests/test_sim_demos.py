@@ -50,21 +50,6 @@ def test_demos_start_at_their_scene_keyframe(task: str) -> None:
             np.testing.assert_allclose(load_demo(name).postures[0], key_hand, atol=1e-9)
 
 
-@pytest.mark.parametrize("pcs", [1, 2, 3])
-def test_the_scissors_start_is_a_posture_of_the_grasp_synergy(pcs: int) -> None:
-    """The hand is threaded into the loops at a posture every grasp-synergy condition
-    reproduces, so no condition starts by jerking the loops (hand_assets/README.md)."""
-    from synergies.approximation import ScheduleEntry, approximate_sequence
-    from synergies.database import SynergyDatabase
-
-    demo = load_demo("scissors-eval-0")
-    first = approximate_sequence(
-        SynergyDatabase.build_default(), demo.t[:2], demo.postures[:2],
-        (ScheduleEntry(0, "grasp", pcs),),
-    )[0]  # fmt: skip
-    np.testing.assert_allclose(first, demo.postures[0], atol=0.01)
-
-
 def test_demos_are_deterministic_and_vary_between_names() -> None:
     a, b = load_demo("switch-eval-0"), load_demo("switch-eval-0")
     np.testing.assert_array_equal(a.postures, b.postures)

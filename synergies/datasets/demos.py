@@ -51,7 +51,7 @@ TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
 
 # Start keyframes of the scenes (hand_assets/scenes.py), in HAND order.
 SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
-SCISSORS_START = np.array([0.781, 0.319, 0.555, 0.592, 0.612, 0.625, 0.689, 0.723, 0.744, 0.786])
+SCISSORS_START = np.array([1.2, 0.3, 0.75, 0.3, 0.75, 0.3, 0.1, 0.1, 0.1, 0.1])
 SPRAY_START = np.array([0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 SPRAY_INDEX_REST = np.array([0.5, 1.0])  # index MCP, PIP curled ~17 mm off the trigger
 PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
@@ -66,12 +66,12 @@ LIFT_HEIGHT = 0.08
 SWITCH_GRASP = np.array([0.5, 0.1, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2, 1.1, 1.0])
 SWITCH_PRESS_MCP = (0.75, 0.9)
 
-# Scissors cycles: thumb MCP opens by this much (it rests in its loop), index/middle
-# open to these angles (further does not open the hinge further, the loop slides).
-SCISSORS_OPEN_THUMB = (0.1, 0.2)
-SCISSORS_OPEN_FINGERS = (0.2, 0.28)
-# Each close flexes index/middle this much past their grasp posture (the loop slides
-# on the phalanges, so a close back to the grasp posture can stop short).
+# Scissors cycles: index/middle MCP open to these angles (the U on their proximal
+# phalanges turns with them about the pin; its play takes ~0.2 rad), the thumb MCP
+# moves a little in its loop.
+SCISSORS_OPEN_THUMB = (0.0, 0.06)
+SCISSORS_OPEN_FINGERS = (0.15, 0.25)
+# Each close flexes index/middle MCP this much past their insertion posture.
 SCISSORS_CLOSE_SQUEEZE = 0.15
 # Ring and little finger MCP, PIP on the handle bar.
 SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
@@ -261,32 +261,32 @@ def _switch_script(rng: np.random.Generator) -> list[Keyframe]:
 
 
 def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
-    # Thumb and index/middle start in the loops; ring and little fingers close on
-    # the handle bar, the arm lifts, index/middle (and a little the thumb) cycle.
+    # Thumb and index/middle start in the forks; ring and little fingers close on the
+    # handle bar (slowly: their servos turn them at most ~1.2 rad/s), the arm lifts,
+    # index/middle open and close the scissors.
     held = SCISSORS_START.copy()
     held[6:] = SCISSORS_HANDLE_GRIP + rng.normal(0.0, 0.03, 4)
     lifted = np.array([0.0, 0.0, LIFT_HEIGHT])
     script: list[Keyframe] = [
         ("grasp", _jitter(rng, 0.2), SCISSORS_START),
-        (None, _jitter(rng, 0.8), held),
-        (None, _jitter(rng, 0.3), held),
+        (None, _jitter(rng, 1.4), held),
+        (None, _jitter(rng, 0.4), held),
         ("lift", _jitter(rng, 1.0), held, lifted),
         (None, _jitter(rng, 0.3), held),
     ]
     for cycle in range(3):
         opened = held.copy()
         opened[_THUMB[1]] = held[_THUMB[1]] - float(rng.uniform(*SCISSORS_OPEN_THUMB))
-        for i in _INDEX_MIDDLE:
+        for i in _INDEX_MIDDLE[::2]:
             opened[i] = float(rng.uniform(*SCISSORS_OPEN_FINGERS))
-        opened[_THUMB[0]] += float(rng.normal(0.0, 0.03))
         closed = held.copy()
-        closed[:6] += rng.normal(0.0, 0.03, 6)
-        closed[_THUMB[1]] += 0.05
-        closed[list(_INDEX_MIDDLE)] += SCISSORS_CLOSE_SQUEEZE
-        script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), opened))
-        script.append((None, _jitter(rng, 0.12), opened))
-        script.append((None, _jitter(rng, 0.5), closed))
-        script.append((None, _jitter(rng, 0.12), closed))
+        closed[:6] += rng.normal(0.0, 0.02, 6)
+        for i in _INDEX_MIDDLE[::2]:
+            closed[i] += SCISSORS_CLOSE_SQUEEZE
+        script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), HAND.clamp(opened)))
+        script.append((None, _jitter(rng, 0.12), HAND.clamp(opened)))
+        script.append((None, _jitter(rng, 0.5), HAND.clamp(closed)))
+        script.append((None, _jitter(rng, 0.12), HAND.clamp(closed)))
     script.append(("hold", 1.2, held))
     return script
 
