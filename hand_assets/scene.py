@@ -1,7 +1,7 @@
 """Scene assembly shared by every ``scene_*.xml``: table, lights, keyframe.
 
 A scene includes ``hand_arm.xml``, adds the world around it and one task object, and
-a keyframe ``start`` with the arm and hand posed next to (or, for scissors, inside)
+a keyframe ``start`` with the arm and hand posed next to (or, for scissors, above)
 the object. Objects are placed in the palm frame of that start pose, which the
 generator computes by forward kinematics of the compiled hand+arm model, so the
 object sits where the hand is whatever the arm angles.

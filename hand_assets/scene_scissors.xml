@@ -45,13 +45,13 @@
       <geom class="scissors_visual" type="capsule" size="0.00286" rgba="0.1 0.35 0.75 1" fromto="0.07686 -0.0300433 -0.0168616 0.108396 -0.0300433 -0.0168616" />
       <geom class="scissors_visual" rgba="0.75 0.77 0.8 1" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
       <geom class="scissors_collision" name="scissors_blade_a" type="box" size="0.0015 0.006 0.0375" pos="0 -0.0375 0" quat="0.707107 0.707107 0 0" />
-      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.024 0.01 0.016" pos="0.019 -0.038 -0.024" quat="0.995004 -0.0998334 0 0" />
-      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.024 0.01 0.016" pos="0.019 -0.038 -0.024" quat="0.995004 -0.0998334 0 0" />
-      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.043 -0.038 -0.024 0.07686 -0.038 -0.024" rgba="0.1 0.35 0.75 1" />
-      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.07686 -0.038 -0.024 0.07686 -0.0424547 -0.0237606" rgba="0.1 0.35 0.75 1" />
-      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="-0.001 -0.038 -0.024 0 -0.038 -0.024" rgba="0.1 0.35 0.75 1" />
-      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0 -0.038 -0.024 0 0 0" rgba="0.1 0.35 0.75 1" />
-      <inertial pos="0.00565957 -0.0376489 -0.00714894" mass="0.047" diaginertia="6e-05 6e-05 1e-05" />
+      <geom class="scissors_visual" rgba="0.1 0.35 0.75 1" type="box" size="0.024 0.01 0.016" pos="0.019 -0.039 -0.024" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_collision" name="scissors_handle_col" type="box" size="0.024 0.01 0.016" pos="0.019 -0.039 -0.024" quat="0.995004 -0.0998334 0 0" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.043 -0.039 -0.024 0.07686 -0.039 -0.024" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0.07686 -0.039 -0.024 0.07686 -0.0424547 -0.0237606" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="-0.001 -0.039 -0.024 0 -0.039 -0.024" rgba="0.1 0.35 0.75 1" />
+      <geom class="scissors_visual" type="capsule" size="0.0035" fromto="0 -0.039 -0.024 0 0 0" rgba="0.1 0.35 0.75 1" />
+      <inertial pos="0.00565957 -0.0379468 -0.00714894" mass="0.047" diaginertia="6e-05 6e-05 1e-05" />
       <body name="scissors_finger_piece">
         <joint name="scissors_hinge" type="hinge" axis="-1 0 0" range="-0.3 1.2" damping="0.002" frictionloss="0.03" armature="2e-05" />
         <geom class="scissors_wire" name="scissors_finger_fork0_0" fromto="0.04608 -0.0670488 0.0359809 0.08765 -0.0670488 0.0359809" />
@@ -71,10 +71,10 @@
         <inertial pos="0 -0.0375 0" mass="0.033" diaginertia="4e-05 4e-05 4e-06" />
       </body>
     </body>
-    <geom name="scissors_pedestal" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0499995" pos="0.348001 -0.0780127 0.0499995" />
-    <geom name="scissors_blade_post" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.005 0.005 0.0517495" pos="0.372001 -0.0485126 0.0517495" />
+    <geom name="scissors_pedestal" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.02 0.02 0.0499995" pos="0.348001 -0.0770127 0.0499995" />
+    <geom name="scissors_blade_rest" class="scissors_collision" rgba="0.3 0.3 0.32 1" group="2" type="box" size="0.03 0.005 0.0517495" pos="0.373001 -0.0740126 0.0517495" quat="0.707105 0 0 0.707108" />
   </worldbody>
   <keyframe>
-    <key name="start" qpos="1.8021 -1.5177 2.3644 -0.8467 0.2313 0 1.2 0.3 0.272727 0.75 0.3 0.272727 0.75 0.3 0.272727 0.1 0.1 0.090909 0.1 0.1 0.090909 0.372001 -0.116013 0.104999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="1.2 0.3 0.75 0.3 0.75 0.3 0.1 0.1 0.1 0.1 1.8021 -1.5177 2.3644 -0.8467 0.2313 0" />
+    <key name="start" qpos="1.8021 -1.73845 2.15694 -0.418526 0.231303 3.5e-05 0.3 0 0 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.1 0.1 0.090909 0.372001 -0.116013 0.104999 1e-06 -0.707107 -1e-06 -0.707107 0" ctrl="0.3 0 0.1 0.1 0.1 0.1 0.1 0.1 0.1 0.1 1.8021 -1.73845 2.15694 -0.418526 0.231303 3.5e-05" />
   </keyframe>
 </mujoco>

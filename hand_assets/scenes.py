@@ -15,11 +15,14 @@ OPEN_HAND = (0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 # Switch start: open hand around the handle, thumb partly opposed above the button.
 SWITCH_START = (0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 
-# Scissors: the hand posture at which the forks are placed round the fingers (thumb
-# half opposed, index and middle half curled, ring and little open: the handle bar
-# stands palmar of them).
+# Scissors: the open hand starts 7 cm above the grasp pose (palm at (0.28, -0.12,
+# 0.22) m, same orientation; solved with mink) and comes down onto the scissors.
+SCISSORS_PRE_GRASP_ARM_Q = (1.802104, -1.738453, 2.156943, -0.418526, 0.231303, 3.5e-05)
+SCISSORS_START = OPEN_HAND
+# The hand posture at which the scissors' forks are placed round the fingers at the grasp
+# pose (thumb half opposed, index and middle half curled, ring and little open: the
+# handle bar rises palmar of them as the hand comes down).
 SCISSORS_IN_FORKS = (1.2, 0.3, 0.75, 0.3, 0.75, 0.3, 0.1, 0.1, 0.1, 0.1)
-SCISSORS_START = SCISSORS_IN_FORKS
 # Pen start: open hand around the barrel, thumb slightly opposed above the top.
 PEN_START = (0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
 # Spray start: open hand by the neck, thumb flat beside the head.
@@ -41,11 +44,13 @@ SCENE_SPECS: tuple[SceneSpec, ...] = (
     ),
     SceneSpec(
         "scissors",
-        "scissors: open and close three times with thumb and index/middle in the loops",
-        SIDE_GRASP_ARM_Q,
+        "scissors: come down onto them, fingers into the forks, lift, open and close three times",
+        SCISSORS_PRE_GRASP_ARM_Q,
         SCISSORS_START,
         build_objects=scissors.build,
         add_sections=scissors.add_sections,
+        object_arm_q=SIDE_GRASP_ARM_Q,
+        object_hand_q=SCISSORS_IN_FORKS,
     ),
     SceneSpec(
         "pen",

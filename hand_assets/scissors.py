@@ -1,8 +1,38 @@
-"""Scissors: a free two-piece tool on its own hinge, held by the grip alone.
+"""Scissors: a free two-piece tool on its own hinge, picked off a stand by the grip alone.
 
-DRAFT (issue 17): the thumb and the index/middle fingertips sit in forks open at the top,
-the ring and little fingers grip a vertical handle bar, the pin is on the index MCP's
-axis below the little finger. See hand_assets/README.md.
+The hand is thumb-up (the side-grasp orientation of the other scenes): the handle bar
+of the thumb piece stands vertical in the fist, where the ring and little fingers close
+on it against the palm stop and friction carries the tool (contact normals carry
+~1 % of its weight); the thumb sits in a fork on the thumb piece and the index and
+middle fingertips in a fork on the finger piece. The forks are open at the top, so
+nothing of the tool rests on a phalanx: when the grip lets go the tool falls out of
+the hand (with every servo's force taken away, or only the ring and little fingers',
+or the loosened grip: dropped, 10 of 10 each). The scissors start on a stand on the
+table; the open hand comes down onto them (the shaped fingers drop into the forks, the
+bar rises into the palm), closes, lifts them off and opens and closes them with index
+and middle. Eval demonstrations 0-9: raw 10/10, squeeze 17-20x the weight.
+
+Design facts, each measured with the rest as it is now (hand_assets/README.md):
+- thumb-up, not a hand tilted so that loops round the fingers slide off them when
+  limp: a fist holds a bar along the flexion axis by friction only when gravity runs
+  along it; tilted 0.75 rad, the contact normals carried 137-250 % of the weight (the
+  bar lay in the curled fingers);
+- the finger fork is joined round the fingertips, not under the middle finger: the
+  ring finger closing on the bar sweeps the space under the middle finger and hit a
+  bar there (at ring MCP/PIP 0.47/0.60); closing the ring finger distal joint first
+  avoids it but then the fingertips hold the bar and it tipped 39 deg in the lift;
+- the pin on the index MCP's axis, below the little finger: the finger fork turns
+  with the fingers about it (no sliding along them), and pin and blades stay under
+  the fingers while the hand comes down;
+- the blades point palmar under the hand: the weight's moment about the grip is
+  0.016 N m (0.047 with the blades pointing distal; pointing proximal they hit the
+  palm stop);
+- the stand: a pedestal under the bar's foot and a rest under the blades' distal
+  edge (the steel blades put the centre of mass 2 mm distal of the bar's foot; on the
+  pedestal and a post under the blade tips the tool rocked 10 deg).
+
+Hinge angle: 0 at the start (closed), positive opening (index and middle extend, the
+fork moves away from the thumb). A cycle is OPEN_ANGLE then CLOSED_ANGLE.
 """
 
 from __future__ import annotations
@@ -11,47 +41,50 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from hand_assets.hand import FINGERS, THUMB_RADII
 from hand_assets.mjcf import add_object_classes, frame_from_z, quat_from_matrix, sub
 from hand_assets.scene import TABLE_TOP, PalmFrame
 
 WIRE_RADIUS = 0.0022
-LOOP_FRICTION = "0.2 0.005 0.0001"
-# Thumb fork: round the thumb's proximal phalanx this far along it; gap beyond the skin
-# on either side, and under it.
+WIRE_FRICTION = "0.2 0.005 0.0001"
+# Thumb fork: round the thumb's proximal phalanx this far along it; gap to the skin on
+# either side and under it.
 THUMB_FORK_AT = 0.018
 THUMB_FORK_CLEARANCE = 0.0025
 THUMB_FORK_BELOW = 0.002
-THUMB_RADIUS = 0.0095
-# Finger fork: round the index and middle distal phalanges this far along them.
+# Finger fork: round the index and middle distal phalanges this far along them; gap to
+# the skin on either side (plus the two phalanges' offset), and from the fork's line
+# to the loop round the fingertips (the middle fingertip is 12.6 mm on).
 FINGER_FORK_AT = 0.010
 FINGER_FORK_CLEARANCE = 0.0015
-FINGER_FORK_BEYOND = 0.016  # fork line to the loop round the tips (the middle tip is 12.6 mm on)
-DISTAL_RADIUS = (0.0085 * 0.9, 0.0088 * 0.9)  # index, middle (hand.py: 0.9 x finger)
+FINGER_FORK_BEYOND = 0.016
 FORK_TOP = 0.008  # the bars stand this far above the highest finger surface
-# Hinge pin on the index MCP's axis (so the finger fork turns with the fingers about
-# it), below the little finger: the pin and blades stay under the fingers while the
-# hand comes down onto the scissors.
+# Hinge pin: on the index MCP's axis (a line along the hand's x), at this height.
 PIVOT_X = -0.045
 # Handle bar of the thumb piece, closed on by the ring and little fingers against the
-# palm stop: along the hand's x at this palmar/distal offset and tilt.
-HANDLE_AXIS_YZ = (-0.042, 0.068)
+# palm stop: along the hand's x at this palmar/distal offset and tilt (where the fist
+# holds it: the raw demonstrations move the tool 1.2-1.9 mm / 4-7 deg), 1 mm clear of
+# the palm stop as the hand comes down.
+HANDLE_AXIS_YZ = (-0.043, 0.068)
 HANDLE_TILT = -0.2  # rad about the hand's x
 HANDLE_X = (-0.050, -0.002)
 HANDLE_HALF_YZ = (0.010, 0.016)
+# 80 g in all: a light handle and two steel blades (real 8-inch scissors: 60-90 g).
 HANDLE_MASS = 0.014
-PIECE_MASS = 0.033
+BLADE_MASS = 0.033
 BLADE_LENGTH = 0.075
 BLADE_HALF = (0.0015, 0.006)  # thickness (along the hinge), width
-BLADE_DIRECTION = (0.0, -1.0, 0.0)
-OPEN_ANGLE = 0.28  # rad
+BLADE_DIRECTION = (0.0, -1.0, 0.0)  # hand frame, from the pin: palmar
+OPEN_ANGLE = 0.28  # rad; raw demonstrations reach 0.34-0.40, a still hand < 0.01
 CLOSED_ANGLE = 0.10  # rad
 HINGE_RANGE = (-0.3, 1.2)
 PEDESTAL_HALF = 0.02
-POST_HALF = 0.005
-BLADE_SUPPORT_GAP = 0.0
+BLADE_REST_SPAN = (0.012, 0.072)  # along the blades from the pin
+BLADE_REST_WIDTH = 0.010  # under the blades' distal edge
 STEEL = "0.75 0.77 0.8 1"
 GRIP = "0.1 0.35 0.75 1"
 HOLDER = "0.3 0.3 0.32 1"
+_RADIUS = {spec.name: spec.radius for spec in FINGERS}
 
 
 def add_sections(root: ET.Element, palm: PalmFrame) -> None:
@@ -63,7 +96,7 @@ def add_sections(root: ET.Element, palm: PalmFrame) -> None:
         group=3,
         contype=1,
         conaffinity=1,
-        friction=LOOP_FRICTION,
+        friction=WIRE_FRICTION,
         priority=1,
         density=0,
         type="capsule",
@@ -141,11 +174,12 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
     # Thumb fork round the proximal phalanx.
     t_axis = lr["thumb_proximal"][:, 2]
     t_point = lp["thumb_proximal"] + THUMB_FORK_AT * t_axis
-    t_half = THUMB_RADIUS / np.sqrt(1 - t_axis[0] ** 2)  # the tilted phalanx's x extent
+    thumb_radius = THUMB_RADII[1]
+    t_half = thumb_radius / np.sqrt(1 - t_axis[0] ** 2)  # the tilted phalanx's x extent
     thumb_fork = _fork(
         t_point[1:],
         t_axis[1:],
-        THUMB_RADIUS + THUMB_FORK_CLEARANCE + WIRE_RADIUS,
+        thumb_radius + THUMB_FORK_CLEARANCE + WIRE_RADIUS,
         t_point[0] - t_half - THUMB_FORK_BELOW - WIRE_RADIUS,
         t_point[0] + t_half + FORK_TOP,
     )
@@ -155,15 +189,19 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
     points = {
         f: lp[f"{f}_distal"] + FINGER_FORK_AT * lr[f"{f}_distal"][:, 2] for f in ("index", "middle")
     }
+    # Distal phalanx capsule radii (hand.py: 0.9 of the finger's).
+    r_index, r_middle = 0.9 * _RADIUS["index"], 0.9 * _RADIUS["middle"]
     through = lr["index_distal"][1:, 2] + lr["middle_distal"][1:, 2]
     t = through / np.linalg.norm(through)
     n = np.array([-t[1], t[0]])
     offset = points["middle"][1:] - points["index"][1:]
     center = (points["index"][1:] + points["middle"][1:]) / 2
-    half_gap = abs(float(offset @ n)) / 2 + max(DISTAL_RADIUS) + FINGER_FORK_CLEARANCE + WIRE_RADIUS
+    half_gap = (
+        abs(float(offset @ n)) / 2 + max(r_index, r_middle) + FINGER_FORK_CLEARANCE + WIRE_RADIUS
+    )
     reach = abs(float(offset @ t)) / 2 + FINGER_FORK_BEYOND + WIRE_RADIUS
-    x_low = points["middle"][0] - DISTAL_RADIUS[1]
-    x_top = points["index"][0] + DISTAL_RADIUS[0] + FORK_TOP
+    x_low = points["middle"][0] - r_middle
+    x_top = points["index"][0] + r_index + FORK_TOP
     x_loop = (points["index"][0] + points["middle"][0]) / 2
     side_a, side_b = center + half_gap * n, center - half_gap * n
     finger_fork = [
@@ -220,9 +258,9 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
     sub(
         thumb_piece,
         "inertial",
-        pos=((bar_bottom + bar_top) / 2 - pivot) * HANDLE_MASS / (HANDLE_MASS + PIECE_MASS)
-        + blade_a * PIECE_MASS / (HANDLE_MASS + PIECE_MASS),
-        mass=HANDLE_MASS + PIECE_MASS,
+        pos=((bar_bottom + bar_top) / 2 - pivot) * HANDLE_MASS / (HANDLE_MASS + BLADE_MASS)
+        + blade_a * BLADE_MASS / (HANDLE_MASS + BLADE_MASS),
+        mass=HANDLE_MASS + BLADE_MASS,
         diaginertia=(6e-5, 6e-5, 1e-5),
     )
     finger_piece = sub(thumb_piece, "body", name="scissors_finger_piece")
@@ -243,17 +281,30 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
         _wires(finger_piece, f"scissors_finger_fork{i}", line, pivot)
     _strut(finger_piece, [tip_corner, np.array([PIVOT_X, *tip_corner[1:]]), pivot], pivot)
     blade_b = _blade(finger_piece, "scissors_blade_b")
-    sub(finger_piece, "inertial", pos=blade_b, mass=PIECE_MASS, diaginertia=(4e-5, 4e-5, 4e-6))
+    sub(finger_piece, "inertial", pos=blade_b, mass=BLADE_MASS, diaginertia=(4e-5, 4e-5, 4e-6))
 
-    # Stand: a pedestal under the handle bar's foot and a post under the blades (the
-    # tool would tip over on one); both support it from below only.
-    foot = palm.point(bar_bottom)
-    blade_bottom = palm.point(pivot + 1.8 * blade_a - np.array([BLADE_HALF[0], 0, 0]))
-    for name, top, half in (
-        ("scissors_pedestal", foot, PEDESTAL_HALF),
-        ("scissors_blade_post", blade_bottom, POST_HALF),
-    ):
-        height = float(top[2] - TABLE_TOP) - (BLADE_SUPPORT_GAP if "blade" in name else 0.0)
+    # Stand: a pedestal under the handle bar's foot and a rest under the blades' distal
+    # edge (the steel blades put the centre of mass 2 mm distal of the bar's foot: with
+    # a post under the blade tips instead, the tool rocked 10 deg). Both support it from
+    # below only.
+    blade_dir = np.asarray(BLADE_DIRECTION) / np.linalg.norm(BLADE_DIRECTION)
+    across = np.cross(blade_dir, (1.0, 0.0, 0.0))  # the blades' width, in the hand's y-z
+    rest_center = pivot + blade_dir * (BLADE_REST_SPAN[0] + BLADE_REST_SPAN[1]) / 2
+    rest_center = rest_center + across * (BLADE_HALF[1] - BLADE_REST_WIDTH / 2)
+    rest_center[0] = PIVOT_X - BLADE_HALF[0]
+    rest_axis = palm.rot @ blade_dir
+    rest_frame = frame_from_z((0.0, 0.0, 1.0), rest_axis)
+    supports = (
+        ("scissors_pedestal", palm.point(bar_bottom), (PEDESTAL_HALF, PEDESTAL_HALF), None),
+        (
+            "scissors_blade_rest",
+            palm.point(rest_center),
+            ((BLADE_REST_SPAN[1] - BLADE_REST_SPAN[0]) / 2, BLADE_REST_WIDTH / 2),
+            quat_from_matrix(rest_frame),
+        ),
+    )
+    for name, top, half, quat in supports:
+        height = float(top[2] - TABLE_TOP)
         sub(
             world,
             "geom",
@@ -262,6 +313,7 @@ def build(world: ET.Element, palm: PalmFrame) -> None:
             rgba=HOLDER,
             group=2,
             type="box",
-            size=(half, half, height / 2),
+            size=(*half, height / 2),
             pos=(top[0], top[1], TABLE_TOP + height / 2),
+            quat=quat,
         )

@@ -25,7 +25,7 @@ from synergies.hand import HAND
 # of a task's script or constants changes its digest: update it here with the new value.
 DEMO_DIGESTS = {
     "switch": "7828cce68b92eb7e",
-    "scissors": "09d468c6056babf9",
+    "scissors": "fbe49dd80deb57b6",
     "spray": "1896ead1dbfbf7cb",
     "pen": "1af9756f7c25fbd0",
 }

@@ -121,11 +121,25 @@ def test_the_holder_moves_with_the_object_and_a_held_object_keeps_its_pose() -> 
         )
     table = model.geom("table").id
     np.testing.assert_array_equal(model.geom_pos[table], nominal.geom_pos[table])
-    # The scissors start with their loops round the fingers: moving them would move
-    # them into the hand, so their pose is left alone.
+    # The scissors stand on the table away from the hand: moved with their stand.
     nominal, model = load_model("scissors"), load_model("scissors")
+    assert perturb_model(model, pert, model.key(START_KEY).id)
+    for name in ("scissors_pedestal", "scissors_blade_rest"):
+        geom = model.geom(name).id
+        np.testing.assert_allclose(
+            model.geom_pos[geom] - nominal.geom_pos[geom], [-0.004, 0.002, 0]
+        )
+    # An object the hand touches at the start cannot move without it and keeps its
+    # pose: the scissors put into the palm in the keyframe.
+    nominal, model = load_model("scissors"), load_model("scissors")
+    adr = model.joint("scissors_free").qposadr[0]
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(START_KEY).id)
+    mujoco.mj_kinematics(model, data)
+    model.key_qpos[0, adr : adr + 3] = data.body("palm").xpos
+    held = model.key_qpos.copy()
     assert not perturb_model(model, pert, model.key(START_KEY).id)
-    np.testing.assert_array_equal(model.key_qpos, nominal.key_qpos)
+    np.testing.assert_array_equal(model.key_qpos, held)
 
 
 def test_perturb_demo_stretches_phases_and_adds_glove_error() -> None:

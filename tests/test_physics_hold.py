@@ -7,8 +7,8 @@ projections at 1-3 PCs). The figures are in hand_assets/README.md.
 
 Each scene was changed until these held (hand_assets/README.md says how and why): the
 pen's knock sits on its clip root, off the axis, clear of the grasp synergy's thumb;
-the spray trigger sits deep in the index's curl; the scissors start on the grasp
-synergy's first PC, with the pin palmar of the finger loop.
+the spray trigger sits deep in the index's curl; the scissors' forks and handle bar
+sit clear of the ring and little fingers' sweep, with the pin on the index MCP's axis.
 """
 
 from __future__ import annotations

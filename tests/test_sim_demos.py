@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -73,6 +74,36 @@ def test_scissors_broken_variant_holds_index_and_middle() -> None:
     assert np.ptp(broken.postures[:, held], axis=0).max() == 0
 
 
+def test_the_scissors_are_reached_from_the_open_hand_above_them() -> None:
+    """Issue 17 point 5: the scissors start on their stand, the hand open 7 cm above
+    them (no contact); the demonstration shapes the hand for the forks, comes down,
+    grasps, lifts, opens and closes them three times and holds."""
+    from hand_assets.scenes import OPEN_HAND, SCISSORS_IN_FORKS
+    from synergies.datasets.demos import SCISSORS_IN_FORKS as DEMO_IN_FORKS
+
+    np.testing.assert_array_equal(DEMO_IN_FORKS, SCISSORS_IN_FORKS[:6])
+    model = load_model("scissors")
+    np.testing.assert_allclose(model.key_ctrl[0][:10], OPEN_HAND)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    tool = {model.body("scissors_thumb_piece").id, model.body("scissors_finger_piece").id}
+    palm = model.body("palm").id
+    hand = {b for b in range(model.nbody) if b == palm or model.body_parentid[b] >= palm}
+    for c in data.contact[: data.ncon]:
+        pair = {int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])}
+        assert not (pair & tool and pair & hand)
+    for name in ("scissors-eval-3", "scissors-train-7"):
+        demo = load_demo(name)
+        assert [p for p, _ in demo.phases] == [
+            "reach", "grasp", "lift", "cycle1", "cycle2", "cycle3", "hold"
+        ]  # fmt: skip
+        grasp = dict(demo.phases)["grasp"]
+        np.testing.assert_allclose(demo.arm_path[grasp], [0.0, 0.0, -0.07])
+        # Shaped for the forks as the hand comes down (the demo's human variability).
+        np.testing.assert_allclose(demo.postures[grasp, :6], SCISSORS_IN_FORKS[:6], atol=0.1)
+
+
 def test_unknown_demo_lists_valid_names() -> None:
     with pytest.raises(UnknownNameError, match="switch-train-0"):
         load_demo("switch-train-99")
@@ -100,7 +131,8 @@ def test_demos_carry_an_arm_path_that_lifts_the_object_and_holds_it(task: str) -
     phases = dict(demo.phases)
     # Still while grasping, up by LIFT_HEIGHT by the manipulation, then still.
     lift, end = phases["lift"], phases["hold"]
-    np.testing.assert_allclose(path[lift:end].max(axis=0)[2], LIFT_HEIGHT)
+    assert np.all(path[phases["grasp"] : lift] == path[lift - 1])
+    np.testing.assert_allclose(path[lift:end, 2].max() - path[lift - 1, 2], LIFT_HEIGHT)
     assert np.all(path[end:] == path[end])
     assert demo.t[-1] - demo.t[end] >= 1.0  # the hold phase lasts a second at least
     assert np.max(np.abs(np.diff(path, axis=0))) < 0.003  # smooth: < 0.3 m/s

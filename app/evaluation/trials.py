@@ -223,9 +223,10 @@ def perturb_model(model: mujoco.MjModel, pert: Perturbation, start_key: int) -> 
     The start-pose offset moves the object (its free joint's start qpos) *with its
     holder* (every world geom but the floor and the table: a pedestal, a pen cup),
     turned about the object's start position: where the operator finds the object on
-    the table, not the object shifted inside its cup. An object the hand already
-    touches at the start (the scissors, whose loops start round the fingers) cannot
-    move without the hand and keeps its pose. Returns whether the pose was offset.
+    the table, not the object shifted inside its cup (the scissors with their stand:
+    the hand, coming down along a fixed path, then meets their forks off centre). An
+    object the hand already touches at the start cannot move without the hand and
+    keeps its pose. Returns whether the pose was offset.
     """
     model.geom_friction[:] *= pert.friction_scale
     if model.npair:

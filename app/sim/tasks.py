@@ -190,7 +190,7 @@ class PenDetector(TravelDetector):
 
 class ScissorsDetector(TaskDetector):
     """Counts open (angle >= OPEN) then closed (angle <= CLOSED) cycles; 3 succeed,
-    with the scissors lifted off their stand and still held (loops and grip alone)."""
+    with the scissors lifted off their stand and still held (by the grip alone)."""
 
     name = "scissors"
     # The thumb piece, whose handle bar the ring and little fingers grip.

@@ -15,10 +15,11 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
 - switch: reach the handle (7 cm), grasp it with all fingers (the thumb waits off the
   head), lift it 8 cm off its pedestal, press the head button with the thumb while the
   others hold, hold. Phases ``reach``, ``grasp``, ``lift``, ``press``, ``hold``.
-- scissors: thumb and index/middle start in the loops; ring and little fingers close on
-  the handle bar, lift, open and close three times (index/middle open to 0.2-0.28 rad,
-  the thumb MCP a little; each close flexes index/middle 0.15 rad past the grasp), hold.
-  Phases ``grasp``, ``lift``, ``cycle1``..``cycle3``, ``hold``.
+- scissors: reach (the open hand shapes for the forks and comes down 7 cm onto the
+  scissors on their stand), grasp (ring and little fingers close on the handle bar),
+  lift 8 cm, open and close three times (index/middle MCP extend to 0.15-0.25 rad and
+  flex 0.15 rad past the grasp), hold. Phases ``reach``, ``grasp``, ``lift``,
+  ``cycle1``..``cycle3``, ``hold``.
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls in front of the trigger (off it), lift, pull (the index curls tighter onto the
   trigger and back), hold. Phases ``reach``, ``grasp``, ``lift``, ``pull``, ``hold``.
@@ -51,7 +52,7 @@ TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
 
 # Start keyframes of the scenes (hand_assets/scenes.py), in HAND order.
 SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
-SCISSORS_START = np.array([1.2, 0.3, 0.75, 0.3, 0.75, 0.3, 0.1, 0.1, 0.1, 0.1])
+SCISSORS_START = np.array([0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])  # open hand
 SPRAY_START = np.array([0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 SPRAY_INDEX_REST = np.array([0.5, 1.0])  # index MCP, PIP curled ~17 mm off the trigger
 PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
@@ -66,15 +67,26 @@ LIFT_HEIGHT = 0.08
 SWITCH_GRASP = np.array([0.5, 0.1, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2, 1.1, 1.0])
 SWITCH_PRESS_MCP = (0.75, 0.9)
 
-# Scissors cycles: index/middle MCP open to these angles (the U on their proximal
-# phalanges turns with them about the pin; its play takes ~0.2 rad), the thumb MCP
-# moves a little in its loop.
-SCISSORS_OPEN_THUMB = (0.0, 0.06)
-SCISSORS_OPEN_FINGERS = (0.15, 0.25)
-# Each close flexes index/middle MCP this much past their insertion posture.
-SCISSORS_CLOSE_SQUEEZE = 0.15
-# Ring and little finger MCP, PIP on the handle bar.
+# Scissors (hand_assets/scissors.py): the open hand comes down 7 cm onto them, shaped as
+# the forks take thumb, index and middle (hand_assets/scenes.py SCISSORS_IN_FORKS); the
+# ring and little fingers curl along (the handle bar rises proximal of their knuckles,
+# 28 mm clear at MCP 0.5). Why a whole-hand shaping and grasp: thumb, index and middle
+# shaping alone look like the cycles, ring and little closing alone like FDMS FFFMM, and
+# the selector fitted on such demos switches late (median 230 ms on the eval demos of
+# all tasks, against 150 ms; synergies/selection_fit.py).
+SCISSORS_REACH = (0.0, 0.0, -0.07)
+SCISSORS_IN_FORKS = np.array([1.2, 0.3, 0.75, 0.3, 0.75, 0.3])
+SCISSORS_RING_LITTLE_SHAPED = np.array([0.55, 0.5, 0.55, 0.5])
+# Ring and little finger MCP, PIP on the handle bar; thumb MCP and index and middle PIP
+# settle this much further in their forks as the hand closes.
 SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
+SCISSORS_GRASP_SETTLE = np.array([0.05, 0.1, 0.1])
+# Cycles: index/middle MCP open (extend) to these angles, turning the finger fork with
+# them about the pin; each close flexes them this much past the grasp; the thumb MCP
+# moves a little in its fork.
+SCISSORS_OPEN_FINGERS = (0.15, 0.25)
+SCISSORS_CLOSE_SQUEEZE = 0.15
+SCISSORS_OPEN_THUMB = (0.0, 0.06)
 
 # Spray: middle (MCP, PIP) and ring, little fingers close on the neck.
 SPRAY_GRASP_MIDDLE = np.array([1.43, 1.26])
@@ -261,15 +273,24 @@ def _switch_script(rng: np.random.Generator) -> list[Keyframe]:
 
 
 def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
-    # Thumb and index/middle start in the forks; ring and little fingers close on the
-    # handle bar (slowly: their servos turn them at most ~1.2 rad/s), the arm lifts,
-    # index/middle open and close the scissors.
-    held = SCISSORS_START.copy()
+    # The open hand above the scissors shapes for the forks and comes down (thumb,
+    # index and middle drop into the forks, the handle bar rises into the palm); ring
+    # and little fingers close on the bar (their servos turn them at most ~1.2 rad/s)
+    # as the others settle in their forks; the arm lifts; index/middle open and close
+    # the scissors three times; hold.
+    shaped = np.concatenate([SCISSORS_IN_FORKS, SCISSORS_RING_LITTLE_SHAPED])
+    shaped += rng.normal(0.0, 0.02, 10)
+    held = shaped.copy()
     held[6:] = SCISSORS_HANDLE_GRIP + rng.normal(0.0, 0.03, 4)
-    lifted = np.array([0.0, 0.0, LIFT_HEIGHT])
+    held[[_THUMB[1], _INDEX[1], _INDEX_MIDDLE[3]]] += SCISSORS_GRASP_SETTLE
+    reach = np.asarray(SCISSORS_REACH)
+    lifted = reach + np.array([0.0, 0.0, LIFT_HEIGHT])
     script: list[Keyframe] = [
-        ("grasp", _jitter(rng, 0.2), SCISSORS_START),
-        (None, _jitter(rng, 1.4), held),
+        ("reach", _jitter(rng, 0.2), SCISSORS_START),
+        (None, _jitter(rng, 0.6), shaped),
+        (None, _jitter(rng, 0.9), shaped, reach),
+        ("grasp", _jitter(rng, 0.2), shaped),
+        (None, _jitter(rng, 0.9), held),
         (None, _jitter(rng, 0.4), held),
         ("lift", _jitter(rng, 1.0), held, lifted),
         (None, _jitter(rng, 0.3), held),
