@@ -3,7 +3,7 @@
 The middle, ring and little fingers (and the palm) hold the 32 mm neck; the index
 finger, above the neck, rests curled in front of the trigger in the grasp (~17 mm off
 it) and pulls it back towards the pump stem. The trigger is modelled as a plate
-sliding towards the stem, against a spring of 1 N at rest rising to 2.5 N at its
+sliding towards the stem, against a spring of 0.8 N at rest rising to 1.8 N at its
 10 mm travel; "pulled" is 80% of that travel. The plate sits deep in the index's curl
 (kinematics, bottle at its placed pose): the index's distal phalanx first touches it
 at MCP/PIP about 0.9/1.1, 0.8/1.2, 0.7/1.3 or 0.6/1.4 rad and would drive it to its
@@ -54,8 +54,11 @@ TRIGGER_HALF = (  # along hand x, along the slide, across
 )
 TRIGGER_TRAVEL = 0.010
 PULLED_FRACTION = 0.8
-TRIGGER_PRELOAD = 1.0  # N
-TRIGGER_FORCE_FULL = 2.5  # N
+# A fine-mist sprayer's light trigger: 0.8 N at rest to 1.8 N at full travel. With the
+# hand's realistic finger servos (0.1 N·m) the old 1 -> 2.5 N trigger was pulled to only
+# 91-93 % of its travel by the raw demos and 55-78 % in randomized trials.
+TRIGGER_PRELOAD = 0.8  # N
+TRIGGER_FORCE_FULL = 1.8  # N
 TRIGGER_STIFFNESS = (TRIGGER_FORCE_FULL - TRIGGER_PRELOAD) / TRIGGER_TRAVEL
 BOTTLE_MASS = 0.3
 # Torsional friction on the neck (condim 4; the skin's 0.02 m patch, hand.py): with
