@@ -21,7 +21,8 @@ ALLOWED: dict[str, set[str]] = {
     "hand_assets": {"synergies"},
     "app.sim": {"synergies", "hand_assets"},
     "app.mcapfile": {"synergies"},
-    "app.streams": {"synergies", "app.mcapfile"},
+    # hand_assets.hand: the hand geometry the camera keypoints are fitted to (pure Python)
+    "app.streams": {"synergies", "hand_assets", "app.mcapfile"},
     "app.recording": {"synergies", "hand_assets", "app.sim", "app.mcapfile", "app.streams"},
     "app.evaluation": {"synergies", "hand_assets", "app.sim"},
     "app.dashboard": {

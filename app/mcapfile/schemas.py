@@ -38,6 +38,9 @@ PROFILE = ""  # no MCAP profile: plain JSON channels
 LIBRARY = "fdms-teleop"
 
 GLOVE_RAW = "/glove/raw"
+CAMERA_KEYPOINTS = "/camera/keypoints"
+# What a session's input samples are recorded on: a glove's or a camera's.
+INPUT_TOPICS: tuple[str, ...] = (GLOVE_RAW, CAMERA_KEYPOINTS)
 GLOVE_CALIBRATED = "/glove/calibrated"
 HAND_POSTURE = "/hand/posture"
 HAND_TARGET = "/hand/target"
@@ -110,6 +113,27 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
                 "source": {"type": "string"},
                 "name": _STRING_ARRAY,
                 "position": _NUMBER_ARRAY,
+            },
+            ["t", "name", "position"],
+        ),
+    ),
+    CAMERA_KEYPOINTS: (
+        "fdms.HandKeypoints",
+        _object(
+            "fdms.HandKeypoints",
+            "A camera's hand keypoints as the source delivered them: 21 landmarks in "
+            "MediaPipe's order, metres, camera axes (x right, y down, z away), flattened "
+            "to wrist.x, wrist.y, wrist.z, thumb_cmc.x, ... (null marks a non-finite value).",
+            {
+                "t": {"type": "number", "description": "frame time, seconds"},
+                "received_at": {
+                    "type": "number",
+                    "description": "when the frame was captured: seconds since the Unix epoch",
+                },
+                "kind": {"type": "string", "description": "keypoints"},
+                "name": _STRING_ARRAY,
+                "position": _NUMBER_ARRAY,
+                "confidence": {"type": "number", "description": "detection score, 0..1"},
             },
             ["t", "name", "position"],
         ),

@@ -8,7 +8,8 @@ order the pipeline saw them -- which is what lets a replay with the recorded syn
 reproduce the recorded hand targets exactly. A switch event's ``detail.stream_t`` is
 the switcher's time of the switch (the glove stream's sample clock, which the blend
 runs on); its ``t``, like every event's, is seconds since the recording started. Each new glove layout's calibration and
-retargeting map are attached the first time it appears.
+retargeting map are attached the first time it appears (a camera's keypoint settings
+as ``keypoints.yaml``).
 """
 
 from __future__ import annotations
@@ -106,6 +107,10 @@ class PipelineTap:
         if sample.names in self.layouts_seen or sample.kind == "hand":
             return
         self.layouts_seen.add(sample.names)
+        if sample.kind == "keypoints":  # the camera's fit, calibration and filter
+            settings = pipeline.keypoints.settings.to_dict()
+            recorder.record_attachment("keypoints.yaml", "application/yaml", _yaml(settings))
+            return
         n = len(sample.names)
         if sample.kind == "raw":
             calibration = pipeline.calibration_for(sample.names)

@@ -15,6 +15,7 @@ import numpy as np
 from app.mcapfile.foxglove import frame_transforms, pose, time_ns_payload, time_payload
 from app.mcapfile.schemas import (
     ARM_POSE,
+    CAMERA_KEYPOINTS,
     EVENT_TYPES,
     EVENTS,
     FRAME_TRANSFORMS,
@@ -62,11 +63,19 @@ def sample_payload(sample: Any) -> dict[str, Any]:
     status = getattr(sample, "status", None)
     if status is not None:
         payload["status"] = int(status)
+    confidence = getattr(sample, "confidence", None)
+    if confidence is not None:
+        payload["confidence"] = float(confidence)
     return payload
 
 
+def input_topic(sample: Any) -> str:
+    """A camera's keypoints have their own channel; everything else is the glove's."""
+    return CAMERA_KEYPOINTS if getattr(sample, "kind", None) == "keypoints" else GLOVE_RAW
+
+
 def from_sample(sample: Any) -> Payloads:
-    return [(GLOVE_RAW, sample_payload(sample))]
+    return [(input_topic(sample), sample_payload(sample))]
 
 
 def from_event(event: Event) -> Payloads:
@@ -163,7 +172,7 @@ class Step:
 
 def from_step(step: Step) -> Payloads:
     sample, out = step.sample, step.output
-    payloads: Payloads = [(GLOVE_RAW, sample_payload(sample))]
+    payloads: Payloads = [(input_topic(sample), sample_payload(sample))]
     if out is None:
         return payloads
     t = float(out.t)

@@ -19,9 +19,15 @@ import numpy as np
 from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.metadata import recorded_database
 from app.mcapfile.reader import ChannelData, Recording
-from app.mcapfile.schemas import EVENTS, GLOVE_RAW
+from app.mcapfile.schemas import EVENTS
 from app.streams.pipeline import Pipeline
-from app.streams.sources.recording import raw_samples, recorded_calibration, recorded_retarget
+from app.streams.sources.recording import (
+    input_topic,
+    raw_samples,
+    recorded_calibration,
+    recorded_keypoint_settings,
+    recorded_retarget,
+)
 from synergies.database import SynergyDatabase
 from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
@@ -95,9 +101,12 @@ def reproject(
         switcher = SynergySwitcher(db, synergy, pcs, start_lock, t=samples[0].t)
         pending = []
     pipeline = Pipeline(
-        switcher, recorded_calibration(recording, names), recorded_retarget(recording, names)
+        switcher,
+        recorded_calibration(recording, names),
+        recorded_retarget(recording, names),
+        keypoints=recorded_keypoint_settings(recording),
     )
-    sequence = recorder_order(recording[GLOVE_RAW])
+    sequence = recorder_order(recording[input_topic(recording)])
     n = len(samples)
     targets = np.full((n, HAND.n_joints), np.nan)
     postures = np.full((n, HAND.n_joints), np.nan)

@@ -58,12 +58,13 @@ class Sample:
     t: float
     values: np.ndarray
     names: tuple[str, ...]
-    kind: str  # "raw" (normalised 0..1), "glove" (rad) or "hand" (10 joints, rad)
+    kind: str  # "raw" (normalised 0..1), "glove" (rad), "hand" (10 joints, rad), "keypoints"
     received_at: float
     status: int | None = None  # CyberGlove status byte (bit 0: wrist switch) when sent
     # False when the sender gave no timestamp and ``t`` is our receive time
     # (``time.perf_counter()``); the gate keeps the two clocks apart (see SampleGate).
     stamped: bool = True
+    confidence: float | None = None  # a camera's detection score (0..1) of these keypoints
 
 
 @dataclass(frozen=True)

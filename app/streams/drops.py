@@ -25,6 +25,7 @@ class DropReason(str, Enum):
     MISSING_STAMP = "missing_stamp"  # no timestamp, from a sender that stamps its samples
     UNKNOWN_JOINT_NAMES = "unknown_joint_names"
     BURST_OVERFLOW = "burst_overflow"
+    NO_HAND = "no_hand"  # a camera frame with no hand in it: the hand holds its posture
 
 
 class DropCounter:

@@ -12,22 +12,26 @@ import math
 import numpy as np
 
 from app.streams.drops import DropReason
+from app.streams.keypoints import KEYPOINT_CHANNELS
 from synergies.glove import GLOVE_18, GLOVE_22
 from synergies.hand import JOINTS
 
 # "raw" is a normalised sensor reading (CyberGlove bytes (b-1)/254, 12-bit (v-1)/4093),
 # "glove" calibrated sensor angles and "hand" the 10 hand joints, both in radians.
-# Anything beyond half a turn is not a finger angle but a broken sender.
-SAMPLE_KINDS: tuple[str, ...] = ("raw", "glove", "hand")
+# Anything beyond half a turn is not a finger angle but a broken sender. "keypoints"
+# are 21 hand landmarks in metres (a camera's); one 5 m from the others is no hand.
+SAMPLE_KINDS: tuple[str, ...] = ("raw", "glove", "hand", "keypoints")
 VALUE_RANGES: dict[str, tuple[float, float]] = {
     "raw": (0.0, 1.0),
     "glove": (-math.pi, math.pi),
     "hand": (-math.pi, math.pi),
+    "keypoints": (-5.0, 5.0),
 }
 LAYOUTS: dict[str, tuple[tuple[str, ...], ...]] = {
     "raw": (GLOVE_22, GLOVE_18),
     "glove": (GLOVE_22, GLOVE_18),
     "hand": (JOINTS,),
+    "keypoints": (KEYPOINT_CHANNELS,),
 }
 _KNOWN_NAMES: dict[str, frozenset[str]] = {
     kind: frozenset(n for layout in layouts for n in layout) for kind, layouts in LAYOUTS.items()

@@ -1,5 +1,9 @@
 """sample -> calibrate -> retarget -> (low-pass) -> project onto the active synergy.
 
+A ``keypoints`` sample (a camera's 21 landmarks) takes its own path to the posture:
+:class:`~app.streams.keypoint_stage.KeypointStage` (fit the hand, its two-pose
+calibration, a One-Euro filter); everything after the posture is shared.
+
 :class:`Pipeline` turns each accepted :class:`~app.streams.base.Sample` into a
 :class:`PipelineOutput` with the hand target and the synergy coordinates, measuring
 the latency from the moment the sample's bytes arrived. A sample it cannot use
@@ -23,6 +27,7 @@ from app.streams.base import QueueSource, Sample, SampleBatch
 from app.streams.calibration import Calibration
 from app.streams.drops import DropCounter, DropReason, merge_drops
 from app.streams.filters import LowPass
+from app.streams.keypoint_stage import KeypointSettings, KeypointStage
 from app.streams.latency import LatencyStats
 from app.streams.retarget import RetargetMap
 from synergies.auto import AutoSwitcher
@@ -53,10 +58,13 @@ class Pipeline:
         *,
         lowpass_hz: float | None = None,
         rate_hz: float | None = None,
+        keypoints: KeypointSettings | None = None,
     ) -> None:
         """``lowpass_hz`` (else the map's ``lowpass_hz``) must be positive and, when the
-        stream's ``rate_hz`` is known, below its Nyquist frequency (FilterError)."""
+        stream's ``rate_hz`` is known, below its Nyquist frequency (FilterError).
+        ``keypoints``: how a camera's keypoints become a posture (default settings)."""
         self.switcher = switcher
+        self.keypoints = KeypointStage(keypoints)
         # Automatic FDMS selection: when set, every posture goes through it first.
         self.auto: AutoSwitcher | None = None
         self._calibrations: dict[tuple[str, ...], Calibration] = {}
@@ -89,14 +97,16 @@ class Pipeline:
         *,
         lowpass_hz: float | None = None,
     ) -> Pipeline:
-        """Use the source's own glove calibration (synthetic glove) unless one is given;
-        a low-pass cutoff is checked against the source's nominal rate when it has one."""
+        """Use the source's own glove calibration (synthetic glove) unless one is given,
+        and its keypoint settings (a camera's hand and calibration, a replay's recorded
+        ones); a low-pass cutoff is checked against the source's nominal rate."""
         return cls(
             switcher,
             calibration or source.calibration,
             retarget,
             lowpass_hz=lowpass_hz,
             rate_hz=getattr(source, "nominal_rate_hz", None),
+            keypoints=getattr(source, "keypoint_settings", None),
         )
 
     # ---- per-layout stages ---------------------------------------------------------
@@ -122,6 +132,9 @@ class Pipeline:
         """(glove angles or None, retargeted posture) or why the sample is unusable."""
         if sample.kind == "hand":
             return None, np.clip(sample.values, HAND.lower, HAND.upper)
+        if sample.kind == "keypoints":
+            q_kp = self.keypoints.posture(sample.values, sample.t)
+            return q_kp if isinstance(q_kp, DropReason) else (None, q_kp)
         angles = sample.values
         if sample.kind == "raw":
             cal = self.calibration_for(sample.names)
@@ -185,7 +198,8 @@ class Pipeline:
 
     def settings(self, sensors: tuple[str, ...]) -> dict[str, Any]:
         """Calibration and retargeting map in use for a glove layout, as plain data:
-        what a recording stores so a replay maps the raw readings the same way."""
+        what a recording stores so a replay maps the raw readings the same way (a camera's
+        keypoints: :attr:`keypoints` ``.settings.to_dict()``)."""
         cal, rt = self.calibration_for(sensors), self.retarget_for(sensors)
         return {
             "calibration": cal.to_dict() if cal is not None else None,

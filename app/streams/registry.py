@@ -25,6 +25,8 @@ _BUILTIN: dict[str, str] = {
     "serial": "app.streams.sources.cyberglove_serial:open_serial",
     "cyberglove-wifi": "app.streams.sources.cyberglove_wifi:open_wifi",
     "recording": "app.streams.sources.recording:open_recording_source",
+    "camera": "app.streams.sources.camera:open_camera",
+    "video": "app.streams.sources.camera:open_video",
 }
 
 

@@ -9,6 +9,8 @@
     lsl:NAME                        Lab Streaming Layer inlet, by stream name or source_id
     serial:DEVICE                   CyberGlove over a serial port, 115200 8N1
     cyberglove-wifi:[HOST:]PORT     CyberGlove III Wi-Fi: we listen, the glove connects (49500)
+    camera[:INDEX]                  a webcam (OpenCV device INDEX, default 0): hand keypoints
+    video:PATH                      a video file, as the camera (sources/camera.py)
 
 Any spec may end in ``?key=value&key=value`` options for its kind, e.g.
 ``synthetic:switch?sensors=18&realtime=0`` or ``serial:/dev/ttyUSB0?mode=poll&bits=16``.
@@ -34,7 +36,12 @@ KIND_SYNTAX: dict[str, str] = {
     "lsl": "lsl:NAME",
     "serial": "serial:DEVICE",
     "cyberglove-wifi": "cyberglove-wifi:[HOST:]PORT",
+    "camera": "camera[:INDEX]",
+    "video": "video:PATH",
 }
+# What the camera and a video share: which hand, MediaPipe's model and threshold, a
+# keypoint calibration file, the One-Euro filter on or off.
+_CAMERA_OPTIONS = ("hand", "model", "hands", "confidence", "calibration", "filter")
 
 # Options each kind accepts after "?"; values are checked by the source that uses them.
 KIND_OPTIONS: dict[str, tuple[str, ...]] = {
@@ -54,6 +61,8 @@ KIND_OPTIONS: dict[str, tuple[str, ...]] = {
         "protocol",
         "full_scale",
     ),
+    "camera": (*_CAMERA_OPTIONS, "width", "height"),
+    "video": (*_CAMERA_OPTIONS, "realtime", "loop"),
 }
 
 
@@ -168,7 +177,14 @@ def parse_source_spec(text: str) -> SourceSpec:
                 f"unknown synthetic scenario {scenario!r}; valid: {', '.join(SCENARIOS)}"
             )
         return SourceSpec("synthetic", target=scenario, options=options, text=spec)
-    if kind in ("recording", "serial"):
+    if kind == "camera":
+        index = rest or "0"
+        if not index.isascii() or not index.isdigit() or int(index) > 63:
+            raise SourceSpecError(
+                f"bad camera index {rest!r} in {spec!r}; expected camera[:INDEX], 0..63"
+            )
+        return SourceSpec("camera", target=str(int(index)), options=options, text=spec)
+    if kind in ("recording", "serial", "video"):
         if not rest:
             raise SourceSpecError(f"missing argument; expected {KIND_SYNTAX[kind]}")
         return SourceSpec(kind, target=rest, options=options, text=spec)

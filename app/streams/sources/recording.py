@@ -29,9 +29,16 @@ import yaml
 
 from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.reader import Recording, load_recording
-from app.mcapfile.schemas import GLOVE_RAW, HAND_POSTURE, HAND_TARGET, SYNERGY_COORDS
+from app.mcapfile.schemas import (
+    GLOVE_RAW,
+    HAND_POSTURE,
+    HAND_TARGET,
+    INPUT_TOPICS,
+    SYNERGY_COORDS,
+)
 from app.streams.base import QueueSource, Sample
 from app.streams.calibration import Calibration
+from app.streams.keypoint_stage import KeypointSettings
 from app.streams.retarget import RetargetMap
 from app.streams.spec import SourceSpec, option_bool, option_float
 from synergies.errors import FdmsError
@@ -70,11 +77,29 @@ def recorded_retarget(recording: Recording, names: tuple[str, ...]) -> RetargetM
     return None if document is None else RetargetMap.from_dict(document, "recorded retarget map")
 
 
+def input_topic(recording: Recording) -> str:
+    """The channel of the session's input: the glove's, else a camera's keypoints."""
+    for topic in INPUT_TOPICS:
+        channel = recording.channels.get(topic)
+        if channel is not None and len(channel):
+            return topic
+    raise CorruptRecordingError(
+        f"{recording.path}: no glove samples ({GLOVE_RAW}) or camera keypoints to replay"
+    )
+
+
+def recorded_keypoint_settings(recording: Recording) -> KeypointSettings | None:
+    """How the session turned a camera's keypoints into postures (``keypoints.yaml``)."""
+    data = recording.attachments.get("keypoints.yaml")
+    if data is None:
+        return None
+    return KeypointSettings.from_dict(yaml.safe_load(data), "recorded keypoints.yaml")
+
+
 def raw_samples(recording: Recording) -> list[Sample]:
-    """The recorded glove samples as ``Sample``s (``received_at`` is now, for latency)."""
-    channel = recording.channels.get(GLOVE_RAW)
-    if channel is None or not len(channel):
-        raise CorruptRecordingError(f"{recording.path}: no glove samples ({GLOVE_RAW}) to replay")
+    """The recorded input samples (a glove's or a camera's keypoints) as ``Sample``s
+    (``received_at`` is now, for latency)."""
+    channel = recording.channels[input_topic(recording)]
     now = time.perf_counter()
     return [
         Sample(
@@ -84,6 +109,7 @@ def raw_samples(recording: Recording) -> list[Sample]:
             kind=str(m.get("kind", "raw")),
             received_at=now,
             status=m.get("status"),
+            confidence=m.get("confidence"),
         )
         for m in channel.messages
     ]
@@ -106,13 +132,14 @@ class ReplaySource(QueueSource):
         self.recording = load_recording(path)
         super().__init__(f"recording:{path}")
         self._samples = raw_samples(self.recording)
-        raw = self.recording[GLOVE_RAW]
+        raw = self.recording[input_topic(self.recording)]
         self._offsets = (raw.log_time - raw.log_time[0]) / 1e9  # timeline, seconds
         if len(self._offsets) > 1 and self._offsets[-1] > 0:
             self.nominal_rate_hz = (len(self._offsets) - 1) / float(self._offsets[-1])
         names = self._samples[0].names
         self.calibration = recorded_calibration(self.recording, names)
         self.retarget = recorded_retarget(self.recording, names)
+        self.keypoint_settings = recorded_keypoint_settings(self.recording)
         self._targets = _aligned(self.recording, HAND_TARGET, raw.log_time)
         self._postures = _aligned(self.recording, HAND_POSTURE, raw.log_time)
         self._coords = _aligned(self.recording, SYNERGY_COORDS, raw.log_time)
@@ -237,7 +264,7 @@ class ReplaySource(QueueSource):
         if "/events" not in self.recording.channels:
             return []
         events = self.recording["/events"]
-        first = self.recording[GLOVE_RAW].log_time[0]
+        first = self.recording[input_topic(self.recording)].log_time[0]
         return [
             ((lt - first) / 1e9, e) for lt, e in zip(events.log_time, events.messages, strict=True)
         ]

@@ -1,0 +1,453 @@
+"""``camera[:INDEX]`` and ``video:PATH`` -- hand keypoints from a webcam or a video file.
+
+Each frame (OpenCV capture, RGB) goes to a hand detector (MediaPipe Hands, the
+``[camera]`` extra: ``pip install -e '.[camera]'``); the hand it finds becomes one
+``keypoints`` sample: its 21 world landmarks (metres, MediaPipe's order, see
+:mod:`app.streams.keypoints`) with the detection score as ``Sample.confidence``. The
+pipeline turns those into the hand posture (:mod:`app.streams.keypoint_stage`), so a
+recording keeps the raw keypoints and a replay can retarget them again.
+
+* **No hand in view**: nothing is emitted and the frame is counted as ``no_hand`` (the
+  hand holds its last posture, as on a glove's invalid sample; after 200 ms the stream
+  is ``lost`` and recovers when the hand comes back).
+* **A second hand** is ignored. By default (``hands=1``) MediaPipe tracks one hand and
+  never reports another: it keeps the hand it found until that one leaves the view.
+  With ``hands=2`` both are detected and the source keeps following the one it
+  followed (the wrist nearest in the image), else the most confident, and the status
+  line says which one it follows and that it ignores the other; detecting two hands
+  runs MediaPipe's palm detector on every frame, about twice the time per frame.
+
+``received_at`` is taken when the frame was captured, so the pipeline's latency is
+capture to joint angles (detection and fit included). A camera's ``t`` is that capture
+time; a video's is its frame clock (frame / fps), paced like the clip unless
+``realtime=0`` (as fast as consumed); the stream finishes at the clip's end unless
+``loop=1``.
+
+Options: ``hand=right|left``, ``model=0|1`` (MediaPipe's lite or full landmark model,
+default 1), ``hands=1|2`` (see above), ``confidence`` (minimum detection score, default
+0.5), ``calibration=PATH``
+(a keypoint calibration YAML), ``filter=0|1`` (the One-Euro filter, default on);
+camera: ``width``/``height`` (default 640x480); video: ``realtime``, ``loop``.
+
+:attr:`CameraSource.preview` is a small copy of the last frame with the landmarks drawn
+and the detection score, refreshed at most :data:`PREVIEW_HZ` times a second, for the
+dashboard's source panel.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from app.streams.base import QueueSource, Sample, StreamError, StreamUnavailableError
+from app.streams.drops import DropReason
+from app.streams.keypoint_stage import KeypointSettings
+from app.streams.keypoints import KEYPOINT_CHANNELS, N_LANDMARKS
+from app.streams.spec import (
+    SourceSpec,
+    option_bool,
+    option_choice,
+    option_float,
+    option_int,
+)
+
+PREVIEW_HZ = 10.0
+PREVIEW_HEIGHT = 180  # pixels: small in the source panel
+MAX_FRAME_PIXELS = 3840 * 2160  # a video larger than 4K is refused (memory per frame)
+EXTRA_HINT = "pip install -e '.[camera]' (mediapipe 0.10.14 and OpenCV)"
+# Landmark pairs drawn on the preview (MediaPipe's hand connections).
+BONES: tuple[tuple[int, int], ...] = (
+    (0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10),
+    (10, 11), (11, 12), (9, 13), (13, 14), (14, 15), (15, 16), (13, 17), (0, 17),
+    (17, 18), (18, 19), (19, 20),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One hand in a frame: world landmarks (21, 3) m, image landmarks (21, 3) (x, y as
+    fractions of the width and height, z relative depth), the detector's score."""
+
+    world: np.ndarray
+    image: np.ndarray
+    score: float
+    label: str = ""  # the detector's handedness guess, shown in the status only
+
+
+class HandDetector(Protocol):
+    def detect(self, rgb: np.ndarray) -> list[Detection]: ...
+
+    def close(self) -> None: ...
+
+
+class FrameReader(Protocol):
+    fps: float | None  # the clip's frame rate; None for a live camera
+
+    def read(self) -> np.ndarray | None: ...  # RGB (h, w, 3) uint8; None: no frame
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class Preview:
+    image: np.ndarray  # RGB uint8, PREVIEW_HEIGHT high, landmarks drawn
+    confidence: float | None  # the followed hand's score; None: no hand in this frame
+    hands: int  # hands in the frame
+    t: float
+
+
+def missing_extra(spec: SourceSpec, module: str) -> StreamUnavailableError:
+    return StreamUnavailableError(f"{spec}: {module} is not installed; {EXTRA_HINT}")
+
+
+def _import_cv2(spec: SourceSpec) -> Any:
+    try:
+        import cv2
+    except ImportError:
+        raise missing_extra(spec, "OpenCV (cv2)") from None
+    # OpenCV logs every backend it tries to stderr; our one-line errors say what failed.
+    with contextlib.suppress(AttributeError):
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    return cv2
+
+
+def _import_hands(spec: SourceSpec) -> Any:
+    try:
+        from mediapipe.python.solutions import hands
+    except ImportError:
+        raise missing_extra(spec, "mediapipe") from None
+    return hands
+
+
+class MediaPipeHands:
+    """MediaPipe's legacy Hands solution (its models ship inside the 0.10.14 wheel, so
+    nothing is downloaded). ``video=True`` tracks the hand from frame to frame, which
+    skips the palm detector while a hand is followed."""
+
+    def __init__(
+        self,
+        spec: SourceSpec,
+        *,
+        model: int = 1,
+        confidence: float = 0.5,
+        video: bool = True,
+        max_hands: int = 1,
+    ) -> None:
+        self._hands = _import_hands(spec).Hands(
+            static_image_mode=not video,
+            max_num_hands=max_hands,
+            model_complexity=model,
+            min_detection_confidence=confidence,
+            min_tracking_confidence=confidence,
+        )
+
+    def detect(self, rgb: np.ndarray) -> list[Detection]:
+        result = self._hands.process(rgb)
+        if not result.multi_hand_world_landmarks:
+            return []
+        out = []
+        for world, image, handed in zip(
+            result.multi_hand_world_landmarks,
+            result.multi_hand_landmarks,
+            result.multi_handedness,
+            strict=False,
+        ):
+            cls = handed.classification[0]
+            out.append(
+                Detection(
+                    np.array([[p.x, p.y, p.z] for p in world.landmark], dtype=float),
+                    np.array([[p.x, p.y, p.z] for p in image.landmark], dtype=float),
+                    float(cls.score),
+                    str(cls.label),
+                )
+            )
+        return out
+
+    def close(self) -> None:
+        self._hands.close()
+
+
+class OpenCvReader:
+    """Frames of a camera (``int`` device) or a video file, as RGB."""
+
+    def __init__(self, spec: SourceSpec, device: int | str, width: int, height: int) -> None:
+        cv2 = _import_cv2(spec)
+        self._cv2 = cv2
+        if isinstance(device, int) and sys.platform.startswith("linux"):
+            if not Path(f"/dev/video{device}").exists():
+                raise StreamUnavailableError(f"{spec}: no camera (no /dev/video{device})")
+        self._cap = cv2.VideoCapture(device)
+        if not self._cap.isOpened():
+            self._cap.release()
+            if isinstance(device, int):
+                raise StreamUnavailableError(
+                    f"{spec}: no camera at index {device} (OpenCV could not open it)"
+                )
+            raise StreamError(f"{spec}: not a video OpenCV can read")
+        if isinstance(device, int):
+            self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
+            self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+            self.fps: float | None = None
+        else:
+            size = self._cap.get(cv2.CAP_PROP_FRAME_WIDTH) * self._cap.get(
+                cv2.CAP_PROP_FRAME_HEIGHT
+            )
+            if size > MAX_FRAME_PIXELS:
+                self._cap.release()
+                raise StreamError(f"{spec}: frames larger than 3840x2160 are not read")
+            fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
+            self.fps = fps if 1.0 <= fps <= 1000.0 else 30.0
+
+    def read(self) -> np.ndarray | None:
+        ok, frame = self._cap.read()
+        if not ok or frame is None or frame.ndim != 3 or frame.size > 3 * MAX_FRAME_PIXELS:
+            return None
+        return self._cv2.cvtColor(frame, self._cv2.COLOR_BGR2RGB)
+
+    def rewind(self) -> bool:
+        return bool(self._cap.set(self._cv2.CAP_PROP_POS_FRAMES, 0))
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+def draw_preview(rgb: np.ndarray, detections: list[Detection], followed: int | None) -> np.ndarray:
+    """A ``PREVIEW_HEIGHT``-high copy of the frame, the followed hand's landmarks in
+    green and an ignored hand's in grey (nearest-neighbour scaling: numpy only)."""
+    h, w = rgb.shape[:2]
+    out_h = PREVIEW_HEIGHT
+    out_w = max(1, round(w * out_h / h))
+    rows = (np.arange(out_h) * h // out_h).clip(0, h - 1)
+    cols = (np.arange(out_w) * w // out_w).clip(0, w - 1)
+    image = np.ascontiguousarray(rgb[rows][:, cols])
+    for i, det in enumerate(detections):
+        colour = (40, 230, 90) if i == followed else (160, 160, 160)
+        px = np.column_stack([det.image[:, 0] * out_w, det.image[:, 1] * out_h])
+        for a, b in BONES:
+            _line(image, px[a], px[b], colour)
+    return image
+
+
+def _line(image: np.ndarray, a: np.ndarray, b: np.ndarray, colour: tuple[int, int, int]) -> None:
+    n = int(max(abs(b[0] - a[0]), abs(b[1] - a[1]), 1.0)) + 1
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))) or n > 4096:
+        return
+    xs = np.linspace(a[0], b[0], n).round().astype(int)
+    ys = np.linspace(a[1], b[1], n).round().astype(int)
+    keep = (xs >= 0) & (xs < image.shape[1] - 1) & (ys >= 0) & (ys < image.shape[0] - 1)
+    xs, ys = xs[keep], ys[keep]
+    for dx, dy in ((0, 0), (1, 0), (0, 1)):  # two pixels wide
+        image[ys + dy, xs + dx] = colour
+
+
+class CameraSource(QueueSource):
+    """A camera or a video through a hand detector; see the module doc."""
+
+    def __init__(
+        self,
+        name: str,
+        reader: FrameReader,
+        detector: HandDetector,
+        *,
+        settings: KeypointSettings | None = None,
+        realtime: bool = True,
+        loop: bool = False,
+        finite: bool = False,
+    ) -> None:
+        super().__init__(name, block_when_full=not realtime)
+        self._reader = reader
+        self._detector = detector
+        self.keypoint_settings = settings or KeypointSettings()
+        self.realtime = realtime
+        self.loop = loop
+        self._finite = finite
+        self.nominal_rate_hz = reader.fps
+        self.no_hand_frames = 0
+        self.ignored_hand_frames = 0
+        self.frames = 0
+        self._followed_wrist: np.ndarray | None = None
+        self._preview: Preview | None = None
+        self._preview_at = -1.0
+        self._preview_lock = threading.Lock()
+        self._set_status(f"{name}: waiting for the first frame")
+
+    @property
+    def preview(self) -> Preview | None:
+        with self._preview_lock:
+            return self._preview
+
+    def choose(self, detections: list[Detection]) -> int | None:
+        """Index of the hand to follow: the one nearest the hand followed so far, else
+        the most confident."""
+        if not detections:
+            return None
+        if self._followed_wrist is not None and len(detections) > 1:
+            dist = [
+                float(np.linalg.norm(d.image[0, :2] - self._followed_wrist)) for d in detections
+            ]
+            return int(np.argmin(dist))
+        return int(np.argmax([d.score for d in detections]))
+
+    def handle_frame(self, rgb: np.ndarray, t: float, received_at: float) -> Sample | None:
+        """Detect, choose, emit (or count the dropout) one frame; the reader loop calls
+        this, and tests with a fake detector can too."""
+        self.frames += 1
+        detections = self._detector.detect(rgb)
+        index = self.choose(detections)
+        self._update_preview(rgb, detections, index, t)
+        if index is None:
+            self._followed_wrist = None
+            self.no_hand_frames += 1
+            self._drop(DropReason.NO_HAND)
+            self._set_status(f"{self.name}: no hand in view ({self.no_hand_frames} frames)")
+            return None
+        det = detections[index]
+        self._followed_wrist = det.image[0, :2].copy()
+        if len(detections) > 1:
+            self.ignored_hand_frames += 1
+            side = "left" if det.image[0, 0] < 0.5 else "right"
+            self._set_status(
+                f"{self.name}: {len(detections)} hands in view; following the one on the "
+                f"{side} of the image (score {det.score:.2f}), ignoring the other"
+            )
+        else:
+            self._set_status(f"{self.name}: following one hand (score {det.score:.2f})")
+        if det.world.shape != (N_LANDMARKS, 3):
+            self._drop(DropReason.WRONG_LENGTH)
+            return None
+        sample = Sample(
+            t,
+            det.world.reshape(-1).astype(float),
+            KEYPOINT_CHANNELS,
+            "keypoints",
+            received_at,
+            confidence=det.score,
+        )
+        return sample if self._emit(sample) else None
+
+    def _update_preview(
+        self, rgb: np.ndarray, detections: list[Detection], index: int | None, t: float
+    ) -> None:
+        now = time.perf_counter()
+        if now - self._preview_at < 1.0 / PREVIEW_HZ:
+            return
+        self._preview_at = now
+        confidence = detections[index].score if index is not None else None
+        preview = Preview(draw_preview(rgb, detections, index), confidence, len(detections), t)
+        with self._preview_lock:
+            self._preview = preview
+
+    def _run(self) -> None:
+        fps = self._reader.fps
+        period = 1.0 / fps if fps else 0.0
+        start = time.perf_counter()
+        index = 0
+        offset = 0.0  # grows by the clip's length on every loop: the clock keeps rising
+        while not self._stop.is_set():
+            rgb = self._reader.read()
+            received_at = time.perf_counter()
+            if rgb is None:
+                if not self._finite:  # a camera that stopped delivering: wait, retry
+                    self._set_status(f"{self.name}: the camera delivers no frames")
+                    self._stop.wait(0.05)
+                    continue
+                rewind = getattr(self._reader, "rewind", None)
+                if self.loop and index > 0 and rewind is not None and rewind():
+                    offset += index * period
+                    start, index = time.perf_counter(), 0
+                    continue
+                self._set_status(f"{self.name}: end of the clip ({self.frames} frames)")
+                self._finish()
+                return
+            t = offset + index * period if fps else received_at
+            index += 1
+            self.handle_frame(rgb, t, received_at)
+            if self.realtime and fps:
+                delay = start + index * period - time.perf_counter()
+                if delay > 0:
+                    self._stop.wait(delay)
+
+    def close(self) -> None:
+        # The reader thread may be inside detect(): close() joins it before the detector
+        # and the capture are released.
+        super().close()
+        self._detector.close()
+        self._reader.close()
+
+
+@dataclass(frozen=True)
+class DetectorOptions:
+    model: int = 1
+    confidence: float = 0.5
+    max_hands: int = 1
+
+
+def camera_settings(spec: SourceSpec) -> tuple[KeypointSettings, DetectorOptions]:
+    """Keypoint settings and MediaPipe's options from the spec's options."""
+    hand = option_choice(spec, "hand", "right", ("right", "left"))
+    options = DetectorOptions(
+        option_int(spec, "model", 1, (0, 1)),
+        option_float(spec, "confidence", 0.5, 0.05, 0.99),
+        option_int(spec, "hands", 1, (1, 2)),
+    )
+    settings = KeypointSettings(hand=hand)
+    path = spec.options.get("calibration")
+    if path:
+        settings = replace(KeypointSettings.load(path), hand=hand)
+    if not option_bool(spec, "filter", True):
+        settings = replace(settings, min_cutoff_hz=None)
+    return settings, options
+
+
+def _detector(spec: SourceSpec, options: DetectorOptions) -> MediaPipeHands:
+    return MediaPipeHands(
+        spec,
+        model=options.model,
+        confidence=options.confidence,
+        video=True,
+        max_hands=options.max_hands,
+    )
+
+
+def open_camera(spec: SourceSpec) -> CameraSource:
+    settings, options = camera_settings(spec)
+    width = option_int(spec, "width", 640)
+    height = option_int(spec, "height", 480)
+    if not (16 <= width <= 3840 and 16 <= height <= 2160):
+        raise StreamError(f"{spec}: width and height must be within 16..3840 x 16..2160")
+    _import_cv2(spec)
+    _import_hands(spec)  # a missing extra is named before the camera is looked for
+    reader = OpenCvReader(spec, int(spec.target or 0), width, height)
+    try:
+        detector = _detector(spec, options)
+    except BaseException:
+        reader.close()
+        raise
+    return CameraSource(str(spec), reader, detector, settings=settings)
+
+
+def open_video(spec: SourceSpec) -> CameraSource:
+    path = Path(spec.target)
+    if not path.is_file():
+        raise StreamError(f"{spec}: no such video file")
+    settings, options = camera_settings(spec)
+    realtime = option_bool(spec, "realtime", True)
+    loop = option_bool(spec, "loop", False)
+    _import_cv2(spec)  # the missing extra first: one line whatever is missing
+    _import_hands(spec)
+    reader = OpenCvReader(spec, str(path), 0, 0)
+    try:
+        detector = _detector(spec, options)
+    except BaseException:
+        reader.close()
+        raise
+    return CameraSource(
+        str(spec), reader, detector, settings=settings, realtime=realtime, loop=loop, finite=True
+    )

@@ -1,0 +1,389 @@
+"""Camera benchmark against ground truth: prints ONE JSON line.
+
+The simulated hand is rendered offscreen (``app.sim.hand_camera``: MuJoCo, EGL, 640x480,
+the skin-coloured render-only look) at postures whose joint angles are known, from
+views in which a person's palm faces a webcam, and the real camera path runs on the
+images: MediaPipe Hands -> ``CameraSource.handle_frame`` -> ``Pipeline`` (keypoint fit,
+calibration, One-Euro filter, projection). Reported against the rendered angles:
+
+* **stills**: the 33 Feix grasps plus a flat hand and a fist from every view, each a
+  separate photo (MediaPipe's static mode, a cold fit, no filter memory);
+* **clips**: one demonstration per task (switch, scissors, spray, pen) at 10 frames/s,
+  each from one view, as a video (tracking mode, warm-started fit, One-Euro filter);
+* detection rate per view and per posture class (open / half / fist: mean finger
+  flexion below 0.45 rad, 0.45-1.0, above), joint-angle RMS per joint on detected
+  frames: the pipeline's posture (``rms_rad``) and, measured on the same detections,
+  the naive bone angles (``baseline_naive_rms_rad``, the baseline), the palm-frame
+  bone angles, and the fit after a per-view two-pose (flat, fist) calibration;
+* latency per frame, capture to joint angles (detection, fit, filter, projection; the
+  render is the camera and is not counted), wall and CPU time, the process pinned to
+  one core. Goals: RMS <= 0.15 rad, latency median <= 30 ms.
+
+    MUJOCO_GL=egl python bench/camera.py [--quick] [--look skin|stock] [--cpu N]
+    python bench/camera.py --write-clip CLIP.avi [--demo switch-eval-0] [--view front]
+
+Needs the ``[camera]`` extra (mediapipe, OpenCV).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's code, not an installed copy
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from app.sim.hand_camera import VIEWS, HandCamera, View, view_named, write_clip  # noqa: E402
+from app.streams.calibration import FIST_POSTURE  # noqa: E402
+from app.streams.keypoint_stage import two_pose_keypoint_calibration  # noqa: E402
+from app.streams.keypoints import bone_angles, naive_angles  # noqa: E402
+from app.streams.pipeline import Pipeline  # noqa: E402
+from app.streams.sources.camera import CameraSource, Detection, MediaPipeHands  # noqa: E402
+from app.streams.spec import parse_source_spec  # noqa: E402
+from synergies.database import SynergyDatabase  # noqa: E402
+from synergies.datasets.demos import load_demo  # noqa: E402
+from synergies.datasets.feix import grasp_targets  # noqa: E402
+from synergies.hand import HAND  # noqa: E402
+from synergies.switching import SynergySwitcher  # noqa: E402
+
+RMS_GOAL_RAD = 0.15
+LATENCY_GOAL_MS = 30.0
+CLIP_FPS = 10.0
+CLASSES = ("open", "half", "fist")
+# One demonstration per task, each seen from its own view.
+CLIPS: tuple[tuple[str, str], ...] = (
+    ("switch-eval-0", "front"),
+    ("scissors-eval-0", "thumb-away"),
+    ("spray-eval-0", "leaning"),
+    ("pen-eval-0", "oblique"),
+)
+
+
+def posture_class(q: np.ndarray) -> str:
+    flex = float(np.mean(q[2:]))
+    return "open" if flex < 0.45 else ("half" if flex < 1.0 else "fist")
+
+
+class FrameList:
+    """Pre-rendered frames as a ``FrameReader`` (the render is the camera, not timed)."""
+
+    def __init__(self, frames: list[np.ndarray], fps: float | None) -> None:
+        self.fps = fps
+        self._frames = frames
+
+    def read(self) -> np.ndarray | None:
+        return self._frames.pop(0) if self._frames else None
+
+    def close(self) -> None:
+        self._frames = []
+
+
+class RecordingDetector:
+    """The real MediaPipe detector, keeping each frame's detections for the baselines."""
+
+    def __init__(self, inner: MediaPipeHands) -> None:
+        self.inner = inner
+        self.last: list[Detection] = []
+        self.cpu_s = 0.0
+
+    def detect(self, rgb: np.ndarray) -> list[Detection]:
+        start = time.process_time()
+        self.last = self.inner.detect(rgb)
+        self.cpu_s = time.process_time() - start
+        return self.last
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+@dataclass
+class Tally:
+    frames: int = 0
+    detected: int = 0
+    errors: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    per_view: dict[str, list[int]] = field(default_factory=dict)  # [frames, detected]
+    per_class: dict[str, list[int]] = field(default_factory=dict)
+    view_errors: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    dump: list[dict] = field(default_factory=list)  # every frame's detection, for --dump
+    latency_ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
+    detect_cpu_ms: list[float] = field(default_factory=list)
+
+    def count(self, view: str, cls: str, detected: bool) -> None:
+        self.frames += 1
+        self.detected += detected
+        for table, key in ((self.per_view, view), (self.per_class, cls)):
+            row = table.setdefault(key, [0, 0])
+            row[0] += 1
+            row[1] += detected
+
+    def add(self, method: str, error: np.ndarray) -> None:
+        self.errors.setdefault(method, []).append(error)
+
+
+def _pipeline(source: CameraSource) -> Pipeline:
+    switcher = SynergySwitcher(SynergyDatabase.build_default(), "grasp", pcs=2)
+    return Pipeline.for_source(source, switcher)
+
+
+def _step(
+    source: CameraSource,
+    pipeline: Pipeline,
+    detector: RecordingDetector,
+    rgb: np.ndarray,
+    t: float,
+    truth: np.ndarray,
+    view: str,
+    tally: Tally,
+) -> None:
+    """One frame through the real path; the errors of every method on its detection."""
+    # CPU time of the whole process (MediaPipe's graph runs on its own threads), pinned
+    # to one core: what the frame costs that core, however busy the machine is.
+    cpu0 = time.process_time()
+    received = time.perf_counter()
+    source.handle_frame(rgb, t, received)
+    out = None
+    for sample in source.drain():
+        out = pipeline.process(sample)
+    cpu = time.process_time() - cpu0
+    tally.count(view, posture_class(truth), out is not None)
+    index = source.choose(detector.last)
+    tally.dump.append(
+        {
+            "view": view,
+            "t": t,
+            "truth": truth,
+            "world": None if index is None else detector.last[index].world,
+            "q": None if out is None else out.q,
+        }
+    )
+    if out is None:
+        return
+    tally.latency_ms.append(out.latency * 1e3)
+    tally.cpu_ms.append(cpu * 1e3)
+    tally.detect_cpu_ms.append(detector.cpu_s * 1e3)
+    assert index is not None
+    points = detector.last[index].world
+    tally.add("pipeline", out.q - truth)
+    tally.view_errors.setdefault(view, []).append(out.q - truth)
+    tally.add("naive", naive_angles(points) - truth)
+    tally.add("bone_angles", np.clip(bone_angles(points), HAND.lower, HAND.upper) - truth)
+
+
+def run_stills(views: list[View], postures: np.ndarray, tally: Tally, look: str) -> None:
+    spec = parse_source_spec("video:stills")
+    with HandCamera(look=look) as cam:
+        for view in views:
+            detector = RecordingDetector(MediaPipeHands(spec, video=False))
+            source = CameraSource(f"stills:{view.name}", FrameList([], None), detector)
+            pipeline = _pipeline(source)
+            fitted: list[tuple[np.ndarray, np.ndarray | None]] = []
+            for i, q in enumerate(postures):
+                # 1 s apart: the stage starts afresh for each photo (no filter memory).
+                before = len(tally.errors.get("pipeline", []))
+                _step(
+                    source, pipeline, detector, cam.render(q, view), float(i), q, view.name, tally
+                )
+                got = len(tally.errors.get("pipeline", [])) > before
+                fitted.append((q, tally.errors["pipeline"][-1] + q if got else None))
+            _calibrated(fitted, tally)
+            source.close()
+
+
+def _calibrated(fitted: list[tuple[np.ndarray, np.ndarray | None]], tally: Tally) -> None:
+    """The per-view two-pose calibration from the flat hand and the fist (the first two
+    stills), applied to the rest of that view's fits."""
+    (_, flat), (_, fist) = fitted[0], fitted[1]
+    if flat is None or fist is None:
+        return
+    calibration = two_pose_keypoint_calibration(flat, fist)
+    for truth, q in fitted[2:]:
+        if q is not None:
+            tally.add("calibrated", calibration.apply(q) - truth)
+
+
+def run_clips(clips: list[tuple[str, View]], frames_per_clip: int | None, tally: Tally, look: str):
+    spec = parse_source_spec("video:clip")
+    with HandCamera(look=look) as cam:
+        for demo_name, view in clips:
+            demo = load_demo(demo_name)
+            step = max(1, round((len(demo.t) - 1) / demo.duration / CLIP_FPS))
+            postures = demo.postures[::step][:frames_per_clip]
+            frames = [cam.render(q, view) for q in postures]
+            detector = RecordingDetector(MediaPipeHands(spec, video=True))
+            source = CameraSource(f"clip:{demo_name}", FrameList([], CLIP_FPS), detector)
+            pipeline = _pipeline(source)
+            for i, (rgb, q) in enumerate(zip(frames, postures, strict=True)):
+                _step(source, pipeline, detector, rgb, i / CLIP_FPS, q, view.name, tally)
+            source.close()
+
+
+def _rms(errors: list[np.ndarray]) -> dict[str, object] | None:
+    if not errors:
+        return None
+    e = np.array(errors)
+    return {
+        "all": round(float(np.sqrt((e**2).mean())), 4),
+        "per_joint": {
+            j: round(float(v), 3) for j, v in zip(HAND.joints, np.sqrt((e**2).mean(0)), strict=True)
+        },
+        "frames": len(e),
+    }
+
+
+def _median(values: list[float]) -> float | None:
+    return round(float(np.median(values)), 2) if values else None
+
+
+def _rates(table: dict[str, list[int]]) -> dict[str, dict[str, float]]:
+    return {k: {"frames": n, "detected": d, "rate": round(d / n, 3)} for k, (n, d) in table.items()}
+
+
+def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namespace) -> dict:
+    both = {
+        m: stills.errors.get(m, []) + clips.errors.get(m, [])
+        for m in ("pipeline", "naive", "bone_angles")
+    }
+    rms = _rms(both["pipeline"])
+    naive = _rms(both["naive"])
+    latency = clips.latency_ms or stills.latency_ms
+    cpu = clips.cpu_ms or stills.cpu_ms
+    frames = stills.frames + clips.frames
+    detected = stills.detected + clips.detected
+    per_view: dict[str, list[int]] = {}
+    per_class: dict[str, list[int]] = {}
+    for tally in (stills, clips):
+        for dst, src in ((per_view, tally.per_view), (per_class, tally.per_class)):
+            for k, (n, d) in src.items():
+                row = dst.setdefault(k, [0, 0])
+                row[0] += n
+                row[1] += d
+    median = float(np.median(latency)) if latency else None
+    view_errors: dict[str, list[np.ndarray]] = {}
+    for tally in (stills, clips):
+        for k, v in tally.view_errors.items():
+            view_errors.setdefault(k, []).extend(v)
+    return {
+        "bench": "camera",
+        "look": args.look,
+        "frames": frames,
+        "detected": detected,
+        "detection_rate": round(detected / frames, 3) if frames else None,
+        "detection_per_view": _rates(per_view),
+        "detection_per_class": _rates(per_class),
+        "rms_rad": rms,
+        "rms_goal_rad": RMS_GOAL_RAD,
+        "rms_goal_met": bool(rms and rms["all"] <= RMS_GOAL_RAD),
+        "baseline_naive_rms_rad": naive,
+        "ratio_vs_naive": round(rms["all"] / naive["all"], 3) if rms and naive else None,
+        "rms_per_view_rad": {
+            k: round(float(np.sqrt(np.mean(np.square(v)))), 3) for k, v in view_errors.items()
+        },
+        "bone_angles_rms_rad": _rms(both["bone_angles"]),
+        "stills_rms_rad": _rms(stills.errors.get("pipeline", [])),
+        "stills_calibrated_rms_rad": _rms(stills.errors.get("calibrated", [])),
+        "clips_rms_rad": _rms(clips.errors.get("pipeline", [])),
+        "clips_naive_rms_rad": _rms(clips.errors.get("naive", [])),
+        "latency_ms": {
+            "what": "capture to joint angles, video (tracking) mode"
+            if clips.latency_ms
+            else "stills",
+            "median": round(median, 2) if median is not None else None,
+            "p90": round(float(np.percentile(latency, 90)), 2) if latency else None,
+            "cpu_median": round(float(np.median(cpu)), 2) if cpu else None,
+            "cpu_detect_median": _median(clips.detect_cpu_ms or stills.detect_cpu_ms),
+            "stills_median": round(float(np.median(stills.latency_ms)), 2)
+            if stills.latency_ms
+            else None,
+        },
+        "latency_goal_ms": LATENCY_GOAL_MS,
+        # Judged on the CPU time of the one core: on a shared machine the wall time also
+        # counts the time the core spent on other processes (see load_avg).
+        "latency_goal_met": bool(cpu and float(np.median(cpu)) <= LATENCY_GOAL_MS),
+        "cpus": sorted(os.sched_getaffinity(0)),
+        "load_avg": [round(x, 2) for x in os.getloadavg()],
+        "seconds": round(seconds, 1),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a few frames (the test's run)")
+    parser.add_argument("--look", default="skin", choices=("skin", "stock"))
+    parser.add_argument("--cpu", type=int, default=0, help="the one core to run on")
+    parser.add_argument("--views", help="comma-separated view names (default: all)")
+    parser.add_argument("--no-clips", action="store_true")
+    parser.add_argument("--dump", metavar="NPZ", help="save every frame's detection and truth")
+    parser.add_argument("--write-clip", metavar="PATH", help="write a rendered clip and exit")
+    parser.add_argument("--demo", default="switch-eval-0", help="the clip's demonstration")
+    parser.add_argument("--view", default="front", help="the clip's view")
+    parser.add_argument("--fps", type=float, default=30.0, help="the clip's frame rate")
+    parser.add_argument("--frames", type=int, help="at most this many frames in the clip")
+    args = parser.parse_args(argv)
+    if args.write_clip:
+        demo = load_demo(args.demo)
+        step = max(1, round(len(demo.t) / demo.duration / args.fps))
+        n = write_clip(
+            args.write_clip,
+            demo.postures[::step][: args.frames],
+            view_named(args.view),
+            args.fps,
+            look=args.look,
+        )
+        print(
+            json.dumps(
+                {
+                    "clip": args.write_clip,
+                    "frames": n,
+                    "fps": args.fps,
+                    "demo": args.demo,
+                    "view": args.view,
+                }
+            )
+        )
+        return 0
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {args.cpu})
+    views = [view_named(v) for v in args.views.split(",")] if args.views else list(VIEWS)
+    postures = np.vstack([HAND.flat_posture(), FIST_POSTURE, grasp_targets()])
+    clips = [(demo, view_named(view)) for demo, view in CLIPS]
+    frames_per_clip = None
+    if args.quick:
+        views, postures, clips, frames_per_clip = views[:1], postures[:4], clips[:1], 8
+    start = time.perf_counter()
+    stills, clip_tally = Tally(), Tally()
+    run_stills(views, postures, stills, args.look)
+    if not args.no_clips:
+        run_clips(clips, frames_per_clip, clip_tally, args.look)
+    print(json.dumps(summarize(stills, clip_tally, time.perf_counter() - start, args)))
+    if args.dump:
+        _save_dump(args.dump, stills, clip_tally)
+    return 0
+
+
+def _save_dump(path: str, stills: Tally, clips: Tally) -> None:
+    """Detections and truths of every frame (NaN where nothing was detected)."""
+    arrays: dict[str, np.ndarray] = {}
+    for part, tally in (("stills", stills), ("clips", clips)):
+        rows = tally.dump
+        nan_points, nan_q = np.full((21, 3), np.nan), np.full(HAND.n_joints, np.nan)
+        arrays[f"{part}_view"] = np.array([r["view"] for r in rows])
+        arrays[f"{part}_t"] = np.array([r["t"] for r in rows])
+        arrays[f"{part}_truth"] = np.array([r["truth"] for r in rows])
+        arrays[f"{part}_world"] = np.array(
+            [nan_points if r["world"] is None else r["world"] for r in rows]
+        )
+        arrays[f"{part}_q"] = np.array([nan_q if r["q"] is None else r["q"] for r in rows])
+    np.savez_compressed(path, **arrays)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
