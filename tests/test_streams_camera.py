@@ -262,3 +262,22 @@ def test_keypoints_are_recorded_on_their_channel_and_replay_re_retargets(tmp_pat
     for a, b in zip(again, live, strict=True):
         assert a is not None
         np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+
+
+def test_a_tab_plays_videos_only_from_the_recordings_directory(tmp_path: Path) -> None:
+    from app.dashboard.opener import OutsideRecordingsError, tab_source
+
+    inside = tmp_path / "recordings"
+    inside.mkdir()
+    (inside / "clip.avi").write_bytes(b"x")
+    assert tab_source(f"video:{inside / 'clip.avi'}", [inside]).kind == "video"
+    for path in ("/etc/passwd", f"{inside}/../x.avi"):
+        with pytest.raises(OutsideRecordingsError, match="outside the recordings directory"):
+            tab_source(f"video:{path}", [inside])
+    assert tab_source("camera:0", [inside]).kind == "camera"
+    # A calibration file is read too (its YAML errors would echo its lines): same rule.
+    with pytest.raises(OutsideRecordingsError, match="'/etc/shadow' is outside"):
+        tab_source("camera:0?calibration=/etc/shadow", [inside])
+    (inside / "cal.yaml").write_text("kind: keypoints\n")
+    spec = tab_source(f"video:{inside / 'clip.avi'}?calibration={inside / 'cal.yaml'}", [inside])
+    assert spec.options["calibration"].endswith("cal.yaml")

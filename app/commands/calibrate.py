@@ -1,4 +1,4 @@
-"""``fdms calibrate``: calibrate a CyberGlove from a flat hand and a fist.
+"""``fdms calibrate``: calibrate a CyberGlove (or a camera) from a flat hand and a fist.
 
 Asks the wearer to hold each pose ("hold FLAT hand, press Enter"; with --no-prompt the
 poses are captured one after the other, SECONDS each), averages the valid raw readings
@@ -10,6 +10,10 @@ standard one) and are zeroed at the flat hand.
 With --thumb-poses FILE.yaml (or "default", the bundled set), 5-8 thumb poses follow
 and the thumb rows of the retargeting map are refitted by least squares; that map is
 written to --retarget-out (default CALIB.retarget.yaml) for ``fdms project --retarget``.
+
+A camera (``--source camera:N`` or ``video:PATH``): each pose's keypoints are averaged
+and the hand fitted to them; the file maps those fits onto the flat hand and the fist,
+per joint, for ``--source camera:N?calibration=CALIB.yaml``.
 
 Progress and prompts go to stderr, the summary to stdout. Bad input (unknown source,
 a pose without valid samples, a sensor that did not move, an unwritable output) is
@@ -38,6 +42,7 @@ from app.streams.calibrate_session import (
     PoseAnnouncer,
     PoseCapture,
     calibrate,
+    capture_pose,
     load_thumb_poses,
     pose_list,
 )
@@ -46,6 +51,7 @@ from app.streams.registry import open_source
 from app.streams.retarget import THUMB_JOINTS, RetargetMap
 from app.streams.spec import KIND_OPTIONS, SourceSpec, parse_source_spec
 from synergies.errors import FdmsError
+from synergies.hand import HAND
 
 DESCRIPTION = """\
 Calibrate a CyberGlove from a flat hand and a fist.
@@ -77,7 +83,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--source",
         required=True,
-        help="the glove: serial:DEV, cyberglove-wifi:[HOST:]PORT, udp:PORT, lsl:NAME, synthetic",
+        help="the glove: serial:DEV, cyberglove-wifi:[HOST:]PORT, udp:PORT, lsl:NAME, "
+        "synthetic; or a camera: camera:N, video:PATH",
     )
     p.add_argument(
         "--sensors",
@@ -247,6 +254,47 @@ def summary_text(
     return "\n".join(lines) + "\n"
 
 
+def _calibrate_camera(
+    spec: SourceSpec,
+    poses: tuple[Pose, ...],
+    seconds: float,
+    settle: float,
+    timeout: float,
+    output: Path,
+    no_prompt: bool,
+) -> int:
+    """The camera's two poses: average each pose's keypoints, fit the hand to them, and
+    write the per-joint gain and offset that map the fits onto the flat hand and the
+    fist (``camera:N?calibration=FILE`` reads it)."""
+    from app.streams.keypoint_stage import KeypointSettings, two_pose_keypoint_calibration
+    from app.streams.keypoints import KeypointRetargeter
+
+    source = open_source(spec)
+    announce = _announcer(not no_prompt, seconds, settle)
+    fits = {}
+    try:
+        settings = source.keypoint_settings  # type: ignore[attr-defined]
+        for i, pose in enumerate(poses):
+            announce(pose, i, len(poses))
+            cap = capture_pose(
+                source, pose, seconds=seconds, settle=settle, timeout=timeout, kind="keypoints"
+            )
+            _err(f"{pose.label}: {cap.used} frames")
+            fits[pose.name] = KeypointRetargeter(settings.hand, settings.fit)(cap.mean)
+    finally:
+        source.close()
+    calibration = two_pose_keypoint_calibration(fits["flat"], fits["fist"])
+    KeypointSettings(hand=settings.hand, calibration=calibration, fit=settings.fit).save(output)
+    sys.stdout.write(
+        f"camera calibration of {spec} written to {output}\n"
+        + "".join(
+            f"  {j:11s} gain {g:5.2f}  offset {o:+.2f}\n"
+            for j, g, o in zip(HAND.joints, calibration.gain, calibration.offset, strict=True)
+        )
+    )
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     if args.sensors is not None and args.sensors not in (18, 22):
         raise FdmsError(f"--sensors must be 22 or 18, got {args.sensors}")
@@ -278,6 +326,10 @@ def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
     if not spec.is_stream:
         raise FdmsError("'sliders' is not a glove; calibrate needs a glove stream")
+    if spec.kind in ("camera", "video"):
+        if thumb_poses or base is not None or args.sensors is not None:
+            raise FdmsError("--thumb-poses, --base and --sensors are for gloves, not a camera")
+        return _calibrate_camera(spec, poses, seconds, settle, timeout, output, args.no_prompt)
     n_sensors = args.sensors
     if n_sensors is None and base is not None:
         n_sensors = len(base.sensors)

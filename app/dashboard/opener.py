@@ -6,8 +6,9 @@ recording can fail in many ways; none of that may hold up the tab or the live lo
 opens it in a worker thread and installs it in the core. Every failure, whatever it
 is, becomes one notification to the tab that asked; one open runs at a time.
 
-What a tab may open passes ``tab_source`` first: a ``recording:PATH`` only from the
-recordings directory (or one given with ``fdms serve --allow-recordings-from``), links
+What a tab may open passes ``tab_source`` first: a ``recording:PATH`` (or a
+``video:PATH`` for the camera source) only from the recordings directory (or one
+given with ``fdms serve --allow-recordings-from``), links
 and ``..`` resolved, so a tab cannot make the server read any other file. The
 operator's own ``fdms serve --source`` and the other commands read any path.
 """
@@ -33,30 +34,37 @@ class OutsideRecordingsError(FdmsError):
 
 
 def tab_source(text: str, recording_dirs: Sequence[Path]) -> SourceSpec:
-    """The source a tab asked for, parsed; a ``recording:PATH`` whose real path (links,
-    ``..`` and relative parts resolved) is outside every one of ``recording_dirs``
-    (resolved too) is refused with one line. The check is on the path as it is now:
+    """The source a tab asked for, parsed; a ``recording:PATH`` or ``video:PATH`` (or a
+    camera's ``calibration=PATH``) whose real path (links, ``..`` and relative parts
+    resolved) is outside every one of ``recording_dirs`` (resolved too) is refused
+    with one line. The check is on the path as it is now:
     a tab cannot create links; the operator's own directories are trusted."""
     if "\0" in text:
         raise FdmsError("a source name cannot contain a NUL character")
     spec = parse_source_spec(text)  # FdmsError at once: the tab's notification
-    if spec.kind != "recording":
-        return spec
+    paths = [spec.target] if spec.kind in ("recording", "video") else []  # kinds reading a file
+    if spec.kind in ("camera", "video") and "calibration" in spec.options:
+        paths.append(spec.options["calibration"])  # a keypoint calibration YAML
+    for path in paths:
+        _check_inside(path, recording_dirs)
+    return spec
+
+
+def _check_inside(path: str, recording_dirs: Sequence[Path]) -> None:
     try:
-        real = Path(spec.target).resolve()
+        real = Path(path).resolve()
         allowed = [d.resolve() for d in recording_dirs]
     except (OSError, RuntimeError) as err:  # RuntimeError: a link loop
-        raise OutsideRecordingsError(f"{spec.target[:100]!r}: cannot resolve it ({err})") from None
+        raise OutsideRecordingsError(f"{path[:100]!r}: cannot resolve it ({err})") from None
     if not any(real.is_relative_to(d) for d in allowed):
-        named = Path(os.path.abspath(spec.target))  # ".." folded, links not followed
+        named = Path(os.path.abspath(path))  # ".." folded, links not followed
         link = any(named.is_relative_to(os.path.abspath(d)) for d in recording_dirs)
         shown = ", ".join(str(d) for d in recording_dirs) or "none"
         raise OutsideRecordingsError(
-            f"{spec.target[:100]!r} {'links' if link else 'is'} outside the recordings "
+            f"{path[:100]!r} {'links' if link else 'is'} outside the recordings "
             f"directory ({shown}); a tab replays only from there "
             "(fdms serve --allow-recordings-from DIR adds one)"
         )
-    return spec
 
 
 class SourceOpener:

@@ -197,9 +197,11 @@ def capture_pose(
     settle: float = DEFAULT_SETTLE_S,
     timeout: float = DEFAULT_TIMEOUT_S,
     sensors: tuple[str, ...] | None = None,
+    kind: str = "raw",
 ) -> PoseCapture:
     """Average ``seconds`` s (stream time) of valid raw readings of ``pose``, after
-    ``settle`` s; ``sensors`` is the layout expected (None: the first sample's)."""
+    ``settle`` s; ``sensors`` is the layout expected (None: the first sample's).
+    ``kind="keypoints"``: a camera's keypoints are averaged instead."""
     if not seconds > 0 or settle < 0 or not timeout > 0:
         raise CaptureError("capture needs seconds > 0, settle >= 0 and timeout > 0")
     if isinstance(source, PoseHolder):
@@ -232,7 +234,7 @@ def capture_pose(
         if elapsed < settle:
             settling += 1
             continue
-        if sample.kind != "raw":
+        if sample.kind != kind:
             own[NOT_RAW] = own.get(NOT_RAW, 0) + 1
             continue
         if layout is None:

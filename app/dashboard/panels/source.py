@@ -1,5 +1,7 @@
 """Source panel: sliders, the synthetic glove, a recording or a live glove; play/pause;
-live rate, dropped-sample counters, latency and the stream-lost flag.
+live rate, dropped-sample counters, latency and the stream-lost flag. With a camera (or
+a video) source: its last frame, small, with the hand's landmarks drawn, and the
+detection score, at most 10 frames a second (the source's ``preview``).
 
 Opening a source goes through ``app.streams.registry.open_source``; a kind that is not
 available (not landed, no device) is refused there with a one-line message, which this
@@ -10,10 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import viser
 
 from app.dashboard.core import SourceView
-from app.dashboard.tab import ClientSession, set_content
+from app.dashboard.tab import ClientSession, set_content, set_visible
 from app.streams.spec import SCENARIOS
 
 # Live inputs offered with their usual defaults; "Custom" takes any spec.
@@ -22,6 +25,7 @@ LIVE_EXAMPLES: tuple[str, ...] = (
     "lsl:CyberGlove",
     "serial:/dev/ttyUSB0",
     "cyberglove-wifi:49500",
+    "camera:0",
 )
 
 
@@ -81,6 +85,12 @@ class SourcePanel:
             self.gui_open = gui.add_button("Open custom source", icon=viser.Icon.PLUG)
             self.gui_play = gui.add_button_group("Stream", ("▶ Play", "⏸ Pause"))
             self.gui_stats = gui.add_markdown("")
+            # A camera's frame: made once, shown while the source has a preview.
+            self.gui_camera = gui.add_image(
+                np.zeros((18, 24, 3), dtype=np.uint8), label="Camera", visible=False
+            )
+            self.gui_camera_text = gui.add_markdown("", visible=False)
+            self._camera_shown: object = None
             self.gui_ghost = gui.add_checkbox(
                 "Ghost hand", initial_value=True, hint="translucent hand at the unprojected input"
             )
@@ -127,6 +137,25 @@ class SourcePanel:
         view = self.session.services.source_view or self.session.core.source_view
         text = f"Opening **{opening}**…" if opening else stats_text(view())
         set_content(self.gui_stats, text)
+        self._refresh_camera()
+
+    def _refresh_camera(self) -> None:
+        """The camera's latest preview, sent only when it is a new one (<= 10 fps)."""
+        preview = getattr(self.session.core.source, "preview", None)
+        shown = preview is not None
+        set_visible(self.gui_camera, shown)
+        set_visible(self.gui_camera_text, shown)
+        if preview is None or preview is self._camera_shown:
+            return
+        self._camera_shown = preview
+        self.gui_camera.image = preview.image
+        score = (
+            f"hand found, score **{preview.confidence:.2f}**"
+            if preview.confidence is not None
+            else "**no hand in view**, holding"
+        )
+        extra = f" · {preview.hands} hands, following one" if preview.hands > 1 else ""
+        set_content(self.gui_camera_text, f"Camera: {score}{extra}")
 
     def set_enabled(self, enabled: bool) -> None:
         streaming = self.session.core.source_spec.is_stream
