@@ -29,6 +29,8 @@ default 1), ``hands=1|2`` (see above), ``confidence`` (minimum detection score, 
 (a keypoint calibration YAML), ``filter=0|1`` (the One-Euro filter, default on);
 camera: ``width``/``height`` (default 640x480); video: ``realtime``, ``loop``.
 
+MediaPipe and OpenCV stay behind two small protocols in :mod:`.camera_io`.
+
 :attr:`CameraSource.preview` is a small copy of the last frame with the landmarks drawn
 and the detection score, refreshed at most :data:`PREVIEW_HZ` times a second, for the
 dashboard's source panel.
@@ -36,20 +38,26 @@ dashboard's source panel.
 
 from __future__ import annotations
 
-import contextlib
-import sys
 import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol
 
 import numpy as np
 
-from app.streams.base import QueueSource, Sample, StreamError, StreamUnavailableError
+from app.streams.base import QueueSource, Sample, StreamError
 from app.streams.drops import DropReason
 from app.streams.keypoint_stage import KeypointSettings
 from app.streams.keypoints import KEYPOINT_CHANNELS, N_LANDMARKS
+from app.streams.sources.camera_io import (
+    Detection,
+    FrameReader,
+    HandDetector,
+    MediaPipeHands,
+    OpenCvReader,
+    import_cv2,
+    import_hands,
+)
 from app.streams.spec import (
     SourceSpec,
     option_bool,
@@ -60,8 +68,6 @@ from app.streams.spec import (
 
 PREVIEW_HZ = 10.0
 PREVIEW_HEIGHT = 180  # pixels: small in the source panel
-MAX_FRAME_PIXELS = 3840 * 2160  # a video larger than 4K is refused (memory per frame)
-EXTRA_HINT = "pip install -e '.[camera]' (mediapipe 0.10.14 and OpenCV)"
 # Landmark pairs drawn on the preview (MediaPipe's hand connections).
 BONES: tuple[tuple[int, int], ...] = (
     (0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10),
@@ -71,151 +77,11 @@ BONES: tuple[tuple[int, int], ...] = (
 
 
 @dataclass(frozen=True)
-class Detection:
-    """One hand in a frame: world landmarks (21, 3) m, image landmarks (21, 3) (x, y as
-    fractions of the width and height, z relative depth), the detector's score."""
-
-    world: np.ndarray
-    image: np.ndarray
-    score: float
-    label: str = ""  # the detector's handedness guess, shown in the status only
-
-
-class HandDetector(Protocol):
-    def detect(self, rgb: np.ndarray) -> list[Detection]: ...
-
-    def close(self) -> None: ...
-
-
-class FrameReader(Protocol):
-    fps: float | None  # the clip's frame rate; None for a live camera
-
-    def read(self) -> np.ndarray | None: ...  # RGB (h, w, 3) uint8; None: no frame
-
-    def close(self) -> None: ...
-
-
-@dataclass(frozen=True)
 class Preview:
     image: np.ndarray  # RGB uint8, PREVIEW_HEIGHT high, landmarks drawn
     confidence: float | None  # the followed hand's score; None: no hand in this frame
     hands: int  # hands in the frame
     t: float
-
-
-def missing_extra(spec: SourceSpec, module: str) -> StreamUnavailableError:
-    return StreamUnavailableError(f"{spec}: {module} is not installed; {EXTRA_HINT}")
-
-
-def _import_cv2(spec: SourceSpec) -> Any:
-    try:
-        import cv2
-    except ImportError:
-        raise missing_extra(spec, "OpenCV (cv2)") from None
-    # OpenCV logs every backend it tries to stderr; our one-line errors say what failed.
-    with contextlib.suppress(AttributeError):
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
-    return cv2
-
-
-def _import_hands(spec: SourceSpec) -> Any:
-    try:
-        from mediapipe.python.solutions import hands
-    except ImportError:
-        raise missing_extra(spec, "mediapipe") from None
-    return hands
-
-
-class MediaPipeHands:
-    """MediaPipe's legacy Hands solution (its models ship inside the 0.10.14 wheel, so
-    nothing is downloaded). ``video=True`` tracks the hand from frame to frame, which
-    skips the palm detector while a hand is followed."""
-
-    def __init__(
-        self,
-        spec: SourceSpec,
-        *,
-        model: int = 1,
-        confidence: float = 0.5,
-        video: bool = True,
-        max_hands: int = 1,
-    ) -> None:
-        self._hands = _import_hands(spec).Hands(
-            static_image_mode=not video,
-            max_num_hands=max_hands,
-            model_complexity=model,
-            min_detection_confidence=confidence,
-            min_tracking_confidence=confidence,
-        )
-
-    def detect(self, rgb: np.ndarray) -> list[Detection]:
-        result = self._hands.process(rgb)
-        if not result.multi_hand_world_landmarks:
-            return []
-        out = []
-        for world, image, handed in zip(
-            result.multi_hand_world_landmarks,
-            result.multi_hand_landmarks,
-            result.multi_handedness,
-            strict=False,
-        ):
-            cls = handed.classification[0]
-            out.append(
-                Detection(
-                    np.array([[p.x, p.y, p.z] for p in world.landmark], dtype=float),
-                    np.array([[p.x, p.y, p.z] for p in image.landmark], dtype=float),
-                    float(cls.score),
-                    str(cls.label),
-                )
-            )
-        return out
-
-    def close(self) -> None:
-        self._hands.close()
-
-
-class OpenCvReader:
-    """Frames of a camera (``int`` device) or a video file, as RGB."""
-
-    def __init__(self, spec: SourceSpec, device: int | str, width: int, height: int) -> None:
-        cv2 = _import_cv2(spec)
-        self._cv2 = cv2
-        if isinstance(device, int) and sys.platform.startswith("linux"):
-            if not Path(f"/dev/video{device}").exists():
-                raise StreamUnavailableError(f"{spec}: no camera (no /dev/video{device})")
-        self._cap = cv2.VideoCapture(device)
-        if not self._cap.isOpened():
-            self._cap.release()
-            if isinstance(device, int):
-                raise StreamUnavailableError(
-                    f"{spec}: no camera at index {device} (OpenCV could not open it)"
-                )
-            raise StreamError(f"{spec}: not a video OpenCV can read")
-        if isinstance(device, int):
-            self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
-            self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
-            self.fps: float | None = None
-        else:
-            size = self._cap.get(cv2.CAP_PROP_FRAME_WIDTH) * self._cap.get(
-                cv2.CAP_PROP_FRAME_HEIGHT
-            )
-            if size > MAX_FRAME_PIXELS:
-                self._cap.release()
-                raise StreamError(f"{spec}: frames larger than 3840x2160 are not read")
-            fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
-            self.fps = fps if 1.0 <= fps <= 1000.0 else 30.0
-
-    def read(self) -> np.ndarray | None:
-        ok, frame = self._cap.read()
-        if not ok or frame is None or frame.ndim != 3 or frame.size > 3 * MAX_FRAME_PIXELS:
-            return None
-        return self._cv2.cvtColor(frame, self._cv2.COLOR_BGR2RGB)
-
-    def rewind(self) -> bool:
-        return bool(self._cap.set(self._cv2.CAP_PROP_POS_FRAMES, 0))
-
-    def close(self) -> None:
-        self._cap.release()
 
 
 def draw_preview(rgb: np.ndarray, detections: list[Detection], followed: int | None) -> np.ndarray:
@@ -422,8 +288,8 @@ def open_camera(spec: SourceSpec) -> CameraSource:
     height = option_int(spec, "height", 480)
     if not (16 <= width <= 3840 and 16 <= height <= 2160):
         raise StreamError(f"{spec}: width and height must be within 16..3840 x 16..2160")
-    _import_cv2(spec)
-    _import_hands(spec)  # a missing extra is named before the camera is looked for
+    import_cv2(spec)
+    import_hands(spec)  # a missing extra is named before the camera is looked for
     reader = OpenCvReader(spec, int(spec.target or 0), width, height)
     try:
         detector = _detector(spec, options)
@@ -440,8 +306,8 @@ def open_video(spec: SourceSpec) -> CameraSource:
     settings, options = camera_settings(spec)
     realtime = option_bool(spec, "realtime", True)
     loop = option_bool(spec, "loop", False)
-    _import_cv2(spec)  # the missing extra first: one line whatever is missing
-    _import_hands(spec)
+    import_cv2(spec)  # the missing extra first: one line whatever is missing
+    import_hands(spec)
     reader = OpenCvReader(spec, str(path), 0, 0)
     try:
         detector = _detector(spec, options)
