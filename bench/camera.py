@@ -308,6 +308,8 @@ def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namesp
         # Judged on the CPU time of the one core: on a shared machine the wall time also
         # counts the time the core spent on other processes (see load_avg).
         "latency_goal_met": bool(cpu and float(np.median(cpu)) <= LATENCY_GOAL_MS),
+        "latency_goal_on": "cpu_median: one core's CPU time per frame (the wall time also "
+        "counts other processes' turns on that core, see load_avg)",
         "cpus": sorted(os.sched_getaffinity(0)),
         "load_avg": [round(x, 2) for x in os.getloadavg()],
         "seconds": round(seconds, 1),
