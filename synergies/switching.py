@@ -69,6 +69,11 @@ class SynergySwitcher:
         self._active: Synergy = database.get(synergy)
         self._pcs = self._active.check_pcs(self._default_pcs(self._active) if pcs is None else pcs)
         start = self.hand.flat_posture() if posture is None else np.asarray(posture, dtype=float)
+        if start.shape != (self.hand.n_joints,):
+            raise FdmsError(
+                f"start posture must be {self.hand.n_joints} angles (hand "
+                f"{self.hand.name!r}), got shape {start.shape}"
+            )
         self._lock = start.copy()
         self._last_target = start.copy()
         self._offset = np.zeros(self.hand.n_joints)

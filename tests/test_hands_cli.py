@@ -123,3 +123,60 @@ def test_sim_with_another_hand_and_a_task_scene_is_one_line() -> None:
     assert "built for the paper's hand" in done.stderr and "--scene bare" in done.stderr
     done = fdms("sim", "--scene", "bare", "--hand", FOUR, "--demo", "switch-eval-0")
     assert done.returncode == 2 and "bare scene only" in done.stderr
+
+
+@pytest.mark.parametrize("hand", ["four_finger", "five_finger"])
+def test_project_maps_the_synthetic_glove_onto_the_hand(hand: str) -> None:
+    done = fdms("project", "--hand", hand, "--source", "synthetic:grasps?realtime=0",
+                "--seconds", "2", "--synergy", "grasp", "--pcs", "3")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    *lines, summary = [json.loads(line) for line in done.stdout.splitlines()]
+    description = load_hand(builtin_hand_path(hand)).description
+    assert summary["summary"]["accepted"] == len(lines) > 150
+    for line in lines:
+        assert tuple(line["target"]) == description.joints and len(line["coords"]) == 3
+    # The glove's grasps move the hand's joints within their limits.
+    targets = np.array([list(line["target"].values()) for line in lines])
+    assert np.ptp(targets, axis=0).max() > 0.3
+    assert np.all(targets >= description.lower - 1e-12)
+    assert np.all(targets <= description.upper + 1e-12)
+
+
+def test_project_with_an_fdms_of_the_hand_locks_its_fixed_finger() -> None:
+    done = fdms("project", "--hand", FOUR, "--source", "synthetic:grasps?realtime=0",
+                "--seconds", "1", "--synergy", "fdms:MMMF")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in done.stdout.splitlines()[:-1]]
+    ring = {tuple(round(line["target"][j], 12) for j in ("ring_mcp", "ring_pip")) for line in lines}
+    assert len(ring) == 1  # the F finger holds the flat posture it locked at
+    assert fdms("project", "--hand", FOUR, "--synergy", "fdms:MMMFF").returncode == 2
+
+
+def test_record_names_the_hand_joints(tmp_path: Path) -> None:
+    from app.mcapfile.reader import load_recording
+
+    out = tmp_path / "five.mcap"
+    done = fdms("record", "--hand", FIVE, "--source", "synthetic:grasps", "--seconds", "1.5",
+                "--scene", "bare", "-o", str(out))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    recording = load_recording(out)
+    joints = list(load_hand(FIVE).description.joints)
+    assert len(recording["/hand/target"]) > 50
+    for topic in ("/hand/target", "/hand/posture"):
+        assert all(m["name"] == joints for m in recording[topic].messages), topic
+        assert all(len(m["position"]) == 18 for m in recording[topic].messages)
+    state = recording["/sim/joint_state"].messages[-1]
+    assert state["hand_name"] == joints and state["arm_name"] == [] and state["arm_position"] == []
+    session = recording.metadata["fdms.session"]
+    assert session["hand"] == "five_finger" and session["hand_joints"].split(",") == joints
+    # The 3D scene drawing is the paper's scenes' only: none, rather than the wrong one.
+    assert session["scene"] == "bare:five_finger"
+    scene = recording.channels.get("/scene")
+    assert scene is None or len(scene) == 0
+
+
+def test_record_with_another_hand_and_a_task_scene_is_refused(tmp_path: Path) -> None:
+    done = fdms("record", "--hand", FOUR, "--source", "synthetic:grasps", "--seconds", "1",
+                "--scene", "switch", "-o", str(tmp_path / "x.mcap"))  # fmt: skip
+    assert done.returncode == 2 and "built for the paper's hand" in done.stderr
+    assert not (tmp_path / "x.mcap").exists()

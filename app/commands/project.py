@@ -16,6 +16,7 @@ import math
 import sys
 import time
 
+from app.commands.common import add_hand_argument, hand_description, load_hand_argument
 from app.recording.live import process_sample
 from app.recording.live_foxglove import SYNTAX as FOXGLOVE_SYNTAX
 from app.recording.live_foxglove import FoxgloveLive, import_sdk, output_address
@@ -39,14 +40,16 @@ from app.streams.spec import parse_source_spec
 from synergies.auto import AutoSwitcher
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
-from synergies.hand import HAND
+from synergies.hand import HAND, HandDescription
 from synergies.switching import SynergySwitcher
 from synergies.synergy import Synergy
 
 DESCRIPTION = """\
 Project a glove stream onto a synergy, headless: every sample is calibrated,
 retargeted to the 10 hand joints, (optionally low-pass filtered) and projected onto
-the active synergy's first K PCs, the fixed fingers locked.
+the active synergy's first K PCs, the fixed fingers locked. With --hand FILE the
+retargeted (human) posture is first mapped onto that robot hand's joints by its hand
+file, and the synergy, the targets and their names are that hand's (docs/hands.md).
 
 Output: one JSON line per target {"t", "target": {joint: rad}, "coords": [...]} (with
 --synergy auto also "unit": the active unit, and "unit_p": its posterior) (or the same
@@ -115,13 +118,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="low-pass cutoff on the retargeted posture, Hz: above 0 and below half the "
         "stream's sample rate (default: the map's lowpass_hz, else none)",
     )
+    add_hand_argument(p)
     p.set_defaults(func=run)
 
 
-def load_database(path: str | None) -> SynergyDatabase:
+def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyDatabase:
     if path:
-        return SynergyDatabase.load(path)
-    return SynergyDatabase.build_default()
+        return SynergyDatabase.load(path, hand=hand)
+    return SynergyDatabase.build_default(hand=hand)
 
 
 def _report(text: str) -> None:
@@ -213,11 +217,17 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(f"--seconds must be a positive number, got {args.seconds:g}")
     if args.lowpass is not None:
         check_cutoff(args.lowpass, what="--lowpass")
-    db = load_database(args.db)
+    hand = hand_description(load_hand_argument(args))
+    db = load_database(args.db, hand)
     auto: AutoSwitcher | None = None
     # A bad --out is refused before anything opens.
     out_spec = parse_output(args.out) if foxglove is None else None
     if args.synergy == "auto":
+        if hand is not HAND:
+            raise FdmsError(
+                f"--synergy auto is trained on the paper's hand's demonstrations; not "
+                f"available for hand {hand.name!r}"
+            )
         if args.pcs is not None and not 1 <= args.pcs <= HAND.n_joints:
             raise FdmsError(
                 f"--pcs must be in 1..{HAND.n_joints} with --synergy auto, got {args.pcs}"
@@ -229,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         synergy = db.get(args.synergy)
         pcs = coords = check_pcs(synergy, 2 if args.pcs is None else args.pcs)
-        switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=HAND.flat_posture())
+        switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=hand.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     print_warning(source_exposure_warning(spec))
@@ -249,7 +259,9 @@ def run(args: argparse.Namespace) -> int:
         sink: TargetSink = (
             _Published(live)
             if live is not None or out_spec is None
-            else open_sink(out_spec, output_rate_hz(source), coords_channels=coords)
+            else open_sink(
+                out_spec, output_rate_hz(source), coords_channels=coords, joints=hand.joints
+            )
         )
     except BaseException:
         source.close()

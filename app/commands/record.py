@@ -17,11 +17,11 @@ import signal
 import time
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from app.commands.common import load_database
+from app.commands.common import add_hand_argument, load_database, load_hand_argument
 from app.mcapfile.errors import RecordingError
 from app.mcapfile.metadata import SessionInfo
 from app.recording.recorder import DEFAULT_DIRECTORY, Recorder
@@ -35,6 +35,9 @@ from app.streams.spec import SourceSpec, parse_source_spec
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
+
+if TYPE_CHECKING:
+    from hand_assets.handfile import LoadedHand
 
 POLL_S = 0.01  # the live loop's period: the dashboard runs its pipeline at 100 Hz too
 FLANGE_BODY = "tool_flange"  # the UR3e body the hand is mounted on
@@ -77,8 +80,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--scene",
         help="also run this MuJoCo scene in real time, driven by the targets, and record "
-        f"its joint state, the arm pose and task success (one of: {', '.join(SCENES)})",
+        f"its joint state, the arm pose and task success (one of: {', '.join(SCENES)}); "
+        "another hand than the paper's (--hand) has bare only",
     )
+    add_hand_argument(p)
     p.set_defaults(func=run)
 
 
@@ -131,13 +136,19 @@ def run(args: argparse.Namespace) -> int:
     output = check_output(args.output, spec, args.overwrite)
     if args.scene is not None:
         scene_path(args.scene)  # an unknown scene: one line before anything starts
-    db = load_database(args.db)
+    loaded = load_hand_argument(args)
+    hand = HAND if loaded is None else loaded.description
+    if loaded is not None and args.scene is not None:
+        from hand_assets.handfile import check_scene_for_hand
+
+        check_scene_for_hand(args.scene, loaded)
+    db = load_database(args.db, hand)
     synergy = db.get(args.synergy)
-    switcher = SynergySwitcher(db, synergy.name, synergy.check_pcs(args.pcs), HAND.flat_posture())
+    switcher = SynergySwitcher(db, synergy.name, synergy.check_pcs(args.pcs), hand.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     name = args.name or spec.kind + (f"-{spec.target}" if spec.kind == "synthetic" else "")
-    sim = _open_sim(args.scene)
+    sim = _open_sim(args.scene, loaded)
     try:
         source = open_source(spec)
     except BaseException:
@@ -156,7 +167,15 @@ def run(args: argparse.Namespace) -> int:
             retarget_yaml=_yaml(retarget.to_dict()) if retarget is not None else None,
             database=db,
             database_path=args.db,
-            scene=args.scene or "",
+            # Another hand's scene is named with the hand: the /scene and /tf drawing
+            # (app/recording/feed.py) knows the paper's scenes only and skips it.
+            scene=(args.scene or "")
+            if hand is HAND or not args.scene
+            else f"{args.scene}:{hand.name}",
+            # Another hand: its name and joints (the topics carry the joint names too).
+            extra={"hand": hand.name, "hand_joints": ",".join(hand.joints)}
+            if hand is not HAND
+            else {},
         )
         recorder = Recorder()
         path = recorder.start(
@@ -181,12 +200,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _open_sim(scene: str | None) -> Any:
+def _open_sim(scene: str | None, hand: LoadedHand | None = None) -> Any:
     if scene is None:
         return None
     from app.sim.simulation import Simulation
 
-    sim = Simulation(scene)
+    sim = Simulation(scene, hand)
     sim.start(realtime=True)
     return sim
 
@@ -197,7 +216,12 @@ def _pump(
     stop = _Stop()
     previous = signal.signal(signal.SIGTERM, stop)
     start = time.perf_counter()
-    flange = sim.body_names.index(FLANGE_BODY) if sim is not None else None
+    # A hand on a fixed mount has no flange: no end-effector pose then.
+    flange = (
+        sim.body_names.index(FLANGE_BODY)
+        if sim is not None and FLANGE_BODY in sim.body_names
+        else None
+    )
     try:
         while not stop.requested and recorder.recording:
             outputs = recorder.process(pipeline, source)  # type: ignore[arg-type]

@@ -16,6 +16,7 @@ import sys
 import threading
 from pathlib import Path
 
+from app.commands.common import add_hand_argument
 from app.dashboard.config import (
     DEFAULT_HOST,
     DEFAULT_MAX_UPLOAD_MB,
@@ -47,7 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})"
     )
     parser.add_argument(
-        "--scene", default=DEFAULT_SCENE, help=f"simulation scene (default {DEFAULT_SCENE})"
+        "--scene",
+        default=None,
+        help=f"simulation scene (default {DEFAULT_SCENE}; with --hand another than the "
+        "paper's: bare, its only scene)",
     )
     parser.add_argument(
         "--source",
@@ -98,6 +102,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also publish the recording's channels live for Foxglove (a read-only "
         "websocket; default 127.0.0.1:8765; needs pip install -e .[foxglove])",
     )
+    add_hand_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -132,10 +137,22 @@ def run(args: argparse.Namespace) -> int:
     from app.streams.exposure import print_warning, source_exposure_warning
     from app.streams.spec import parse_source_spec
 
+    scene = args.scene
+    if scene is None:
+        # Another hand has one scene, its bare one; the paper's hand starts in the task.
+        from hand_assets.handfile import BUILTIN_HANDS
+
+        paper = args.hand is None or args.hand == "paper"
+        if not paper and args.hand not in BUILTIN_HANDS:
+            from app.commands.common import load_hand_argument
+
+            loaded = load_hand_argument(args)  # a bad file: one line here
+            paper = loaded is not None and loaded.is_paper
+        scene = DEFAULT_SCENE if paper else "bare"
     config = DashboardConfig(
         host=args.host,
         port=args.port,
-        scene=args.scene,
+        scene=scene,
         source=args.source,
         db_path=args.db,
         task_path=args.task,
@@ -144,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         max_upload_mb=args.max_upload_mb,
         allow_recordings_from=tuple(args.allow_recordings_from),
         foxglove=foxglove,
+        hand=None if args.hand is None else Path(args.hand),
     )
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)
@@ -153,7 +171,9 @@ def run(args: argparse.Namespace) -> int:
         print_warning(foxglove_exposure_warning(*foxglove))
     dashboard.start()  # busy port or unavailable source: FdmsRuntimeError, exit 1
     print(
-        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}; Ctrl-C to stop)"
+        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}"
+        + (f", hand {dashboard.inputs.hand.name}" if dashboard.inputs.hand is not None else "")
+        + "; Ctrl-C to stop)"
     )
     if dashboard.foxglove is not None:
         print(f"fdms foxglove: {dashboard.foxglove.url}  (read-only live view)")

@@ -107,8 +107,10 @@ class Dashboard:
         return server.get_port()
 
     def _build(self, server: viser.ViserServer) -> None:
-        sim = Simulation(self.config.scene)
+        sim = Simulation(self.config.scene, self.inputs.hand)
         self.sim = sim
+        # A hand on a fixed mount has no arm: no arm driver, no Arm panel.
+        self.panels = [p for p in PANELS if sim.has_arm or p is not ArmPanel]
         start_q = sim.snapshot().hand_q
         core = TeleopCore(self.inputs.database, sim, self.inputs.plan, start_posture=start_q)
         self.core = core
@@ -118,12 +120,18 @@ class Dashboard:
         self.feeds = Feeds(self.recorder, self.foxglove)
         core.recorder = self.feeds
         self.scene_sync = BodySceneSync(server, sim.model)
-        self.ghost = GhostHand(server, sim.model, tuple(ARM_JOINTS))
+        self.ghost = GhostHand(
+            server,
+            sim.model,
+            tuple(ARM_JOINTS) if sim.has_arm else (),
+            hand_root_body=sim.hand.palm,
+            hand_joints=sim.hand.joints,
+        )
         self.ghost.set_visible(False)
         self._ghost_wanted = True
         self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
-        self.arm = ArmDriver(sim)
-        self._palm_id = sim.model.body("palm").id
+        self.arm = ArmDriver(sim, sim.hand.palm) if sim.has_arm else None
+        self._palm_id = sim.model.body(sim.hand.palm).id
         self._task_done = False
         self._place_camera(server)
         sim.set_hand_target(core.target)
@@ -141,7 +149,7 @@ class Dashboard:
         if self.config.foxglove is None:
             return None
         host, port = self.config.foxglove
-        live = FoxgloveLive(host, port, scene=self.config.scene)
+        live = FoxgloveLive(host, port, scene=self.config.scene + self.inputs.scene_suffix)
         live.start()  # a busy port: FdmsRuntimeError, and stop() undoes the rest
         return live
 
@@ -183,7 +191,7 @@ class Dashboard:
         control panel on the right does not cover it."""
         assert self.sim is not None
         state = self.sim.snapshot()
-        palm = self.sim.model.body("palm").id
+        palm = self.sim.model.body(self.sim.hand.palm).id
         rotation = quat_to_matrix(state.xquat[palm])
         distal, palmar = rotation[:, 2], -rotation[:, 1]  # the hand frame's z and -y
         hand_centre = state.xpos[palm] + 0.06 * distal
@@ -226,7 +234,7 @@ class Dashboard:
                 self._departed.discard(client_id)
                 return
         self.lock.connect(client_id, f"tab {client_id}")
-        session = ClientSession(client, self.core, self.lock, PANELS, self._services())
+        session = ClientSession(client, self.core, self.lock, self.panels, self._services())
         with self._sessions_lock:
             gone = client_id in self._departed
             self._departed.discard(client_id)

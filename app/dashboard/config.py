@@ -34,3 +34,4 @@ class DashboardConfig:
     allowed_origins: tuple[str, ...] = ()  # besides the page's own origin
     max_upload_mb: int = DEFAULT_MAX_UPLOAD_MB
     foxglove: tuple[str, int] | None = None  # (host, port) of the live Foxglove view, if any
+    hand: Path | None = None  # a hand file (docs/hands.md); None: the paper's hand

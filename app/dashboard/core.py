@@ -34,7 +34,7 @@ from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
 from synergies.tasks import TaskPlan
-from synergies.units import STANDARD_UNITS
+from synergies.units import standard_units
 
 BY_PHASE = "phase"  # the synergy selection "by task phase"
 DEFAULT_PCS = 2
@@ -94,7 +94,9 @@ class TeleopCore:
         self.demo_arm = DemoArmFollower(sim)
         self.plan = plan
         self._clock = clock
-        start = HAND.flat_posture() if start_posture is None else HAND.clamp(start_posture)
+        # The hand the database is over (the paper's, or a hand file's).
+        self.hand = hand = database.hand
+        start = hand.flat_posture() if start_posture is None else hand.clamp(start_posture)
         self.source_spec: SourceSpec = parse_source_spec("sliders")
         self.pipeline: Pipeline | None = None
         self.switcher = SynergySwitcher(database, "grasp", DEFAULT_PCS, start, t=self._now())
@@ -107,7 +109,7 @@ class TeleopCore:
         self.paused = False
         self._discard_while_paused = False
         self.source_error: str | None = None
-        self.traces = TraceBuffer()
+        self.traces = TraceBuffer(n_joints=hand.n_joints)
         self.input_posture: np.ndarray | None = None  # unprojected, for the ghost hand
         self.target = self.switcher.last_target
         # app.recording Recorder or Feeds (recorder + live Foxglove view), if any
@@ -185,9 +187,13 @@ class TeleopCore:
             )
 
     def synergy_choices(self) -> tuple[str, ...]:
-        """Grasp, the 12 standard FDMS units, task synergies, then by task phase."""
+        """Grasp, the 12 standard FDMS units, task synergies, then by task phase. On
+        another hand: its units (the 12 reduced), no task plan and no automatic choice
+        (both are the paper's hand's)."""
         tasks = tuple(n for n in self.db.names if n.startswith("task:"))
-        fdms = tuple(f"fdms:{u.code}" for u in STANDARD_UNITS)
+        fdms = tuple(f"fdms:{u.code}" for u in standard_units(self.hand))
+        if self.hand is not HAND:
+            return ("grasp", *fdms, *tasks)
         return ("grasp", *fdms, *tasks, BY_PHASE, AUTO)
 
     # ---- synergy actions --------------------------------------------------------------
@@ -392,7 +398,7 @@ class TeleopCore:
             HAND_TARGET,
             {
                 "t": t,
-                "name": list(HAND.joints),
+                "name": list(self.hand.joints),
                 "position": [float(v) for v in self.target],
                 "synergy": synergy,
                 "pcs": pcs,

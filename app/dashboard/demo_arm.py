@@ -58,5 +58,6 @@ class DemoArmFollower:
         self._source, self._path, self._last_index, self.phase = source, None, -1, None
         offsets = getattr(source, "arm_path", None)
         scenario = getattr(getattr(source, "config", None), "scenario", None)
-        if offsets is not None and scenario == self.sim.scene:
+        has_arm = getattr(self.sim, "has_arm", True)  # a hand on a fixed mount has none
+        if offsets is not None and scenario == self.sim.scene and has_arm:
             self._path = arm_joint_path(self.sim.scene, offsets)

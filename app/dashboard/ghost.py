@@ -26,6 +26,11 @@ def joint_couplings(model: mujoco.MjModel) -> list[tuple[int, int, np.ndarray]]:
     """
     couplings = []
     for eq in range(model.neq):
+        if int(model.eq_type[eq]) == mujoco.mjtEq.mjEQ_TENDON and int(model.eq_obj2id[eq]) < 0:
+            coupling = _tendon_coupling(model, eq)
+            if coupling is not None:
+                couplings.append(coupling)
+            continue
         if int(model.eq_type[eq]) != mujoco.mjtEq.mjEQ_JOINT or int(model.eq_obj2id[eq]) < 0:
             continue
         j1, j2 = int(model.eq_obj1id[eq]), int(model.eq_obj2id[eq])
@@ -37,6 +42,24 @@ def joint_couplings(model: mujoco.MjModel) -> list[tuple[int, int, np.ndarray]]:
             )
         )
     return couplings
+
+
+def _tendon_coupling(model: mujoco.MjModel, eq: int) -> tuple[int, int, np.ndarray] | None:
+    """A tendon held at its reference length that ties two joints (``c1 q1 + c2 q2``, the
+    Shadow hand's way of coupling DIP to PIP) as a joint coupling of its first joint:
+    ``q1 - q1_0 = a0 / c1 - (c2 / c1) (q2 - q2_0)``. Other tendons: None."""
+    tendon = int(model.eq_obj1id[eq])
+    adr, num = int(model.tendon_adr[tendon]), int(model.tendon_num[tendon])
+    if num != 2 or any(
+        int(model.wrap_type[adr + i]) != mujoco.mjtWrap.mjWRAP_JOINT for i in range(2)
+    ):
+        return None
+    (j1, j2), (c1, c2) = model.wrap_objid[adr : adr + 2], model.wrap_prm[adr : adr + 2]
+    if c1 == 0:
+        return None
+    coef = np.zeros(5)
+    coef[0], coef[1] = float(model.eq_data[eq][0]) / c1, -float(c2) / c1
+    return int(model.jnt_qposadr[j1]), int(model.jnt_qposadr[j2]), coef
 
 
 def apply_couplings(
@@ -88,12 +111,13 @@ class GhostHand:
         model: mujoco.MjModel,
         arm_joints: tuple[str, ...],
         hand_root_body: str = "palm",
+        hand_joints: tuple[str, ...] = HAND.joints,
     ) -> None:
         self._model = model
         self._poser = KinematicPoser(model)
         self._qpos = model.qpos0.copy()
-        self._hand_qadr = np.array([model.joint(n).qposadr[0] for n in HAND.joints])
-        self._arm_qadr = np.array([model.joint(n).qposadr[0] for n in arm_joints])
+        self._hand_qadr = np.array([model.joint(n).qposadr[0] for n in hand_joints], dtype=int)
+        self._arm_qadr = np.array([model.joint(n).qposadr[0] for n in arm_joints], dtype=int)
         self._couplings = CouplingTable(joint_couplings(model))
         root = model.body(hand_root_body).id
         self.sync = BodySceneSync(

@@ -79,7 +79,7 @@ class TabServices:
     """What the dashboard hands every tab's panels besides the core and the lock."""
 
     sim: Simulation
-    arm: ArmDriver
+    arm: ArmDriver | None  # None: a hand on a fixed mount (no Arm panel then)
     recorder: Recorder
     inputs: LoadedInputs
     recordings_dir: Path

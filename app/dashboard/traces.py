@@ -20,11 +20,13 @@ class TraceBuffer:
     arrived since it last drew.
     """
 
-    def __init__(self, capacity: int = DEFAULT_TRACE_CAPACITY) -> None:
+    def __init__(
+        self, capacity: int = DEFAULT_TRACE_CAPACITY, *, n_joints: int = HAND.n_joints
+    ) -> None:
         self._lock = threading.Lock()
         self._t = np.zeros(capacity)
-        self._raw = np.zeros((capacity, HAND.n_joints))
-        self._projected = np.zeros((capacity, HAND.n_joints))
+        self._raw = np.zeros((capacity, n_joints))
+        self._projected = np.zeros((capacity, n_joints))
         self._count = 0
         self._next = 0
         self.version = 0

@@ -126,9 +126,10 @@ def from_sim_state(item: SimSnapshot) -> Payloads:
     t = float(state.time)
     joints: dict[str, Any] = {
         "t": t,
-        "hand_name": list(JOINTS),
+        # Another hand's joints when the state names them (a hand file's simulation).
+        "hand_name": list(getattr(state, "hand_joints", JOINTS)),
         "hand_position": _floats(state.hand_q),
-        "arm_name": _arm_joint_names(),
+        "arm_name": _arm_joint_names() if len(state.arm_q) else [],
         "arm_position": _floats(state.arm_q),
     }
     task = getattr(state, "task", None)
@@ -171,7 +172,7 @@ def from_step(step: Step) -> Payloads:
         payloads.append(
             (GLOVE_CALIBRATED, {"t": t, "name": list(sample.names), "position": _floats(out.glove)})
         )
-    joints = list(JOINTS)
+    joints = list(getattr(out, "joints", JOINTS))  # the hand's joints (a hand file's)
     payloads.append((HAND_POSTURE, {"t": t, "name": joints, "position": _floats(out.q)}))
     payloads.append(
         (

@@ -50,6 +50,7 @@ class SimState:
     contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
     task: TaskStatus
     realtime_factor: float | None
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class SimPoses:
     xpos: np.ndarray  # (nbody, 3)
     xquat: np.ndarray  # (nbody, 4) w x y z
     task: TaskStatus
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 class Simulation:
@@ -193,6 +195,7 @@ class Simulation:
                 contacts=tuple(dict.fromkeys(pairs)),
                 task=self.detector.status(),
                 realtime_factor=self._realtime_factor,
+                hand_joints=self.hand.joints,
             )
 
     def poses(self) -> SimPoses:
@@ -212,6 +215,7 @@ class Simulation:
                 xpos=d.xpos.copy(),
                 xquat=d.xquat.copy(),
                 task=self.detector.status(),
+                hand_joints=self.hand.joints,
             )
 
     # -- targets ---------------------------------------------------------------

@@ -3,7 +3,7 @@
 All three carry the same content; the UDP and LSL forms are JointState-shaped so a
 real hand controller can follow them (``name``, ``position``, ``stamp``).
 
-``--out lsl:NAME`` is an outlet of the 10 targets that advertises the source's sample
+``--out lsl:NAME`` is an outlet of the hand's targets (10 on the paper's hand) that advertises the source's sample
 rate (0, LSL's "irregular", when the source does not know it or runs as fast as it can).
 ``lsl:NAME?coords=1`` adds a second outlet, ``NAME-coords``: the synergy coordinates
 ``z1..zK`` (NaN past the active unit's own PCs), ``unit`` (automatic selection's unit
@@ -109,7 +109,7 @@ class TargetSink(Protocol):
 def target_record(out: PipelineOutput) -> dict[str, object]:
     record: dict[str, object] = {
         "t": out.t,
-        "target": {name: float(v) for name, v in zip(JOINTS, out.target, strict=True)},
+        "target": {name: float(v) for name, v in zip(out.joints, out.target, strict=True)},
         "coords": [float(z) for z in out.coords],
     }
     if out.unit is not None:  # automatic selection: the active unit and its posterior
@@ -141,7 +141,7 @@ class UdpSink:
 
     def send(self, out: PipelineOutput) -> None:
         payload = encode_jointstate(
-            JOINTS, out.target, out.t, coords=[float(z) for z in out.coords]
+            out.joints, out.target, out.t, coords=[float(z) for z in out.coords]
         )
         # Nobody listening (ICMP port unreachable) must not stop the pipe.
         with contextlib.suppress(OSError):
@@ -161,7 +161,10 @@ def unit_mask(unit: str | None) -> float:
     try:
         flags = parse_unit(unit).manipulating
     except (ValueError, TypeError):
-        return math.nan
+        # Another hand's unit (one letter per finger it has): the same bits.
+        if not isinstance(unit, str) or not unit or set(unit) - set("MF"):
+            return math.nan
+        flags = tuple(letter == "M" for letter in unit)
     return float(sum(1 << i for i, m in enumerate(flags) if m))
 
 
@@ -174,19 +177,24 @@ def _channel(channels: Any, label: str, kind: str, unit: str) -> None:
 
 class LslSink:
     def __init__(
-        self, name: str, rate_hz: float | None = None, *, coords_channels: int = 0
+        self,
+        name: str,
+        rate_hz: float | None = None,
+        *,
+        coords_channels: int = 0,
+        joints: tuple[str, ...] = JOINTS,
     ) -> None:
         """``rate_hz`` None: an irregular rate; ``coords_channels`` > 0: the coordinates
-        outlet too, with that many ``z`` channels."""
+        outlet too, with that many ``z`` channels; ``joints``: the hand's joint names."""
         from app.streams.sources.lsl import import_pylsl
 
         self._pylsl = pylsl = import_pylsl()
         rate = float(rate_hz) if rate_hz else pylsl.IRREGULAR_RATE
         # "MoCap" with a per-channel label/type/unit is the XDF meta-data convention for
         # kinematic streams, which LabRecorder and the XDF readers understand.
-        info = pylsl.StreamInfo(name, "MoCap", len(JOINTS), rate, "float32", f"fdms-{name}")
+        info = pylsl.StreamInfo(name, "MoCap", len(joints), rate, "float32", f"fdms-{name}")
         channels = info.desc().append_child("channels")
-        for joint in JOINTS:
+        for joint in joints:
             _channel(channels, joint, "JointAngle", "radians")
         self.outlet = pylsl.StreamOutlet(info)
         self.coords_outlet: Any = None
@@ -226,16 +234,23 @@ class LslSink:
 
 
 def open_sink(
-    out: str | OutputSpec, rate_hz: float | None = None, *, coords_channels: int = 0
+    out: str | OutputSpec,
+    rate_hz: float | None = None,
+    *,
+    coords_channels: int = 0,
+    joints: tuple[str, ...] = JOINTS,
 ) -> TargetSink:
     """The sink for ``out``; an LSL outlet advertises ``rate_hz`` (see
     :func:`output_rate_hz`) and, with ``?coords=1``, has ``coords_channels`` z channels
-    (at least 1)."""
+    (at least 1); its channels are ``joints`` (the hand's)."""
     spec = out if isinstance(out, OutputSpec) else parse_output(out)
     if spec.kind == "jsonl":
         return JsonlSink()
     if spec.kind == "udp":
         return UdpSink(spec.host, spec.port)
     return LslSink(
-        spec.name, rate_hz, coords_channels=max(coords_channels, 1) if spec.coords else 0
+        spec.name,
+        rate_hz,
+        coords_channels=max(coords_channels, 1) if spec.coords else 0,
+        joints=joints,
     )

@@ -1,4 +1,4 @@
-"""sample -> calibrate -> retarget -> (low-pass) -> project onto the active synergy.
+"""sample -> calibrate -> retarget -> (low-pass) -> hand mapping -> project onto the synergy.
 
 :class:`Pipeline` turns each accepted :class:`~app.streams.base.Sample` into a
 :class:`PipelineOutput` with the hand target and the synergy coordinates, measuring
@@ -7,6 +7,11 @@ the latency from the moment the sample's bytes arrived. A sample it cannot use
 is dropped and counted, and :attr:`Pipeline.last` keeps the last valid output, so
 the hand holds its posture. Consumers that change the switcher from another thread
 (the dashboard's GUI) hold :attr:`Pipeline.lock` while doing so.
+
+Retargeting ends in the human hand posture (the paper's ten joints); the switcher's hand
+(``switcher.hand``) maps it onto its own joints (the hand file's mapping, identity for
+the paper's hand) before the projection. A ``hand`` sample already named by that hand's
+joints skips the map.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from app.streams.filters import LowPass
 from app.streams.latency import LatencyStats
 from app.streams.retarget import RetargetMap
 from synergies.auto import AutoSwitcher
-from synergies.hand import HAND
+from synergies.hand import HAND, JOINTS
 from synergies.switching import SynergySwitcher
 
 
@@ -34,14 +39,15 @@ from synergies.switching import SynergySwitcher
 class PipelineOutput:
     t: float  # the sample's timestamp (s)
     glove: np.ndarray | None  # calibrated glove angles (rad); None for hand-joint input
-    q: np.ndarray  # retargeted (and filtered) posture (10,), within the joint limits
-    target: np.ndarray  # projected hand target (10,)
+    q: np.ndarray  # retargeted (filtered, mapped) posture (n,), within the joint limits
+    target: np.ndarray  # projected hand target (n,): 10 on the paper's hand
     coords: np.ndarray  # synergy coordinates z = S^T (q_sub - c), (k,)
     latency: float  # s from the sample's arrival to its target
     status: int | None = None  # glove status byte when the glove sends one
     sample: Sample | None = None  # the input, for recorders that keep raw readings
     unit: str | None = None  # with automatic selection: the active unit after this sample
     unit_p: float | None = None  # ... and its posterior
+    joints: tuple[str, ...] = JOINTS  # the names of q and target: the hand's joints
 
 
 class Pipeline:
@@ -115,12 +121,15 @@ class Pipeline:
     @property
     def hold_posture(self) -> np.ndarray:
         """What the hand should show now: the last valid target (flat before any)."""
-        return self.last.target if self.last is not None else HAND.flat_posture()
+        return self.last.target if self.last is not None else self.switcher.hand.flat_posture()
 
     # ---- processing ----------------------------------------------------------------
     def to_posture(self, sample: Sample) -> tuple[np.ndarray | None, np.ndarray] | DropReason:
         """(glove angles or None, retargeted posture) or why the sample is unusable."""
         if sample.kind == "hand":
+            hand = self.switcher.hand
+            if hand is not HAND and sample.names == hand.joints:
+                return None, hand.clamp(sample.values)  # this hand's own joints
             return None, np.clip(sample.values, HAND.lower, HAND.upper)
         angles = sample.values
         if sample.kind == "raw":
@@ -144,6 +153,9 @@ class Pipeline:
         angles, q = staged
         if self.filter is not None:
             q = self.filter(q, sample.t)
+        hand = self.switcher.hand
+        if hand is not HAND and not (sample.kind == "hand" and sample.names == hand.joints):
+            q = hand.from_human(q)  # the human posture onto this hand's joints
         unit = unit_p = None
         with self.lock:
             if self.auto is not None:
@@ -164,6 +176,7 @@ class Pipeline:
             sample,
             unit,
             unit_p,
+            hand.joints,
         )
         self.outputs += 1
         self.last = out

@@ -12,10 +12,9 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from app.dashboard.panels.synergy import FINGER_LABELS
+from app.dashboard.panels.synergy import finger_label
 from app.dashboard.tab import ClientSession
 from app.dashboard.traces import rms_error
-from synergies.hand import HAND
 
 BAR_HALF_WIDTH = 0.35
 _EMPTY = (np.zeros(2), np.zeros(2))
@@ -47,6 +46,9 @@ class PlotsPanel:
         self._drawn_version = -1
         self._structure_version = -1
         self._ticks = 0
+        self._hand = hand = session.core.hand
+        self._by_label = {finger_label(f): f for f in hand.fingers}
+        labels = list(self._by_label)
         with gui.add_folder("Plots"):
             self.gui_contribution = gui.add_uplot(
                 data=(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)),
@@ -66,7 +68,7 @@ class PlotsPanel:
             # A view choice: every tab picks its own finger (the gate checks the value).
             self.gui_finger = session.view_control(
                 gui.add_dropdown(
-                    "Trace finger", [FINGER_LABELS[f] for f in HAND.fingers], initial_value="Index"
+                    "Trace finger", labels, initial_value=labels[1 if len(labels) > 1 else 0]
                 )
             )
             self.gui_traces = gui.add_uplot(
@@ -104,11 +106,15 @@ class PlotsPanel:
         self.refresh()
 
     def _finger(self) -> str:
-        labels = {v: k for k, v in FINGER_LABELS.items()}
-        return labels[self.gui_finger.value]
+        return self._by_label[self.gui_finger.value]
+
+    def _joints(self) -> tuple[int, ...]:
+        """The traced joints: the finger's last two (its flexion joints; on the paper's
+        hand, MCP and PIP)."""
+        return self._hand.finger_joint_indices(self._finger())[-2:]
 
     def _relabel(self) -> None:
-        joints = [HAND.joints[i] for i in HAND.finger_joint_indices(self._finger())]
+        joints = [self._hand.joints[i] for i in self._joints()]
         series = list(self.gui_traces.series)
         for k, joint in enumerate(joints):
             series[1 + 2 * k] = {**series[1 + 2 * k], "label": f"{joint} input"}
@@ -141,7 +147,7 @@ class PlotsPanel:
             self.gui_error.data = _EMPTY
             return
         t = t - t[-1]  # seconds before now
-        joints = HAND.finger_joint_indices(self._finger())
+        joints = self._joints()
         series = []
         for j in joints:
             series += [raw[:, j], projected[:, j]]

@@ -73,10 +73,11 @@ class RecordingPanel:
         info = SessionInfo(
             name="session",
             source=str(core.source_spec),
-            scene=sim.scene,
+            scene=sim.scene + inputs.scene_suffix,
             synergy=core.switcher.active.name,
             pcs=core.switcher.pcs,
             database=inputs.database,
+            extra=inputs.session_extra,
         )
         self.recorder.start(None, info, directory=self.directory)
         self.recorder.record_event(

@@ -14,7 +14,6 @@ import viser.uplot as uplot
 from app.dashboard.auto import AUTO, TOP_UNITS
 from app.dashboard.core import BY_PHASE
 from app.dashboard.tab import ClientSession, set_content
-from synergies.hand import HAND
 
 FINGER_LABELS: dict[str, str] = {
     "thumb": "Thumb",
@@ -24,13 +23,20 @@ FINGER_LABELS: dict[str, str] = {
     "pinky": "Pinky",
 }
 ROLE_OPTIONS = ("M", "F")
+
+
+def finger_label(finger: str) -> str:
+    """A finger's widget label: ``Index``; another hand's finger by its own name."""
+    return FINGER_LABELS.get(finger, finger.replace("_", " ").capitalize())
+
+
 POSTERIOR_COLOURS = ("#2f7ed8", "#e67e22", "#7f8c8d")
 
 
-def synergy_label(name: str) -> str:
-    """Dropdown text of a synergy selection."""
+def synergy_label(name: str, n_fingers: int = 5) -> str:
+    """Dropdown text of a synergy selection (``n_fingers``: the hand's)."""
     if name == "grasp":
-        return "Grasp synergy (MMMMM)"
+        return f"Grasp synergy ({'M' * n_fingers})"
     if name == BY_PHASE:
         return "By task phase (switching)"
     if name == AUTO:
@@ -53,22 +59,24 @@ class SynergyPanel:
         self._ticks = 0
         self._max_pcs = 0
         self._choices = list(core.synergy_choices())
-        self._by_label = {synergy_label(n): n for n in self._choices}
+        self._n_fingers = n_fingers = core.hand.n_fingers
+        self._by_label = {synergy_label(n, n_fingers): n for n in self._choices}
         with gui.add_folder("Synergy"):
             self.gui_status = gui.add_markdown("")
             self.gui_synergy = gui.add_dropdown(
                 "Synergy",
-                [synergy_label(n) for n in self._choices],
+                [synergy_label(n, n_fingers) for n in self._choices],
                 hint="Grasp synergy, one of the FDMS units, a task synergy, switch by task "
                 "phase, or let a Markov model choose the unit from the glove's motion",
             )
+            # One M/F control per finger the hand has, in its order.
             self.gui_fingers = {
                 finger: gui.add_dropdown(
-                    FINGER_LABELS[finger],
+                    finger_label(finger),
                     ROLE_OPTIONS,
-                    hint=f"{FINGER_LABELS[finger]}: M manipulates (in the synergy), F holds its posture",
+                    hint=f"{finger_label(finger)}: M manipulates (in the synergy), F holds its posture",
                 )
-                for finger in HAND.fingers
+                for finger in core.hand.fingers
             }
             self.gui_pcs = gui.add_slider("PCs", min=1, max=2, step=1, initial_value=1)
             self.gui_auto_hold = gui.add_checkbox(
@@ -141,10 +149,11 @@ class SynergyPanel:
         if view.selection not in self._by_label.values():
             # A unit outside the paper's twelve, built by the finger toggles.
             self._choices.insert(-1, view.selection)
-            self._by_label = {synergy_label(n): n for n in self._choices}
-            self.gui_synergy.options = [synergy_label(n) for n in self._choices]
-        self.gui_synergy.value = synergy_label(view.selection)
-        for finger, letter in zip(HAND.fingers, view.unit, strict=True):
+            n_fingers = self._n_fingers
+            self._by_label = {synergy_label(n, n_fingers): n for n in self._choices}
+            self.gui_synergy.options = [synergy_label(n, n_fingers) for n in self._choices]
+        self.gui_synergy.value = synergy_label(view.selection, self._n_fingers)
+        for finger, letter in zip(self.session.core.hand.fingers, view.unit, strict=True):
             self.gui_fingers[finger].value = letter
         # A slider needs min < max; with one PC (or none, FFFFF) it is shown disabled.
         self.gui_pcs.max = max(view.max_pcs, 2)
