@@ -17,8 +17,15 @@ from __future__ import annotations
 
 import math
 
-from hand_assets.digits import Coupling, Digit, HandModel, Joint, hand_xml, scene_xml
-from hand_assets.mjcf import frame_from_z, quat_from_matrix
+from hand_assets.digits import (
+    Coupling,
+    Digit,
+    HandModel,
+    Joint,
+    hand_xml,
+    scene_xml,
+    thumb_frame,
+)
 
 NAME = "five_finger"
 PALM_HALF = (0.042, 0.011, 0.05)
@@ -55,10 +62,7 @@ def _pinky() -> Digit:
 
 
 def _thumb() -> Digit:
-    direction = (math.sin(THUMB_SPLAY), 0.0, math.cos(THUMB_SPLAY))
-    frame = quat_from_matrix(
-        frame_from_z(direction, (math.cos(THUMB_SPLAY), 0.0, -math.sin(THUMB_SPLAY)))
-    )
+    frame = thumb_frame(THUMB_SPLAY)
     r = 0.0105
     return Digit(
         "thumb",
@@ -71,7 +75,7 @@ def _thumb() -> Digit:
                 (0.0, 1.222),
                 0.038,
                 r,
-                quat=tuple(float(v) for v in frame),
+                quat=frame,
                 force=0.8,
             ),  # fmt: skip
             Joint("thumb_mcp_abd", (1.0, 0.0, 0.0), (-0.209, 0.209), 0.0, r * 0.95, force=0.8),

@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import math
 
-from hand_assets.digits import Digit, HandModel, Joint, hand_xml, scene_xml
-from hand_assets.mjcf import frame_from_z, quat_from_matrix
+from hand_assets.digits import Digit, HandModel, Joint, hand_xml, scene_xml, thumb_frame
 
 NAME = "four_finger"
 FINGER_RADIUS = 0.0115
@@ -45,13 +44,7 @@ def _finger(name: str) -> Digit:
 
 
 def _thumb() -> Digit:
-    # The thumb's own frame after the rotation joint: z along the thumb, splayed 48 deg
-    # radial of distal, y dorsal -- as on the paper's hand, so its abduction is about
-    # that frame's x (the tip swings palmar) and its flexion about -y.
-    direction = (math.sin(THUMB_SPLAY), 0.0, math.cos(THUMB_SPLAY))
-    frame = quat_from_matrix(
-        frame_from_z(direction, (math.cos(THUMB_SPLAY), 0.0, -math.sin(THUMB_SPLAY)))
-    )
+    frame = thumb_frame(THUMB_SPLAY)
     r = 0.012
     return Digit(
         "thumb",
@@ -64,7 +57,7 @@ def _thumb() -> Digit:
                 (-0.1, 1.16),
                 0.0554,
                 r,
-                quat=tuple(float(v) for v in frame),
+                quat=frame,
                 force=0.9,
             ),  # fmt: skip
             Joint("thumb_mcp", (0.0, -1.0, 0.0), (-0.19, 1.64), 0.0514, r, force=0.9),

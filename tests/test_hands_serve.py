@@ -15,44 +15,17 @@ from pathlib import Path
 import pytest
 import trimesh
 from raw_tab import GUARD_SECONDS, RawTab
+from test_hands import USER_MJCF
 
 ROOT = Path(__file__).resolve().parents[1]
 
-MJCF = """
-<mujoco model="outside_hand">
-  <compiler angle="radian" autolimits="true" meshdir="meshes"/>
-  <default><joint damping="0.05" armature="0.001"/></default>
-  <asset><mesh name="phalanx" file="phalanx.stl"/></asset>
-  <worldbody>
-    <light pos="0 -1 1.5" dir="0 1 -1"/>
-    <body name="base" pos="0 0 0.3">
-      <geom type="box" size="0.03 0.01 0.04" pos="0 0 0.04" mass="0.2"/>
-      <body name="t1" pos="0.03 0 0.02">
-        <joint name="t_rot" axis="0 0 -1" range="0 1.4"/>
-        <geom type="capsule" fromto="0 0 0 0.03 0 0.03" size="0.008" mass="0.02"/>
-        <body name="t2" pos="0.03 0 0.03">
-          <joint name="t_flex" axis="0 -1 0" range="0 1.2"/>
-          <geom type="capsule" fromto="0 0 0 0 0 0.03" size="0.007" mass="0.02"/>
-        </body>
-      </body>
-      <body name="f1" pos="0 0 0.08">
-        <joint name="f_mcp" axis="1 0 0" range="0 1.5"/>
-        <geom type="mesh" mesh="phalanx" pos="0 0 0.02" mass="0.02"/>
-        <body name="f2" pos="0 0 0.04">
-          <joint name="f_pip" axis="1 0 0" range="0 1.6"/>
-          <geom type="capsule" fromto="0 0 0 0 0 0.03" size="0.007" mass="0.02"/>
-        </body>
-      </body>
-    </body>
-  </worldbody>
-  <actuator>
-    <position name="a_rot" joint="t_rot" kp="2" ctrlrange="0 1.4"/>
-    <position name="a_flex" joint="t_flex" kp="2" ctrlrange="0 1.2"/>
-    <position name="a_mcp" joint="f_mcp" kp="2" ctrlrange="0 1.5"/>
-    <position name="a_pip" joint="f_pip" kp="2" ctrlrange="0 1.6"/>
-  </actuator>
-</mujoco>
-"""
+# test_hands.py's two-finger hand, its index proximal phalanx a mesh from meshes/.
+MJCF = (
+    USER_MJCF.replace('autolimits="true"/>', 'autolimits="true" meshdir="meshes"/>\n'
+                      '  <asset><mesh name="phalanx" file="phalanx.stl"/></asset>')
+    .replace('<geom type="capsule" fromto="0 0 0 0 0 0.04" size="0.008" mass="0.02"/>',
+             '<geom type="mesh" mesh="phalanx" pos="0 0 0.02" mass="0.02"/>')
+)  # fmt: skip
 
 HAND = """
 name: outside
@@ -94,6 +67,10 @@ def hand_file(tmp_path: Path) -> Path:
     path.write_text(textwrap.dedent(HAND))
     assert ROOT not in path.resolve().parents
     return path
+
+
+def test_the_served_model_has_its_mesh() -> None:
+    assert 'type="mesh"' in MJCF and "meshdir" in MJCF  # the edits above took
 
 
 def test_serve_a_hand_file_whose_mjcf_lives_outside_the_repository(hand_file: Path) -> None:

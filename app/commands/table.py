@@ -110,15 +110,10 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     if args.format == "markdown":
         print(f"Data: `{source}` · mode: {args.mode}\n")
-        print("| " + " | ".join(header) + " |")
-        print("|" + "---|" * len(header))
-        for line in lines:
-            print("| " + " | ".join(str(v) for v in line) + " |")
+        _print_markdown(header, lines)
         return 0
     print(f"data: {source}   mode: {args.mode}")
-    widths = [max(len(str(v)) for v in column) for column in zip(header, *lines, strict=True)]
-    for line in (header, *lines):
-        print("  ".join(str(v).ljust(w) for v, w in zip(line, widths, strict=True)).rstrip())
+    _print_text(header, lines)
     print(
         "note: the paper's J9 (FFMFF, 2 joints) lists 3 / 4 PCs, more than its 2 joints "
         "allow; see docs/reproduction.md"
@@ -156,19 +151,28 @@ def _print_hand_table(
     supported = ", ".join(str(row["unit"]) for row in rows)
     if args.format == "markdown":
         print(f"Data: `{source}` · mode: {args.mode} · {about}\n")
-        print("| " + " | ".join(header) + " |")
-        print("|" + "---|" * len(header))
-        for line in lines:
-            print("| " + " | ".join(str(v) for v in line) + " |")
+        _print_markdown(header, lines)
         print(f"\nUnits the hand supports: {supported}")
         return 0
     print(f"data: {source}   mode: {args.mode}")
     print(about)
-    widths = [max(len(str(v)) for v in column) for column in zip(header, *lines, strict=True)]
-    for line in (header, *lines):
-        print("  ".join(str(v).ljust(w) for v, w in zip(line, widths, strict=True)).rstrip())
+    _print_text(header, lines)
     print(
         f"units the hand supports: {supported} (the paper's 12 reduced to its fingers; "
         "any other unit is fitted on demand, docs/hands.md)"
     )
     return 0
+
+
+def _print_markdown(header: tuple[str, ...], lines: list[tuple[object, ...]]) -> None:
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for line in lines:
+        print("| " + " | ".join(str(v) for v in line) + " |")
+
+
+def _print_text(header: tuple[str, ...], lines: list[tuple[object, ...]]) -> None:
+    """Columns padded to their widest cell, two spaces apart."""
+    widths = [max(len(str(v)) for v in column) for column in zip(header, *lines, strict=True)]
+    for line in (header, *lines):
+        print("  ".join(str(v).ljust(w) for v, w in zip(line, widths, strict=True)).rstrip())
