@@ -27,7 +27,7 @@ DEMO_DIGESTS = {
     "switch": "7828cce68b92eb7e",
     "scissors": "fbe49dd80deb57b6",
     "spray": "1896ead1dbfbf7cb",
-    "pen": "1af9756f7c25fbd0",
+    "pen": "5182c18a432ea420",  # the 48 g steel pen's demonstration (issue 17)
 }
 
 
