@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
 import pytest
@@ -115,6 +117,50 @@ def test_poses_match_the_snapshot_of_the_same_step() -> None:
     np.testing.assert_array_equal(poses.xpos, held[0])
     np.testing.assert_array_equal(poses.arm_q, held[1])
     assert not np.array_equal(sim.poses().xpos, held[0])
+
+
+def test_targets_and_poses_never_wait_for_a_running_physics_slice() -> None:
+    """The dashboard's live loop sets targets and reads poses while the physics thread
+    steps; it must not wait for the slice (issue 21's 0.2-0.7 s loop stalls). Here
+    another thread holds the physics lock throughout: the calls return at once with
+    the last published poses, and the next step applies the newest target."""
+    sim = Simulation("switch")
+    before = sim.poses()
+    held, release = threading.Event(), threading.Event()
+
+    def hold_the_lock() -> None:
+        with sim._lock:
+            held.set()
+            release.wait()
+
+    holder = threading.Thread(target=hold_the_lock)
+    holder.start()
+    held.wait()
+    span = HAND.upper - HAND.lower
+    first, newest = HAND.lower + 0.3 * span, HAND.lower + 0.6 * span
+    seen: list[object] = []
+
+    def live_loop_calls() -> None:
+        sim.set_hand_target(first)
+        sim.set_hand_target(newest)
+        sim.set_arm_target(before.arm_q + 0.05)
+        sim.mark_grasped()
+        seen.extend([sim.poses(), sim.task])
+
+    caller = threading.Thread(target=live_loop_calls, daemon=True)
+    caller.start()
+    caller.join(60.0)  # hung-test guard only: a waiting call never returns here
+    returned = not caller.is_alive()
+    release.set()
+    holder.join()
+    caller.join()
+    assert returned, "a target or pose call waited for the physics lock"
+    assert seen[0] is before and seen[1] == before.task  # the last published state
+    sim.step(1)
+    state = sim.snapshot()
+    np.testing.assert_allclose(state.hand_target, HAND.clamp(newest))
+    np.testing.assert_allclose(state.arm_target, before.arm_q + 0.05)
+    assert sim.poses().time == state.time  # published by the step
 
 
 def test_bad_targets_and_names_raise_fdms_errors() -> None:

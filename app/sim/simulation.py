@@ -4,6 +4,13 @@ Thread safety: every access to ``data`` goes through one lock, so the dashboard,
 the stream pipeline and the physics thread can share a ``Simulation``. The physics
 thread is a normal (non-daemon) thread joined by ``stop()``: a daemon thread still
 inside ``mj_step`` at interpreter exit crashes the process.
+
+The dashboard's live loop must never wait for that lock: a physics thread that is
+behind real time steps back to back, releasing the lock only between slices, and a
+waiting thread rarely wins it (0.2-0.7 s waits with eight tabs, bench/load.py). So
+targets (and the grasp mark) are put in an inbox, applied at once when the lock is
+free and otherwise by the next step; and ``poses`` / ``task`` return what the last
+step published when a step is running.
 """
 
 from __future__ import annotations
@@ -69,6 +76,13 @@ class Simulation:
         self.model = load_model(scene)
         self.data = mujoco.MjData(self.model)
         self._lock = threading.RLock()
+        # Targets and the grasp mark set while the physics holds the lock; never
+        # held across anything but an assignment.
+        self._inbox_lock = threading.Lock()
+        self._pending_hand: np.ndarray | None = None
+        self._pending_arm: np.ndarray | None = None
+        self._pending_grasp_mark = False
+        self._published: SimPoses | None = None  # after each step, once poses() is used
         self._hand_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in HAND.joints])
         self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in ARM_JOINTS])
         self._hand_qadr = np.array([self.model.joint(n).qposadr[0] for n in HAND.joints])
@@ -87,16 +101,51 @@ class Simulation:
     def reset(self) -> None:
         """Back to the scene's start keyframe, servo targets at the keyframe pose."""
         with self._lock:
+            with self._inbox_lock:  # targets set before the reset are older than it
+                self._pending_hand = self._pending_arm = None
+                self._pending_grasp_mark = False
             key = self.model.key(START_KEY).id
             mujoco.mj_resetDataKeyframe(self.model, self.data, key)
             mujoco.mj_forward(self.model, self.data)
             self.detector.reset()
             self.detector.update(self.data)
+            self._publish()
 
     def mark_grasped(self) -> None:
-        """The grasp phase ends now: the held object's drift counts from here."""
-        with self._lock:
+        """The grasp phase ends now: the held object's drift counts from here (or from
+        the end of the physics slice running now)."""
+        with self._inbox_lock:
+            self._pending_grasp_mark = True
+        self._apply_if_free()
+
+    # -- the inbox ---------------------------------------------------------------
+    def _apply_if_free(self) -> None:
+        """Apply the inbox now if no step is running; otherwise the next step does."""
+        if self._lock.acquire(blocking=False):
+            try:
+                self._apply_pending()
+            finally:
+                self._lock.release()
+
+    def _apply_pending(self) -> None:
+        """Move the inbox into ``data`` (the caller holds ``_lock``)."""
+        with self._inbox_lock:
+            hand, arm, mark = self._pending_hand, self._pending_arm, self._pending_grasp_mark
+            self._pending_hand = self._pending_arm = None
+            self._pending_grasp_mark = False
+        if hand is not None:
+            self.data.ctrl[self._hand_ctrl] = hand
+        if arm is not None:
+            self.data.ctrl[self._arm_ctrl] = arm
+        if mark:
             self.detector.mark_grasped(self.data)
+            self._publish()
+
+    def _publish(self) -> None:
+        """Keep the poses of this state for readers that must not wait (the caller
+        holds ``_lock``); only once someone reads them."""
+        if self._published is not None:
+            self._published = self._read_poses()
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -104,8 +153,17 @@ class Simulation:
 
     @property
     def task(self) -> TaskStatus:
-        with self._lock:
+        """The task status now, or, while a physics slice runs, after the last one."""
+        published = self._published
+        if published is not None and not self._lock.acquire(blocking=False):
+            return published.task
+        if published is None:
+            self._lock.acquire()
+        try:
+            self._apply_pending()
             return self.detector.status()
+        finally:
+            self._lock.release()
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (instability, contact overflow, ...)."""
@@ -118,6 +176,7 @@ class Simulation:
 
     def snapshot(self) -> SimState:
         with self._lock:
+            self._apply_pending()
             d = self.data
             pairs = []
             for c in d.contact[: d.ncon]:
@@ -141,20 +200,34 @@ class Simulation:
         """The light per-frame read for a 3D view: ~5 us, against ~140 us for
         ``snapshot`` with a dozen contacts (it builds one Python object per contact).
 
-        Same lock, so the poses, arm angles and task status are of one physics step;
-        the arrays are copies the caller may keep.
+        The poses, arm angles and task status are of one physics step; the arrays are
+        copies the caller may keep. While a physics slice runs this does not wait for
+        it: it returns the state after the previous slice (published by ``step``
+        from the first call on).
         """
-        with self._lock:
-            d = self.data
-            return SimPoses(
-                time=float(d.time),
-                # Fancy indexing already copies.
-                hand_q=d.qpos[self._hand_qadr],
-                arm_q=d.qpos[self._arm_qadr],
-                xpos=d.xpos.copy(),
-                xquat=d.xquat.copy(),
-                task=self.detector.status(),
-            )
+        published = self._published
+        if published is not None and not self._lock.acquire(blocking=False):
+            return published
+        if published is None:
+            self._lock.acquire()
+        try:
+            self._apply_pending()
+            self._published = poses = self._read_poses()
+            return poses
+        finally:
+            self._lock.release()
+
+    def _read_poses(self) -> SimPoses:
+        d = self.data
+        return SimPoses(
+            time=float(d.time),
+            # Fancy indexing already copies.
+            hand_q=d.qpos[self._hand_qadr],
+            arm_q=d.qpos[self._arm_qadr],
+            xpos=d.xpos.copy(),
+            xquat=d.xquat.copy(),
+            task=self.detector.status(),
+        )
 
     # -- targets ---------------------------------------------------------------
     def set_hand_target(self, q: np.ndarray) -> None:
@@ -163,8 +236,10 @@ class Simulation:
             raise FdmsError(
                 f"hand target must be {HAND.n_joints} finite angles, got shape {q.shape}"
             )
-        with self._lock:
-            self.data.ctrl[self._hand_ctrl] = HAND.clamp(q)
+        clamped = HAND.clamp(q)
+        with self._inbox_lock:
+            self._pending_hand = clamped
+        self._apply_if_free()
 
     def set_arm_target(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
@@ -172,8 +247,10 @@ class Simulation:
             raise FdmsError(
                 f"arm target must be {len(ARM_JOINTS)} finite angles, got shape {q.shape}"
             )
-        with self._lock:
-            self.data.ctrl[self._arm_ctrl] = np.clip(q, self._arm_lo, self._arm_hi)
+        clipped = np.clip(q, self._arm_lo, self._arm_hi)
+        with self._inbox_lock:
+            self._pending_arm = clipped
+        self._apply_if_free()
 
     def checked_targets(
         self, hand: np.ndarray, arm: np.ndarray | None = None
@@ -195,6 +272,7 @@ class Simulation:
         a replay's 100 Hz path, where checking each sample again would cost as much as
         the detectors."""
         with self._lock:
+            self._apply_pending()  # older than these targets
             self.data.ctrl[self._hand_ctrl] = hand
             if arm is not None:
                 self.data.ctrl[self._arm_ctrl] = arm
@@ -210,6 +288,7 @@ class Simulation:
         if self._ik is None:
             self._ik = ArmIK()
         with self._lock:
+            self._apply_pending()
             start = self.data.ctrl[self._arm_ctrl].copy()
         result = self._ik.solve(start, pos, quat_wxyz)
         self.set_arm_target(result.arm_q)
@@ -218,6 +297,7 @@ class Simulation:
     # -- stepping --------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         with self._lock:
+            self._apply_pending()
             every = max(1, int(round(DETECT_PERIOD / self.model.opt.timestep)))
             # MuJoCo steps each detector period in one call; the detectors look after
             # each period and after the last step.
@@ -227,6 +307,7 @@ class Simulation:
                 mujoco.mj_step(self.model, self.data, nstep=chunk)
                 done += chunk
                 self.detector.update(self.data)
+            self._publish()
 
     def run_for(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
