@@ -11,20 +11,29 @@ run in a child process (``bench/load_clients.py``), so they are not. In one run:
 2. **8 clients** for ``--seconds``: the same; ratios against phase 1.
 3. **80 connect/disconnect cycles** (each waits until the tab is built): threads,
    descriptors and RSS after the cycles against just before them.
-4. **one headless Chromium tab** for ``--chromium-seconds`` (0 skips it): where the
-   sample-to-target p99 goes. A *GIL probe* thread in the server process sleeps 2 ms
-   in a loop and records how late it wakes (a runnable Python thread waiting for the
-   GIL, plus OS scheduling); an *OS probe* does the same in a separate process (OS
-   scheduling only, no GIL shared). The live loop's own work (scene send, panel
-   refresh, projection) is timed wall and CPU, and every cyclic-GC collection of the
-   server process is timed (``gc.callbacks``). Each window names where its longest
-   sample wait went. Finding: a full GC collection walked the ~120k objects built at
-   start-up with the GIL held, stopping every thread ~400 ms; the dashboard now
-   freezes them after start (``gc.freeze``). ``--unfreeze`` undoes that to show it.
+4. **one headless Chromium tab** for ``--chromium-seconds`` (0 skips it).
 
-Goals (ratios in the same run): 8-client per-client scene rate >= 0.8x the 1-client
-rate; 8-client server CPU <= 2x the 1-client CPU; threads and descriptors back to
-their pre-cycle values and RSS within 10 MB; 8-client latency p99 <= 2x the 1-client p99.
+In every phase: a *GIL probe* thread in the server process sleeps 2 ms in a loop and
+records how late it wakes (a runnable Python thread waiting for the GIL, plus OS
+scheduling); an *OS probe* does the same in a separate process (OS scheduling only);
+every cyclic-GC collection of the server process is timed (``gc.callbacks``); each
+section of the dashboard's two loops is timed wall and CPU (``loop_sections``: on the
+control loop the source read, the core lock, the pipeline, the simulation targets and
+the whole tick; on the view loop the scene send and the panels). ``slow_samples``
+attributes every sample that waited more than 20 ms from its arrival to its target
+to the control-loop section that overlapped most of its wait (``bench/load_probes.py``).
+
+Findings: a full GC collection walked the ~120k objects built at start-up with the GIL
+held, stopping every thread ~400 ms; the dashboard freezes them after start
+(``gc.freeze``; ``--unfreeze`` undoes that to show it). Then (issue 21) the loop waited
+up to 0.2-0.7 s for the simulation's lock, which the physics thread, behind real time,
+held back to back; targets now go to an inbox and poses are published, and the scene
+and panels moved to a view loop of their own.
+
+Goals (in the same run): sample-to-target p99 <= 20 ms and max <= 100 ms with 1 and
+with 8 clients; 8-client per-client scene rate >= 0.8x the 1-client rate; 8-client
+server CPU <= 2x the 1-client CPU; threads and descriptors back to their pre-cycle
+values and RSS within 10 MB; 8-client latency p99 <= 2x the 1-client p99.
 A benchmark, not a test: nothing here fails on a slow machine.
 """
 
@@ -38,7 +47,6 @@ import os
 import platform
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -48,11 +56,21 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from load_probes import (  # noqa: E402
+    AttributingLatency,
+    GcTimer,
+    GilProbe,
+    Timeline,
+    os_window,
+)
+
 from app.dashboard.app import Dashboard  # noqa: E402
 from app.dashboard.config import DashboardConfig  # noqa: E402
 from app.streams.latency import LatencyStats  # noqa: E402
 
 GOALS = {
+    "latency_p99_ms_max": 20.0,
+    "latency_max_ms_max": 100.0,
     "scene_rate_ratio_min": 0.8,
     "cpu_ratio_max": 2.0,
     "latency_p99_ratio_max": 2.0,
@@ -61,19 +79,6 @@ GOALS = {
 
 
 # ---- the server side ----------------------------------------------------------------------------
-def _os_window(samples: list[list[float]], start: float, end: float) -> dict[str, float]:
-    return _late_ms([late for t, late in samples if start <= t < end])
-
-
-def _late_ms(lateness: list[float]) -> dict[str, float]:
-    data = np.array(lateness) * 1e3 if lateness else np.zeros(1)
-    return {
-        "p50_ms": round(float(np.percentile(data, 50)), 2),
-        "p99_ms": round(float(np.percentile(data, 99)), 2),
-        "max_ms": round(float(data.max()), 2),
-    }
-
-
 def process_figures() -> dict[str, Any]:
     status = Path("/proc/self/status").read_text()
     fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
@@ -82,48 +87,6 @@ def process_figures() -> dict[str, Any]:
         "threads": int(fields["Threads"]),
         "fds": len(os.listdir("/proc/self/fd")),
     }
-
-
-class LoopTimer:
-    """Wall and CPU time of each piece of the live loop's work (wrapping its methods)."""
-
-    def __init__(self, app: Dashboard) -> None:
-        self.samples: list[tuple[float, float]] = []
-        core = app.core
-        assert core is not None
-        for owner, name in ((app, "_send_scene"), (core, "control_tick")):
-            setattr(owner, name, self._timed(getattr(owner, name)))
-        self.app = app
-
-    def watch_sessions(self) -> None:
-        """Time the tabs' panel refreshes too (each tab once)."""
-        for session in list(self.app.sessions.values()):
-            if not getattr(session.refresh_live, "_bench_timed", False):
-                session.refresh_live = self._timed(session.refresh_live)  # type: ignore[method-assign]
-
-    def _timed(self, function: Any) -> Any:
-        def run(*args: Any, **kwargs: Any) -> Any:
-            wall, cpu = time.perf_counter(), time.thread_time()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                self.samples.append((time.perf_counter() - wall, time.thread_time() - cpu))
-
-        run._bench_timed = True  # type: ignore[attr-defined]
-        return run
-
-    def summary(self) -> dict[str, float]:
-        if not self.samples:
-            return {}
-        wall, cpu = (np.array(x) * 1e3 for x in zip(*self.samples, strict=True))
-        slowest = int(wall.argmax())
-        return {
-            "work_wall_p99_ms": round(float(np.percentile(wall, 99)), 2),
-            "work_wall_max_ms": round(float(wall[slowest]), 2),
-            # CPU the slowest piece of work used: small means it was waiting, not working
-            "work_cpu_of_slowest_ms": round(float(cpu[slowest]), 2),
-            "work_cpu_p99_ms": round(float(np.percentile(cpu, 99)), 2),
-        }
 
 
 def _spawn(*args: str) -> subprocess.Popen[str]:
@@ -142,7 +105,7 @@ def _wait_sessions(app: Dashboard, n: int) -> None:
 
 
 def phase(
-    app: Dashboard, url: str, clients: int, seconds: float, timer: LoopTimer, probe: GilProbe
+    app: Dashboard, url: str, clients: int, seconds: float, timer: Timeline, probe: GilProbe
 ) -> dict[str, Any]:
     assert app.core is not None and app.core.pipeline is not None
     worker_process = _spawn("--worker", "clients", "--url", url, "--clients", str(clients),
@@ -150,8 +113,8 @@ def phase(
     _wait_sessions(app, clients)
     timer.watch_sessions()
     os_probe = _spawn("--worker", "os-probe", "--seconds", str(seconds))
-    app.core.pipeline.latency = LatencyStats()
-    timer.samples.clear()
+    attributing = app.core.pipeline.latency = AttributingLatency(timer)
+    timer.clear()
     probe.take()
     GC_TIMER.take()
     received0 = app.core.source.stats().received if app.core.source else 0
@@ -166,8 +129,8 @@ def phase(
         "latency_ms": latency,
         "gil_probe_late": probe.take(),
         "gc_pauses": GC_TIMER.take(),
-        "live_loop": timer.summary(),
-        "os_probe_late": _os_window(json.loads(os_probe.communicate()[0]), wall0, wall_end),
+        "loop_sections": timer.summary(),
+        "os_probe_late": os_window(json.loads(os_probe.communicate()[0]), wall0, wall_end),
     }
     per_client = json.loads(out)
     _wait_sessions(app, 0)
@@ -182,59 +145,16 @@ def phase(
         "glove_hz": round(received / wall, 1),
         "server_cpu_percent": round(100 * cpu / wall, 1),
         "latency_ms": latency,
+        "slow_samples": attributing.report(),
         "where_the_p99_goes": _verdict(("window", window)),
         "probes": {
-            k: window[k] for k in ("gil_probe_late", "os_probe_late", "live_loop", "gc_pauses")
+            k: window[k] for k in ("gil_probe_late", "os_probe_late", "loop_sections", "gc_pauses")
         },
         **process_figures(),
     }
 
 
-class GcTimer:
-    """How long each cyclic-GC collection in the server process stops it (GIL held)."""
-
-    def __init__(self) -> None:
-        self.pauses: list[float] = []
-        self._start = 0.0
-        gc.callbacks.append(self._callback)
-
-    def _callback(self, phase: str, info: dict[str, int]) -> None:
-        if phase == "start":
-            self._start = time.perf_counter()
-        else:
-            self.pauses.append(time.perf_counter() - self._start)
-
-    def take(self) -> dict[str, float]:
-        taken, self.pauses = self.pauses, []
-        return {"collections": len(taken), **_late_ms(taken)}
-
-
 GC_TIMER = GcTimer()
-
-
-class GilProbe:
-    """A thread in the server process that sleeps 2 ms in a loop and records how late
-    it wakes: to run again it needs the GIL (and a core)."""
-
-    def __init__(self) -> None:
-        self.lateness: list[float] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="bench-gil-probe")
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            start = time.perf_counter()
-            time.sleep(0.002)
-            self.lateness.append(time.perf_counter() - start - 0.002)
-
-    def take(self) -> dict[str, float]:
-        taken, self.lateness = self.lateness, []
-        return _late_ms(taken)
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join()
 
 
 def _latency(stats: LatencyStats) -> dict[str, float | None]:
@@ -245,7 +165,7 @@ def _latency(stats: LatencyStats) -> dict[str, float | None]:
 
 
 def chromium_phase(
-    app: Dashboard, port: int, seconds: float, timer: LoopTimer, probe: GilProbe
+    app: Dashboard, port: int, seconds: float, timer: Timeline, probe: GilProbe
 ) -> dict[str, Any]:
     """One Chromium tab: its connect (page load, panels built, scene sent) and then
     ``seconds`` of steady streaming, each window with the probes and the loop timer."""
@@ -255,12 +175,12 @@ def chromium_phase(
     spec.loader.exec_module(module)
     assert app.core is not None and app.core.pipeline is not None
     pipeline = app.core.pipeline
-    timer.samples.clear()
+    timer.clear()
     probe.take()
     GC_TIMER.take()
     # Long enough for the page load (Chromium on these cores: tens of seconds) and the window.
     os_probe = _spawn("--worker", "os-probe", "--seconds", str(seconds + 90))
-    pipeline.latency = LatencyStats()
+    pipeline.latency = connect_latency = AttributingLatency(timer)
     connect_start = time.perf_counter()
     tab = module.BrowserTab(f"http://127.0.0.1:{port}", "You control the hand")
     try:
@@ -270,11 +190,12 @@ def chromium_phase(
             "latency_ms": _latency(pipeline.latency),
             "gil_probe_late": probe.take(),
             "gc_pauses": GC_TIMER.take(),
-            "live_loop": timer.summary(),
+            "loop_sections": timer.summary(),
+            "slow_samples": connect_latency.report(),
         }
-        timer.samples.clear()
+        timer.clear()
         timer.watch_sessions()
-        pipeline.latency = LatencyStats()
+        pipeline.latency = steady_latency = AttributingLatency(timer)
         time.sleep(seconds)
         steady_end = time.perf_counter()
         steady = {
@@ -282,13 +203,14 @@ def chromium_phase(
             "latency_ms": _latency(pipeline.latency),
             "gil_probe_late": probe.take(),
             "gc_pauses": GC_TIMER.take(),
-            "live_loop": timer.summary(),
+            "loop_sections": timer.summary(),
+            "slow_samples": steady_latency.report(),
         }
     finally:
         tab.close()
     os_samples = json.loads(os_probe.communicate()[0])
-    connect["os_probe_late"] = _os_window(os_samples, connect_start, connect_end)
-    steady["os_probe_late"] = _os_window(os_samples, connect_end, steady_end)
+    connect["os_probe_late"] = os_window(os_samples, connect_start, connect_end)
+    steady["os_probe_late"] = os_window(os_samples, connect_end, steady_end)
     return {
         "connect": connect,
         "steady": steady,
@@ -309,10 +231,10 @@ def _verdict(*windows: tuple[str, dict[str, Any]]) -> str:
         worst = window["latency_ms"].get("max") or 0.0
         gil = window["gil_probe_late"]["max_ms"]
         os_late = window["os_probe_late"]["max_ms"]
-        loop = window["live_loop"]
-        work, work_cpu = loop.get("work_wall_max_ms", 0.0), loop.get("work_cpu_of_slowest_ms", 0.0)
+        tick = window["loop_sections"].get("tick", {})
+        work, work_cpu = tick.get("wall_max_ms", 0.0), tick.get("cpu_of_slowest_ms", 0.0)
         figures = (
-            f"samples waited up to {worst:.0f} ms; the slowest loop work took {work:.0f} ms "
+            f"samples waited up to {worst:.0f} ms; the slowest control tick took {work:.0f} ms "
             f"wall, {work_cpu:.1f} ms CPU; a bare thread in the server waited up to {gil:.0f} ms, "
             f"one in another process {os_late:.0f} ms"
         )
@@ -323,7 +245,7 @@ def _verdict(*windows: tuple[str, dict[str, Any]]) -> str:
         elif gc_max >= 0.5 * worst:
             cause = "the garbage collector (a full collection holds the GIL: every thread stops)"
         elif work >= 0.5 * worst and work_cpu >= 0.5 * work:
-            cause = "the live loop's own work"
+            cause = "the control loop's own work"
         elif gil >= 0.5 * worst and os_late < 0.5 * gil:
             cause = "the GIL"
         elif os_late >= 0.5 * worst:
@@ -355,7 +277,7 @@ def main() -> int:
         _spawn("--worker", "cycles", "--url", url, "--cycles", "2").communicate()  # warm-up
         _wait_sessions(app, 0)
         at_start = process_figures()
-        timer, probe = LoopTimer(app), GilProbe()
+        timer, probe = Timeline(app), GilProbe()
         one = phase(app, url, 1, args.seconds, timer, probe)
         eight = phase(app, url, 8, args.seconds, timer, probe)
         before = process_figures()
@@ -402,8 +324,31 @@ def main() -> int:
         "gc_frozen_at_start": not args.unfreeze,
         "chromium": chromium,
     }
+    result["goals_met"] = _goals_met(result)
     print(json.dumps(result))
     return 0
+
+
+def _goals_met(result: dict[str, Any]) -> dict[str, bool | None]:
+    """Each goal of ``GOALS`` against this run's figures (None: not measured)."""
+    ratios = result["ratios"]
+
+    def at_most(value: float | None, limit: float) -> bool | None:
+        return None if value is None else value <= limit
+
+    met: dict[str, bool | None] = {}
+    for name in ("one_client", "eight_clients"):
+        latency = result[name]["latency_ms"]
+        met[f"{name}_p99"] = at_most(latency["p99"], GOALS["latency_p99_ms_max"])
+        met[f"{name}_max"] = at_most(latency["max"], GOALS["latency_max_ms_max"])
+    scene = ratios["scene_rate_8_over_1"]
+    met["scene_rate_ratio"] = None if scene is None else scene >= GOALS["scene_rate_ratio_min"]
+    met["cpu_ratio"] = at_most(ratios["cpu_8_over_1"], GOALS["cpu_ratio_max"])
+    met["latency_p99_ratio"] = at_most(
+        ratios["latency_p99_8_over_1"], GOALS["latency_p99_ratio_max"]
+    )
+    met["rss_growth"] = at_most(ratios["rss_growth_mb"], GOALS["rss_growth_mb_max"])
+    return met
 
 
 if __name__ == "__main__":

@@ -8,17 +8,24 @@ send any message a hostile page could and wait for what comes back.
 
 from __future__ import annotations
 
+import base64
+import os
+import socket
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
 import websockets.sync.client
+from websockets.frames import Frame, Opcode
 
 from app.dashboard.viser_wire import REGISTER_CAMERA, SUBPROTOCOL, decode_frame, encode_message
 
 # Guards against a hung test only; nothing here measures speed.
 GUARD_SECONDS = 60.0
 PROTOCOL = websockets.Subprotocol(SUBPROTOCOL)
+POSE_TYPES = ("SetPositionMessage", "SetOrientationMessage")
+_TCP_CLOSE, _TCP_CLOSE_WAIT = 7, 8  # linux/tcp_states.h: reset, or the peer's FIN
 
 
 def connect(url: str, headers: dict[str, str] | None = None) -> Any:
@@ -35,6 +42,7 @@ class RawTab:
     def __init__(self, url: str, headers: dict[str, str] | None = None) -> None:
         self.socket = connect(url, headers)
         self.messages: list[dict[str, Any]] = []
+        self.scene_frames = 0  # frames that moved the scene
         self._changed = threading.Condition()
         self._closed = False
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -48,6 +56,7 @@ class RawTab:
                 decoded = decode_frame(frame)
                 with self._changed:
                     self.messages.extend(decoded)
+                    self.scene_frames += any(m["type"] in POSE_TYPES for m in decoded)
                     self._changed.notify_all()
         except websockets.ConnectionClosed:
             pass
@@ -83,6 +92,16 @@ class RawTab:
                 index = len(self.messages)
                 assert not self._closed, "the server closed the connection"
                 assert self._changed.wait(GUARD_SECONDS), "nothing arrived (hung test guard)"
+
+    def scene_rate(self, frames: int) -> float:
+        """Scene frames a second over the next ``frames`` frames (a measurement, not
+        a limit: it waits as long as they take)."""
+        with self._changed:
+            start, t0 = self.scene_frames, time.perf_counter()
+            while self.scene_frames < start + frames:
+                assert not self._closed, "the server closed the connection"
+                assert self._changed.wait(GUARD_SECONDS), "no scene frame (hung test guard)"
+            return (self.scene_frames - start) / (time.perf_counter() - t0)
 
     def mark(self) -> int:
         with self._changed:
@@ -125,3 +144,61 @@ class RawTab:
             lambda m: m["type"] == "RegisterCommandMessage" and m["props"]["label"] == name
         )
         self.send({"type": "CommandTriggerMessage", "uuid": register["uuid"]})
+
+
+class SilentTab:
+    """A tab that registers and then never reads: a plain socket with a 4 KiB receive
+    buffer, the websocket handshake by hand, one camera message, then nothing. (A
+    websockets client would keep reading into its own queue in a background thread.)
+
+    ``status`` is the HTTP status of the handshake: 101 (accepted) or the refusal's,
+    whose text is ``refusal``.
+    """
+
+    def __init__(self, port: int) -> None:
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        self.socket.settimeout(GUARD_SECONDS)
+        self.socket.connect(("127.0.0.1", port))
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.socket.sendall(
+            f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+            f"Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n".encode()
+        )
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = self.socket.recv(1)  # byte by byte: read the head and nothing after
+            assert chunk, "the server closed the connection during the handshake"
+            head += chunk
+        self.status = int(head.split()[1])
+        self.refusal = ""
+        if self.status != 101:
+            self.refusal = self._rest_of_refusal(head)
+            self.close()
+            return
+        frame = Frame(Opcode.BINARY, encode_message(REGISTER_CAMERA))
+        self.socket.sendall(frame.serialize(mask=True))
+
+    def _rest_of_refusal(self, head: bytes) -> str:
+        length = 0
+        for line in head.decode("latin-1").split("\r\n"):
+            if line.lower().startswith("content-length:"):
+                length = int(line.split(":", 1)[1])
+        body = b""
+        while len(body) < length:
+            chunk = self.socket.recv(length - len(body))
+            if not chunk:
+                break
+            body += chunk
+        return body.decode(errors="replace")
+
+    def closed_by_server(self) -> bool:
+        """Whether the server has closed or reset this connection, read from the
+        kernel's TCP state (Linux ``TCP_INFO``), so the tab still reads nothing: unread
+        data would stand in front of the end of the stream."""
+        state = self.socket.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO, 1)[0]
+        return state in (_TCP_CLOSE, _TCP_CLOSE_WAIT)
+
+    def close(self) -> None:
+        self.socket.close()

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from app.dashboard.config import (
     DEFAULT_HOST,
+    DEFAULT_MAX_TABS,
     DEFAULT_MAX_UPLOAD_MB,
     DEFAULT_PORT,
     DEFAULT_SCENE,
@@ -80,6 +81,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_MAX_UPLOAD_MB,
         help=f"largest recording a tab may upload or download, MB (default {DEFAULT_MAX_UPLOAD_MB})",
     )
+    parser.add_argument(
+        "--max-tabs",
+        type=int,
+        default=DEFAULT_MAX_TABS,
+        help=f"browser tabs open at once; one more is refused (default {DEFAULT_MAX_TABS})",
+    )
     parser.set_defaults(func=run)
 
 
@@ -88,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(f"--port {args.port}: must be in 0..65535 (0 picks a free port)")
     if args.max_upload_mb < 1:
         raise FdmsError(f"--max-upload-mb {args.max_upload_mb}: must be at least 1")
+    if args.max_tabs < 1:
+        raise FdmsError(f"--max-tabs {args.max_tabs}: must be at least 1")
     if args.token is not None and (len(args.token) < 8 or not args.token.isprintable()):
         raise FdmsError("--token: at least 8 printable characters")
     for origin in args.allow_origin:
@@ -108,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
         token=args.token,
         allowed_origins=tuple(args.allow_origin),
         max_upload_mb=args.max_upload_mb,
+        max_tabs=args.max_tabs,
     )
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)

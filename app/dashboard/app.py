@@ -2,8 +2,9 @@
 
 It wires the stages together: the simulation (own physics thread), the teleop core
 (switcher + source + pipeline), the scene sync, the ghost hand, the arm IK worker, the
-recorder, the control lock and one GUI session per browser tab. The live loop thread
-polls the glove at 100 Hz, sends the scene at 60 Hz and live panel values at 10 Hz.
+recorder, the control lock and one GUI session per browser tab. The live loop is two
+threads: the control loop projects each glove sample as it arrives (the sliders at
+100 Hz), the view loop sends the scene at 60 Hz and live panel values at 10 Hz.
 Every thread it starts is joined by ``stop()``.
 """
 
@@ -12,18 +13,19 @@ from __future__ import annotations
 import gc
 import threading
 import time
-import traceback
 from collections.abc import Callable
 
 import numpy as np
 import viser
 
+from app.dashboard import viser_guard
 from app.dashboard.arm import ArmDriver
 from app.dashboard.config import DashboardConfig
 from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
+from app.dashboard.loops import LoopThread, next_due
 from app.dashboard.meshes import quat_to_matrix
 from app.dashboard.opener import SourceOpener
 from app.dashboard.panels.arm import ArmPanel
@@ -75,10 +77,9 @@ class Dashboard:
         self._departed: set[int] = set()  # disconnected before their session was built
         self._source_view_cache: tuple[float, SourceView] | None = None
         self._stop = threading.Event()
-        self._loop_thread: threading.Thread | None = None
+        self._threads: dict[str, LoopThread] = {}  # the control and view loops
+        self._deferred_refresh = threading.Event()
         self.frames_sent = 0
-        self.loop_cpu_s = 0.0
-        self.loop_errors = 0
 
     # ---- lifecycle ----------------------------------------------------------------------
     def start(self) -> int:
@@ -89,6 +90,7 @@ class Dashboard:
             verbose=self.config.verbose,
             policy=self.policy,
             gate=self.gate,
+            max_tabs=self.config.max_tabs,
         )
         self.server = server
         try:
@@ -129,14 +131,22 @@ class Dashboard:
         self.lock.on_change(self._on_control_change)
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
-        self._loop_thread = threading.Thread(target=self._live_loop, name="fdms-dashboard-loop")
-        self._loop_thread.start()
+        config = self.config
+        self._view_periods = {"scene": 1.0 / config.scene_hz, "panel": 1.0 / config.panel_hz}
+        self._control_due = time.perf_counter()
+        self._view_due = dict.fromkeys(self._view_periods, self._control_due)
+        self._threads = {
+            "control": LoopThread("fdms-dashboard-control", self._control_iteration, self._stop),
+            "view": LoopThread("fdms-dashboard-view", self._view_iteration, self._stop),
+        }
+        for thread in self._threads.values():
+            thread.start()
 
     def stop(self) -> None:
         self._stop.set()
-        if self._loop_thread is not None:
-            self._loop_thread.join()
-            self._loop_thread = None
+        for thread in self._threads.values():
+            if thread.is_alive():
+                thread.join()
         if getattr(self, "arm", None) is not None:
             self.arm.stop()
             self.arm = None  # type: ignore[assignment]
@@ -250,6 +260,9 @@ class Dashboard:
             session.apply_control(state)
 
     def _on_core_change(self, what: str) -> None:
+        if threading.current_thread() is self._threads.get("control"):
+            self._deferred_refresh.set()  # see _refresh_deferred
+            return
         controller = self.lock.state.controller_id
         for session in self._all_sessions():
             if what == "coords":
@@ -280,67 +293,71 @@ class Dashboard:
         self._ghost_wanted = bool(wanted)
         self.refresh_all()
 
-    # ---- the live loop ----------------------------------------------------------------
-    def _live_loop(self) -> None:
-        assert self.core is not None and self.sim is not None
-        periods = {
-            "control": 1.0 / self.config.control_hz,
-            "scene": 1.0 / self.config.scene_hz,
-            "panel": 1.0 / self.config.panel_hz,
-        }
-        due = dict.fromkeys(periods, time.perf_counter())
-        cpu_start = time.thread_time()
-        assert self.server is not None
-        while not self._stop.is_set():
-            try:
-                self._loop_iteration(due, periods, cpu_start)
-            except Exception:
-                # The hand holds its last target; a bug must not freeze every tab.
-                self.loop_errors += 1
-                if self.loop_errors <= 5:
-                    traceback.print_exc()
-                self._stop.wait(0.05)
-        self.loop_cpu_s = time.thread_time() - cpu_start
-
-    def _loop_iteration(
-        self, due: dict[str, float], periods: dict[str, float], cpu_start: float
-    ) -> None:
-        assert self.core is not None and self.server is not None
+    # ---- the live loop: control and view ----------------------------------------------
+    # Two threads, so the glove's path never waits for a tab: the control loop waits
+    # for samples and projects each as it arrives (or holds the sliders' posture at
+    # 100 Hz); the view loop sends the scene at 60 Hz and the panels at 10 Hz. What
+    # the view sends goes into viser's buffers (no lock is held across a send; the
+    # websocket writes happen on viser's event loop), so a slow tab delays nobody.
+    def _control_iteration(self) -> None:
+        """Wait for a sample and project it, or hold the sliders' posture at 100 Hz."""
+        assert self.core is not None
+        core, period = self.core, 1.0 / self.config.control_hz
+        # A stream is projected as each sample arrives; the 100 Hz tick is for the
+        # sliders (and a paused stream), which have no samples to wake us.
+        if core.source is not None and not core.paused:
+            arrived = core.wait_for_sample(period)
+            if arrived is not None:
+                core.control_tick(first=arrived)
+            return
         now = time.perf_counter()
-        # A stream is projected as each sample arrives (below); the 100 Hz tick is
-        # for the sliders (and a paused stream), which have no samples to wake us.
-        sample_driven = self.core.source is not None and not self.core.paused
-        if now >= due["control"] and not sample_driven:
-            self.core.control_tick()
-        # One atomic block per frame: the browser applies it at once, and viser
-        # wakes its event loop once instead of once per message. A panel tick that
-        # falls due with a scene frame shares its block (one wake, not two).
+        if now >= self._control_due:
+            core.control_tick()
+            self._control_due = next_due(self._control_due, period, now)
+        wait = self._control_due - time.perf_counter()
+        if wait > 0:
+            self._stop.wait(wait)
+
+    def _view_iteration(self) -> None:
+        assert self.server is not None
+        due, periods = self._view_due, self._view_periods
+        now = time.perf_counter()
         scene_due, panel_due = now >= due["scene"], now >= due["panel"]
+        # One atomic block per frame: the browser applies it at once, and viser wakes
+        # its event loop once instead of once per message. A panel tick that falls due
+        # with a scene frame shares its block (one wake, not two).
         if scene_due or panel_due:
             with self.server.atomic():
                 if scene_due:
                     self._send_scene()
                 if panel_due:
+                    self._refresh_deferred()
+                    tabs = viser_guard.tab_limit(self.server)
                     for session in self._all_sessions():
-                        session.refresh_live()
-                        if sample_driven:
-                            # A sample that came during this tab's refresh is projected
-                            # now, not after every tab's: its wait is one tab's refresh.
-                            self.core.control_tick()
-        if panel_due:
-            # thread_time is a system call: read it at the panel rate only.
-            self.loop_cpu_s = time.thread_time() - cpu_start
+                        if not tabs.behind(session.client_id):  # it would not see them
+                            session.refresh_live()
         for name, period in periods.items():
             if now >= due[name]:
-                due[name] += period
-                if due[name] < now:  # after a stall, skip ahead rather than burst
-                    due[name] = now + period
-        deadlines = [due["scene"], due["panel"]] if sample_driven else list(due.values())
-        wait = min(deadlines) - time.perf_counter()
+                due[name] = next_due(due[name], period, now)
+        wait = min(due.values()) - time.perf_counter()
         if wait > 0:
-            arrived = self.core.wait_for_sample(wait)
-            if arrived is not None:
-                self.core.control_tick(first=arrived)
+            self._stop.wait(wait)
+
+    @property
+    def loop_cpu_s(self) -> float:
+        """CPU seconds used by the control and view loops together."""
+        return sum(thread.cpu_s for thread in self._threads.values())
+
+    @property
+    def loop_errors(self) -> int:
+        return sum(thread.errors for thread in self._threads.values())
+
+    def _refresh_deferred(self) -> None:
+        """Rebuild the tabs after a change the control loop made (an automatic unit
+        switch): done here, on the view loop, so the glove's path never waits for it."""
+        if self._deferred_refresh.is_set():
+            self._deferred_refresh.clear()
+            self.refresh_all()
 
     def _send_scene(self) -> None:
         assert self.core is not None and self.sim is not None

@@ -14,6 +14,7 @@ SCENE_HZ = 60.0  # browser scene updates; independent of the physics rate
 CONTROL_HZ = 100.0  # glove polling and hand targets, the CyberGlove's rate
 PANEL_HZ = 10.0  # live numbers, slider mirrors and plots
 DEFAULT_MAX_UPLOAD_MB = 512
+DEFAULT_MAX_TABS = 16  # open tabs (websockets); one more is refused
 
 
 @dataclass(frozen=True)
@@ -32,3 +33,4 @@ class DashboardConfig:
     token: str | None = None  # None: none on loopback, a generated one elsewhere
     allowed_origins: tuple[str, ...] = ()  # besides the page's own origin
     max_upload_mb: int = DEFAULT_MAX_UPLOAD_MB
+    max_tabs: int = DEFAULT_MAX_TABS  # open browser tabs; one more is refused

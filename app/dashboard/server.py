@@ -18,6 +18,7 @@ from typing import Any
 
 import viser
 
+from app.dashboard.config import DEFAULT_MAX_TABS
 from app.dashboard.viser_guard import AccessPolicy, Gate, start_guarded_viser
 from app.streams.exposure import is_loopback_host
 from synergies.errors import FdmsError, FdmsRuntimeError
@@ -101,16 +102,17 @@ def start_viser(
     verbose: bool = False,
     policy: AccessPolicy | None = None,
     gate: Gate = _camera_only,
+    max_tabs: int = DEFAULT_MAX_TABS,
 ) -> viser.ViserServer:
     """A viser server bound exactly to ``host:port``, share button hidden, every
     request checked by ``policy`` and every client message by ``gate`` (by default
-    only camera moves pass).
+    only camera moves pass), at most ``max_tabs`` tabs open.
 
     Raises ``PortInUseError`` when the port is taken (before or while starting).
     """
     policy = policy or access_policy(host, None)
     ensure_port_free(host, port)
-    server = start_guarded_viser(host, port, policy, gate, verbose=verbose)
+    server = start_guarded_viser(host, port, policy, gate, verbose=verbose, max_tabs=max_tabs)
     bound = server.get_port()
     if port != 0 and bound != port:
         # Someone took the port between our check and viser's bind: viser moved on.

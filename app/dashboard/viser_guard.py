@@ -18,6 +18,8 @@ the scene falls back to viser's public setters):
 - **the share tunnel**: viser registers a ``ShareUrlRequest`` handler that asks a
   public service for a tunnel. We unregister it, and ``request_share_url`` of our
   server subclass refuses anyway.
+- **how many tabs, and what a tab that does not read may cost**: the tab limit, the
+  backlog bound and viser's cross-thread event made thread-safe (``viser_tabs``).
 
 If any of these internals is not where this module expects it (a viser upgrade),
 ``start_guarded_viser`` stops the server and raises ``ViserInternalsChanged``: the
@@ -26,6 +28,7 @@ dashboard does not run unguarded.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hmac
 import http
@@ -43,6 +46,8 @@ import viser
 import viser._messages as messages
 import websockets.asyncio.server as ws_server
 
+from app.dashboard.config import DEFAULT_MAX_TABS
+from app.dashboard.viser_tabs import TabLimit, connection_buffers, make_thread_safe
 from synergies.errors import FdmsError
 
 # A part of an upload is 512 KiB; nothing a tab sends legitimately is near this.
@@ -131,8 +136,9 @@ class AccessPolicy:
 
 
 class _HttpGuard:
-    def __init__(self, policy: AccessPolicy) -> None:
+    def __init__(self, policy: AccessPolicy, tabs: TabLimit) -> None:
         self.policy = policy
+        self.tabs = tabs
         self.ready = False  # refuse everything until the whole guard is installed
         self.installed = False
         self.refused = 0
@@ -148,6 +154,9 @@ class _HttpGuard:
             if why is not None:
                 self.refused += 1
                 return connection.respond(http.HTTPStatus.FORBIDDEN, f"refused: {why}\n")
+            too_many = self.tabs.refusal(connection, request)
+            if too_many is not None:
+                return too_many
             response = inner(connection, request)
             cookie = self.policy.set_cookie(request.path, port)
             if response is not None and cookie is not None:
@@ -195,10 +204,17 @@ Gate = Callable[[Any, int, Any], bool]
 
 
 def start_guarded_viser(
-    host: str, port: int, policy: AccessPolicy, gate: Gate, *, verbose: bool = False
+    host: str,
+    port: int,
+    policy: AccessPolicy,
+    gate: Gate,
+    *,
+    verbose: bool = False,
+    max_tabs: int = DEFAULT_MAX_TABS,
 ) -> GuardedViserServer:
-    """Start viser with the access policy, the message gate and no share handler."""
-    http_guard = _HttpGuard(policy)
+    """Start viser with the access policy, the message gate, the tab limit and no
+    share handler."""
+    http_guard = _HttpGuard(policy, TabLimit(max_tabs))
     with _guarded_serve(http_guard):
         server = GuardedViserServer(host=host, port=port, verbose=verbose)
     try:
@@ -208,6 +224,7 @@ def start_guarded_viser(
         raise
     http_guard.ready = True
     server._fdms_http_guard = http_guard  # type: ignore[attr-defined]  # tests read refused
+    server._fdms_tabs = http_guard.tabs  # type: ignore[attr-defined]  # and the tab counts
     return server
 
 
@@ -220,21 +237,45 @@ def _install(server: GuardedViserServer, http_guard: _HttpGuard, gate: Gate) -> 
     websock = getattr(server, "_websock_server", None)
     handlers = getattr(websock, "_incoming_handlers", None)
     connect_callbacks = getattr(websock, "_client_connect_cb", None)
+    disconnect_callbacks = getattr(websock, "_client_disconnect_cb", None)
+    loop = getattr(websock, "_background_event_loop", None)
+    broadcast = getattr(websock, "_broadcast_buffer", None)
     if (
         not isinstance(handlers, dict)
         or not isinstance(connect_callbacks, list)
+        or not isinstance(disconnect_callbacks, list)
+        or not isinstance(getattr(websock, "_live_connections", None), dict)
+        or not isinstance(getattr(broadcast, "message_event", None), asyncio.Event)
+        or not isinstance(loop, asyncio.AbstractEventLoop)
         or not inspect.iscoroutinefunction(getattr(websock, "_handle_incoming_message", None))
     ):
         raise ViserInternalsChanged("viser's websocket server internals changed")
     for share in (messages.ShareUrlRequest, messages.ShareUrlDisconnect):
         handlers.pop(share, None)
     _gate_dispatch(websock, None, gate)
+    tabs = http_guard.tabs
+    make_thread_safe(broadcast.message_event, loop)  # type: ignore[union-attr]
 
     async def gate_connection(connection: Any) -> None:
         # Runs before viser's own connect callbacks, so before the first message.
         _gate_dispatch(connection, connection, gate)
+        found = connection_buffers(websock, connection)
+        if found is None:  # fail closed: a tab whose writes cannot be watched
+            print("fdms: viser's connection internals changed; tab closed", file=sys.stderr)
+            raw = getattr(websock, "_live_connections", {}).get(connection.client_id)
+            if raw is not None:
+                raw.transport.abort()
+            return
+        raw, buffers = found
+        make_thread_safe(buffers[0].message_event, loop)  # type: ignore[arg-type]
+        tabs.watch(connection.client_id, raw, buffers)
+
+    async def forget_connection(connection: Any) -> None:
+        tabs.forget(connection.client_id)
 
     connect_callbacks.insert(0, gate_connection)
+    disconnect_callbacks.insert(0, forget_connection)
+    tabs.start_checks(loop)  # type: ignore[arg-type]
 
 
 def _gate_dispatch(handler: Any, scope: Any, gate: Gate) -> None:
@@ -255,6 +296,11 @@ def _gate_dispatch(handler: Any, scope: Any, gate: Gate) -> None:
 
 
 # ---- small accessors of client and handle internals ----------------------------------------
+def tab_limit(server: viser.ViserServer) -> TabLimit:
+    """The tab limit and backlog watch of a server from ``start_guarded_viser``."""
+    return server._fdms_tabs  # type: ignore[attr-defined,no-any-return]
+
+
 def gui_input_handle(client: viser.ClientHandle, uuid: str) -> Any:
     """The client-scoped GUI input with this uuid, or None."""
     return client.gui._gui_input_handle_from_uuid.get(uuid)
