@@ -21,7 +21,9 @@ section of the dashboard's two loops is timed wall and CPU (``loop_sections``: o
 control loop the source read, the core lock, the pipeline, the simulation targets and
 the whole tick; on the view loop the scene send and the panels). ``slow_samples``
 attributes every sample that waited more than 20 ms from its arrival to its target
-to the control-loop section that overlapped most of its wait (``bench/load_probes.py``).
+to the control-loop section that overlapped most of its wait, and a wait to wake from
+the source read to the probe that was as late at that moment (GC, GIL, OS), in
+``bench/load_probes.py``.
 
 Findings: a full GC collection walked the ~120k objects built at start-up with the GIL
 held, stopping every thread ~400 ms; the dashboard freezes them after start
@@ -125,13 +127,16 @@ def phase(
     cpu = time.process_time() - cpu0
     received = (app.core.source.stats().received if app.core.source else 0) - received0
     latency = _latency(app.core.pipeline.latency)
+    attributing.frozen = True
+    os_samples = [tuple(x) for x in json.loads(os_probe.communicate()[0])]
     window = {
         "latency_ms": latency,
         "gil_probe_late": probe.take(),
         "gc_pauses": GC_TIMER.take(),
         "loop_sections": timer.summary(),
-        "os_probe_late": os_window(json.loads(os_probe.communicate()[0]), wall0, wall_end),
+        "os_probe_late": os_window(os_samples, wall0, wall_end),
     }
+    probes = {"gc": GC_TIMER.taken, "gil": probe.taken, "os": os_samples}
     per_client = json.loads(out)
     _wait_sessions(app, 0)
     rates = [c["scene_frames_hz"] for c in per_client]
@@ -145,7 +150,7 @@ def phase(
         "glove_hz": round(received / wall, 1),
         "server_cpu_percent": round(100 * cpu / wall, 1),
         "latency_ms": latency,
-        "slow_samples": attributing.report(),
+        "slow_samples": attributing.report(probes),
         "where_the_p99_goes": _verdict(("window", window)),
         "probes": {
             k: window[k] for k in ("gil_probe_late", "os_probe_late", "loop_sections", "gc_pauses")
@@ -185,32 +190,36 @@ def chromium_phase(
     tab = module.BrowserTab(f"http://127.0.0.1:{port}", "You control the hand")
     try:
         connect_end = time.perf_counter()
+        connect_latency.frozen = True
         connect = {
             "seconds": round(time.perf_counter() - connect_start, 1),
-            "latency_ms": _latency(pipeline.latency),
+            "latency_ms": _latency(connect_latency),
             "gil_probe_late": probe.take(),
             "gc_pauses": GC_TIMER.take(),
             "loop_sections": timer.summary(),
-            "slow_samples": connect_latency.report(),
         }
+        connect_probes = {"gc": GC_TIMER.taken, "gil": probe.taken}
         timer.clear()
         timer.watch_sessions()
         pipeline.latency = steady_latency = AttributingLatency(timer)
         time.sleep(seconds)
         steady_end = time.perf_counter()
+        steady_latency.frozen = True
         steady = {
             "seconds": seconds,
-            "latency_ms": _latency(pipeline.latency),
+            "latency_ms": _latency(steady_latency),
             "gil_probe_late": probe.take(),
             "gc_pauses": GC_TIMER.take(),
             "loop_sections": timer.summary(),
-            "slow_samples": steady_latency.report(),
         }
+        steady_probes = {"gc": GC_TIMER.taken, "gil": probe.taken}
     finally:
         tab.close()
-    os_samples = json.loads(os_probe.communicate()[0])
+    os_samples = [tuple(x) for x in json.loads(os_probe.communicate()[0])]
     connect["os_probe_late"] = os_window(os_samples, connect_start, connect_end)
     steady["os_probe_late"] = os_window(os_samples, connect_end, steady_end)
+    connect["slow_samples"] = connect_latency.report({**connect_probes, "os": os_samples})
+    steady["slow_samples"] = steady_latency.report({**steady_probes, "os": os_samples})
     return {
         "connect": connect,
         "steady": steady,

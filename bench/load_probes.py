@@ -22,6 +22,7 @@ import gc
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,6 +33,7 @@ SLOW_S = 0.020  # a sample that waited longer is attributed to a cause
 CONTROL_SECTIONS = ("source_read", "lock", "pipeline", "sim_target", "tick")
 VIEW_SECTIONS = ("scene_send", "panels")
 WAKE = "source_read"  # arrived while the loop sat in its read: the wait was its wake-up
+READER = "source_thread"  # stamped on arrival, not yet queued by the source's reader thread
 
 
 def late_ms(lateness: list[float]) -> dict[str, float]:
@@ -56,7 +58,7 @@ class Timeline:
         self._recent: dict[int, collections.deque[tuple[str, float, float, float]]] = (
             collections.defaultdict(lambda: collections.deque(maxlen=400))
         )
-        self._open: dict[int, list[tuple[str, float]]] = collections.defaultdict(list)
+        self._open: dict[int, list[tuple[str, float, float]]] = collections.defaultdict(list)
         self.samples: dict[str, list[tuple[float, float]]] = collections.defaultdict(list)
         self.control_ident = app._threads["control"].ident
         for owner, name, section in (
@@ -68,6 +70,18 @@ class Timeline:
             (app, "_send_scene", "scene_send"),
         ):
             setattr(owner, name, self.timed(section, getattr(owner, name)))
+        # When each sample was queued by the source's reader thread: a sample stamped
+        # on arrival but queued late waited for that thread, not for the loop.
+        self._queued: collections.deque[tuple[float, float]] = collections.deque(maxlen=2000)
+        emit = core.source._emit
+
+        def queued(sample: Any) -> Any:
+            try:
+                return emit(sample)
+            finally:
+                self._queued.append((sample.received_at, time.perf_counter()))
+
+        core.source._emit = queued
         runner = core.recorder if core.recorder is not None else core.pipeline
         attribute = "process" if core.recorder is not None else "run"
         setattr(runner, attribute, self.timed("pipeline", getattr(runner, attribute)))
@@ -92,9 +106,9 @@ class Timeline:
         return run
 
     def enter(self, section: str) -> tuple[float, float]:
-        start = time.perf_counter()
-        self._open[threading.get_ident()].append((section, start))
-        return start, time.thread_time()
+        start, cpu = time.perf_counter(), time.thread_time()
+        self._open[threading.get_ident()].append((section, start, cpu))
+        return start, cpu
 
     def leave(self, section: str, start: float, cpu_start: float) -> None:
         end, cpu = time.perf_counter(), time.thread_time() - cpu_start
@@ -124,43 +138,44 @@ class Timeline:
             }
         return out
 
-    def attribute(self, received_at: float, now: float) -> tuple[str, dict[str, float]]:
+    def attribute(self, received_at: float, now: float) -> tuple[str, bool, dict[str, float]]:
         """Where the control loop was between a sample's arrival and now: the section
-        (leaf first) that overlapped most of it, and each section's overlap in ms."""
+        (leaf first) that overlapped most of it, whether it was waiting there (CPU
+        under half its wall time) rather than computing, and each section's overlap."""
         ident = threading.get_ident()
         overlap: dict[str, float] = collections.defaultdict(float)
         cpu_share: dict[str, tuple[float, float]] = {}
-        spans = list(self._recent[ident]) + [(s, t, now, -1.0) for s, t in self._open[ident]]
+        cpu_now = time.thread_time()
+        queued_at = next(
+            (q for r, q in reversed(self._queued) if abs(r - received_at) < 5e-4), received_at
+        )
+        if queued_at > received_at:
+            overlap[READER] = queued_at - received_at
+            received_at = queued_at  # from here on the sample waited for the loop
+        spans = list(self._recent[ident]) + [
+            (s, t, now, cpu_now - c)
+            for s, t, c in self._open[ident]  # still running
+        ]
         for section, start, end, cpu in spans:
             seconds = min(end, now) - max(start, received_at)
             if seconds > 0:
                 overlap[section] += seconds
-                if cpu >= 0 and end > start:
+                if end > start:
                     wall, used = cpu_share.get(section, (0.0, 0.0))
                     cpu_share[section] = (wall + end - start, used + cpu)
         leaves = {k: v for k, v in overlap.items() if k != "tick"}
-        in_tick_other = overlap.get("tick", 0.0) - sum(
-            v for k, v in leaves.items() if k not in ("source_read",)
-        )
+        in_tick = (v for k, v in leaves.items() if k not in (WAKE, READER))
+        in_tick_other = overlap.get("tick", 0.0) - sum(in_tick)
         if in_tick_other > 0:
             leaves["tick_other"] = in_tick_other
-        uncovered = (now - received_at) - sum(leaves.values())
+            cpu_share["tick_other"] = cpu_share.get("tick", (0.0, 0.0))
+        uncovered = (now - received_at) - sum(v for k, v in leaves.items() if k != READER)
         if uncovered > 0:
             leaves["between_sections"] = uncovered  # the loop's own glue, or not running
-        cause = max(leaves, key=leaves.__getitem__) if leaves else "unknown"
-        label = _cause_label(cause, cpu_share.get(cause))
-        return label, {k: round(v * 1e3, 1) for k, v in sorted(leaves.items())}
-
-
-def _cause_label(section: str, share: tuple[float, float] | None) -> str:
-    if section == WAKE:
-        return "waking from the source read (GIL or OS scheduling)"
-    if section == "lock":
-        return "waiting for the core lock"
-    if share is None or share[0] <= 0:
-        return section
-    doing = "computing" if share[1] >= 0.5 * share[0] else "waiting"
-    return f"{section} ({doing})"
+        cause = max(leaves, key=leaves.__getitem__) if leaves else "between_sections"
+        wall, used = cpu_share.get(cause, (0.0, 0.0))
+        waiting = cause in (WAKE, READER, "lock") or wall <= 0 or used < 0.5 * wall
+        return cause, waiting, {k: round(v * 1e3, 1) for k, v in sorted(leaves.items())}
 
 
 class _TimedLock:
@@ -186,40 +201,98 @@ class _TimedLock:
         self.release()
 
 
+@dataclass
+class SlowSample:
+    seconds: float
+    section: str  # of the control loop, where most of the wait went
+    waiting: bool  # rather than computing there
+    sections_ms: dict[str, float]
+    start: float  # the sample's arrival
+    end: float  # its projection
+    cause: str = ""
+
+
 class AttributingLatency(LatencyStats):
     """``LatencyStats`` that names the cause of every sample wait over ``SLOW_S``."""
 
     def __init__(self, timeline: Timeline) -> None:
         super().__init__()
         self._timeline = timeline
-        self.slow: list[tuple[float, str, dict[str, float]]] = []
+        self.slow: list[SlowSample] = []
+        self.frozen = False  # the window ended: later samples are not its
 
     def add(self, seconds: float) -> None:
         super().add(seconds)
-        if seconds > SLOW_S:
+        if seconds > SLOW_S and not self.frozen:
             now = time.perf_counter()
-            cause, overlap = self._timeline.attribute(now - seconds, now)
-            self.slow.append((seconds, cause, overlap))
+            section, waiting, overlap = self._timeline.attribute(now - seconds, now)
+            self.slow.append(SlowSample(seconds, section, waiting, overlap, now - seconds, now))
 
-    def report(self) -> dict[str, Any]:
-        causes = collections.Counter(cause for _, cause, _ in self.slow)
-        worst = sorted(self.slow, key=lambda s: -s[0])[:5]
+    def report(self, probes: dict[str, list[tuple[float, float]]]) -> dict[str, Any]:
+        """The slow samples by cause: the section, and for a wait (not computing) what
+        held the thread, from the probes of the same moment: ``probes`` maps "gc"
+        (collections), "gil" (a thread of this process) and "os" (one in another
+        process) to (start, seconds) of their pauses or late wake-ups."""
+        for sample in self.slow:
+            sample.cause = _cause(sample, probes)
+        causes = collections.Counter(sample.cause for sample in self.slow)
+        worst = sorted(self.slow, key=lambda s: -s.seconds)[:5]
         return {
             "threshold_ms": SLOW_S * 1e3,
             "count": len(self.slow),
             "of_samples": self.count,
             "by_cause": dict(causes.most_common()),
             "worst": [
-                {"latency_ms": round(s * 1e3, 1), "cause": c, "sections_ms": o} for s, c, o in worst
+                {
+                    "latency_ms": round(s.seconds * 1e3, 1),
+                    "cause": s.cause,
+                    "sections_ms": s.sections_ms,
+                }
+                for s in worst
             ],
         }
+
+
+def _cause(sample: SlowSample, probes: dict[str, list[tuple[float, float]]]) -> str:
+    """``section: computing`` or ``section: waiting (why)``: the longest pause of each
+    probe that overlapped the wait, against the time spent in that section."""
+    name = {
+        WAKE: "waking from the source read",
+        READER: "the glove reader thread, before queuing the sample",
+    }.get(sample.section, sample.section)
+    if not sample.waiting:
+        return f"{name}: computing"
+    wait = sample.sections_ms.get(sample.section, 0.0) / 1e3
+
+    def longest(probe: str) -> float:
+        return max(
+            (
+                late
+                for t, late in probes.get(probe, [])
+                if t < sample.end and t + late > sample.start
+            ),
+            default=0.0,
+        )
+
+    if longest("gc") >= 0.5 * wait:
+        why = "the garbage collector"
+    elif longest("os") >= 0.5 * wait:
+        why = "OS scheduling: a thread in another process was as late"
+    elif longest("gil") >= 0.5 * wait:
+        why = "the GIL: a thread of this process was as late, one elsewhere not"
+    elif sample.section == "lock":
+        why = "the core lock"
+    else:
+        why = "unclear: no probe was as late"
+    return f"{name}: waiting ({why})"
 
 
 class GcTimer:
     """How long each cyclic-GC collection in the server process stops it (GIL held)."""
 
     def __init__(self) -> None:
-        self.pauses: list[float] = []
+        self.pauses: list[tuple[float, float]] = []  # (start, seconds)
+        self.taken: list[tuple[float, float]] = []  # those of the last take()
         self._start = 0.0
         gc.callbacks.append(self._callback)
 
@@ -227,11 +300,11 @@ class GcTimer:
         if phase == "start":
             self._start = time.perf_counter()
         else:
-            self.pauses.append(time.perf_counter() - self._start)
+            self.pauses.append((self._start, time.perf_counter() - self._start))
 
     def take(self) -> dict[str, float]:
-        taken, self.pauses = self.pauses, []
-        return {"collections": len(taken), **late_ms(taken)}
+        self.taken, self.pauses = self.pauses, []
+        return {"collections": len(self.taken), **late_ms([p for _, p in self.taken])}
 
 
 class GilProbe:
@@ -239,7 +312,8 @@ class GilProbe:
     it wakes: to run again it needs the GIL (and a core)."""
 
     def __init__(self) -> None:
-        self.lateness: list[float] = []
+        self.lateness: list[tuple[float, float]] = []  # (start, seconds late)
+        self.taken: list[tuple[float, float]] = []  # those of the last take()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="bench-gil-probe")
         self._thread.start()
@@ -248,11 +322,11 @@ class GilProbe:
         while not self._stop.is_set():
             start = time.perf_counter()
             time.sleep(0.002)
-            self.lateness.append(time.perf_counter() - start - 0.002)
+            self.lateness.append((start, time.perf_counter() - start - 0.002))
 
     def take(self) -> dict[str, float]:
-        taken, self.lateness = self.lateness, []
-        return late_ms(taken)
+        self.taken, self.lateness = self.lateness, []
+        return late_ms([late for _, late in self.taken])
 
     def stop(self) -> None:
         self._stop.set()

@@ -171,17 +171,19 @@ class TeleopCore:
 
     def source_view(self) -> SourceView:
         with self.lock:
-            stats = self.source.stats() if self.source is not None else None
-            pipeline = self.pipeline
-            return SourceView(
-                spec=str(self.source_spec),
-                is_stream=self.source_spec.is_stream,
-                paused=self.paused,
-                stats=stats,
-                latency_ms=pipeline.latency.percentiles_ms() if pipeline else {},
-                pipeline_drops=pipeline.drops.snapshot() if pipeline else {},
-                error=self.source_error,
-            )
+            source, pipeline, spec = self.source, self.pipeline, self.source_spec
+            paused, error = self.paused, self.source_error
+        # The figures outside the lock, which the control loop takes for every sample:
+        # the percentiles are the slow part, and the stats and drops have their own.
+        return SourceView(
+            spec=str(spec),
+            is_stream=spec.is_stream,
+            paused=paused,
+            stats=source.stats() if source is not None else None,
+            latency_ms=pipeline.latency.percentiles_ms() if pipeline else {},
+            pipeline_drops=pipeline.drops.snapshot() if pipeline else {},
+            error=error,
+        )
 
     def synergy_choices(self) -> tuple[str, ...]:
         """Grasp, the 12 standard FDMS units, task synergies, then by task phase."""
