@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import http
+import itertools
 import socket
 import struct
 import sys
@@ -80,13 +81,16 @@ def make_thread_safe(event: Any, loop: asyncio.AbstractEventLoop) -> None:
 
 
 class _Watch:
-    """One open tab's writes: while a write is pending, how much queued up behind it."""
+    """One open tab's writes: while one is pending, how much queued up behind it."""
 
     def __init__(self, connection: Any, buffers: tuple[Any, ...]) -> None:
         self.connection = connection
         self.buffers = buffers  # the tab's own buffer and the broadcast buffer
-        self.pending = 0
-        self.queued_at_stall: int | None = None
+        # Each pending write (viser has two writers a tab: its own buffer and the
+        # broadcast) -> the messages queued when it began. A tab that reads, however
+        # slowly, completes its oldest write; one that does not, never.
+        self._pending: dict[int, int] = {}
+        self._writes = itertools.count()
 
     def queued(self) -> int:
         return sum(int(buffer.message_counter) for buffer in self.buffers)
@@ -95,22 +99,19 @@ class _Watch:
         original = self.connection.send
 
         async def send(*args: Any, **kwargs: Any) -> Any:
-            if self.pending == 0:
-                self.queued_at_stall = self.queued()
-            self.pending += 1
+            write = next(self._writes)
+            self._pending[write] = self.queued()
             try:
                 return await original(*args, **kwargs)
             finally:
-                self.pending -= 1
-                if self.pending == 0:
-                    self.queued_at_stall = None
+                del self._pending[write]
 
         self.connection.send = send
 
     def backlog(self) -> int:
         """Messages queued for this tab since its oldest pending write began."""
-        start = self.queued_at_stall
-        return 0 if self.pending == 0 or start is None else self.queued() - start
+        starts = list(self._pending.values())
+        return self.queued() - min(starts) if starts else 0
 
 
 class TabLimit:
