@@ -30,7 +30,10 @@ held, stopping every thread ~400 ms; the dashboard freezes them after start
 (``gc.freeze``; ``--unfreeze`` undoes that to show it). Then (issue 21) the loop waited
 up to 0.2-0.7 s for the simulation's lock, which the physics thread, behind real time,
 held back to back; targets now go to an inbox and poses are published, and the scene
-and panels moved to a view loop of their own.
+and panels moved to a view loop of their own. And the replayed demonstration's arm
+path was solved by IK in the control loop at its first sample, importing mink and jax
+after the freeze: ~100k more objects for every full collection (gen-1 collections
+~90 ms); it is solved when the source is installed now, before the freeze.
 
 Goals (in the same run): sample-to-target p99 <= 20 ms and max <= 100 ms with 1 and
 with 8 clients; 8-client per-client scene rate >= 0.8x the 1-client rate; 8-client

@@ -7,7 +7,7 @@ import pytest
 
 from app.dashboard.demo_arm import DemoArmFollower
 from app.dashboard.panels.task import phase_from_object
-from app.sim.arm_path import arm_joint_path
+from app.sim.arm_path import _solve, arm_joint_path
 from app.sim.simulation import Simulation
 from app.streams.sources.synthetic import SyntheticConfig, SyntheticGlove
 
@@ -52,12 +52,16 @@ def test_the_default_switch_replay_moves_the_arm_through_the_teleop_core() -> No
     )
     try:
         start = sim.snapshot().arm_target.copy()
+        _solve.cache_clear()
         core.set_source("synthetic:switch")
+        # The arm path's IK (a second or more) ran as the source was installed ...
+        assert _solve.cache_info().misses == 1
         made = 0
         while made < 60:  # 0.6 s of the demonstration: the reach has begun
             arrived = core.wait_for_sample(0.05)
             made += core.control_tick(first=arrived)
         assert np.abs(sim.snapshot().arm_target - start).max() > 1e-3
+        assert _solve.cache_info().misses == 1  # ... not in the control loop's ticks
     finally:
         core.close()
 

@@ -289,6 +289,8 @@ class TeleopCore:
 
     def install_source(self, spec: SourceSpec, new_source: QueueSource | None) -> None:
         """Switch to an already opened source (``app.dashboard.opener`` opens it)."""
+        if new_source is not None:
+            self.demo_arm.prepare(new_source)  # its IK here, not in the control loop
         with self.lock:
             old = self.source
             self.source = new_source

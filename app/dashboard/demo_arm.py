@@ -50,11 +50,21 @@ class DemoArmFollower:
         followed (a source opened since, or none, has no demonstration phase)."""
         return self.phase if source is not None and source is self._source else None
 
+    def prepare(self, source: object) -> None:
+        """Solve ``source``'s arm path now (mink's import and the IK take a second or
+        more; the result is cached), so the control loop's first ``follow`` of it
+        does not: call this before the source is installed, off the control loop."""
+        self._path_for(source)
+
     def _bind(self, source: object) -> None:
+        self._source, self._path, self._last_index, self.phase = source, None, -1, None
+        self._path = self._path_for(source)
+
+    def _path_for(self, source: object) -> np.ndarray | None:
         from app.sim.arm_path import arm_joint_path
 
-        self._source, self._path, self._last_index, self.phase = source, None, -1, None
         offsets = getattr(source, "arm_path", None)
         scenario = getattr(getattr(source, "config", None), "scenario", None)
         if offsets is not None and scenario == self.sim.scene:
-            self._path = arm_joint_path(self.sim.scene, offsets)
+            return arm_joint_path(self.sim.scene, offsets)
+        return None
