@@ -220,6 +220,7 @@ class AttributingLatency(LatencyStats):
         self._timeline = timeline
         self.slow: list[SlowSample] = []
         self.frozen = False  # the window ended: later samples are not its
+        self.created = time.perf_counter()
 
     def add(self, seconds: float) -> None:
         super().add(seconds)
@@ -236,21 +237,36 @@ class AttributingLatency(LatencyStats):
         for sample in self.slow:
             sample.cause = _cause(sample, probes)
         causes = collections.Counter(sample.cause for sample in self.slow)
-        worst = sorted(self.slow, key=lambda s: -s.seconds)[:5]
+        stalls = _stalls(self.slow)
+        worst = sorted(stalls, key=lambda stall: -stall[0].seconds)[:5]
         return {
             "threshold_ms": SLOW_S * 1e3,
             "count": len(self.slow),
             "of_samples": self.count,
             "by_cause": dict(causes.most_common()),
-            "worst": [
+            "stalls": len(stalls),  # slow samples whose waits overlap are one stall
+            "worst_stalls": [
                 {
+                    "at_s": round(s.start - self.created, 1),  # after the window began
                     "latency_ms": round(s.seconds * 1e3, 1),
+                    "samples": n,
                     "cause": s.cause,
                     "sections_ms": s.sections_ms,
                 }
-                for s in worst
+                for s, n in worst
             ],
         }
+
+
+def _stalls(slow: list[SlowSample]) -> list[tuple[SlowSample, int]]:
+    """Slow samples grouped by overlapping waits: (the longest of each, how many)."""
+    groups: list[list[SlowSample]] = []
+    for sample in sorted(slow, key=lambda s: s.start):
+        if groups and sample.start < max(s.end for s in groups[-1]):
+            groups[-1].append(sample)
+        else:
+            groups.append([sample])
+    return [(max(group, key=lambda s: s.seconds), len(group)) for group in groups]
 
 
 def _cause(sample: SlowSample, probes: dict[str, list[tuple[float, float]]]) -> str:
