@@ -19,6 +19,7 @@ from pathlib import Path
 from app.commands.common import add_hand_argument
 from app.dashboard.config import (
     DEFAULT_HOST,
+    DEFAULT_MAX_TABS,
     DEFAULT_MAX_UPLOAD_MB,
     DEFAULT_PORT,
     DEFAULT_SCENE,
@@ -85,6 +86,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"largest recording a tab may upload or download, MB (default {DEFAULT_MAX_UPLOAD_MB})",
     )
     parser.add_argument(
+        "--max-tabs",
+        type=int,
+        default=DEFAULT_MAX_TABS,
+        help=f"browser tabs open at once; one more is refused (default {DEFAULT_MAX_TABS})",
+    )
+    parser.add_argument(
         "--allow-recordings-from",
         action="append",
         default=[],
@@ -122,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(f"--port {args.port}: must be in 0..65535 (0 picks a free port)")
     if args.max_upload_mb < 1:
         raise FdmsError(f"--max-upload-mb {args.max_upload_mb}: must be at least 1")
+    if args.max_tabs < 1:
+        raise FdmsError(f"--max-tabs {args.max_tabs}: must be at least 1")
     if args.token is not None and (len(args.token) < 8 or not args.token.isprintable()):
         raise FdmsError("--token: at least 8 printable characters")
     for origin in args.allow_origin:
@@ -162,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         allow_recordings_from=tuple(args.allow_recordings_from),
         foxglove=foxglove,
         hand=None if args.hand is None else Path(args.hand),
+        max_tabs=args.max_tabs,
     )
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)
