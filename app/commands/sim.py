@@ -9,7 +9,9 @@ import argparse
 import json
 import time
 
+from app.commands import sim_analysis
 from app.sim.arm_path import arm_joint_path
+from app.sim.grasp_series import demo_phases
 from app.sim.model import SCENES
 from app.sim.perturb import check_kind, parse_release
 from app.sim.posture_sequence import (
@@ -62,6 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                      help="replay as trial INDEX of the randomized sweep seeded SEED")  # fmt: skip
     sim.add_argument("--line", help="with --trial-seed: approximate by this synergy line first")
     sim.add_argument("--pcs", type=int, metavar="K", help="with --line: its number of PCs")
+    sim_analysis.add_arguments(sim)
     sim.set_defaults(func=run)
 
 
@@ -75,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if args.broken and not args.demo:
         raise FdmsError("--broken needs --demo")
     if args.trial_seed is not None or args.line is not None or args.pcs is not None:
+        if sim_analysis.wanted(args):
+            raise FdmsError("--analysis replays a demo as it is; drop --trial-seed/--line/--pcs")
         from app.commands.sim_trial import run as run_trial
 
         return run_trial(args)
@@ -100,8 +105,11 @@ def run(args: argparse.Namespace) -> int:
     if demo is not None and args.perturb and args.perturb.startswith("release"):
         spec = parse_release(args.perturb, demo)
         release = ServoRelease(spec.start, spec.joints)
-    grip = None
+    grip = series = csv_file = None
     with Simulation(args.scene) as sim:
+        if sim_analysis.wanted(args):
+            series = sim_analysis.attach(sim, with_volume=bool(args.analysis_csv))
+            csv_file = sim_analysis.open_csv(args)
         wall0 = time.perf_counter()
         if args.realtime:
             if release is not None:
@@ -138,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
         "task": {"name": result.name, "text": result.text, **result.detail},
         "warnings": warnings,
     }
+    if series is not None:
+        report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file)
     if args.format == "json":
         print(json.dumps(report, ensure_ascii=False))
     else:
@@ -151,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
         )
         if warnings:
             print(f"MuJoCo warnings: {warnings}")
+        if series is not None:
+            sim_analysis.print_text(report["analysis"])
     return 0
 
 

@@ -65,6 +65,19 @@ class GripForce:
         return self.normals_lift_n / self.weight_n if self.weight_n > 0 else 0.0
 
 
+@dataclass(frozen=True)
+class HandObjectForces:
+    """The hand–object contacts of one step: their indices in ``data.contact``, the
+    hand geom's digit, +1 where the object is geom2 (-1: geom1), and each contact's
+    6-D force:torque in its contact frame (normal first), as ``mj_contactForce`` gives
+    it: the force geom1 exerts on geom2."""
+
+    index: np.ndarray  # (n,) int
+    digit: np.ndarray  # (n,) int
+    sign: np.ndarray  # (n,) +1 / -1
+    forces: np.ndarray  # (n, 6)
+
+
 class HandObjectContacts:
     """Classifies a scene's contacts into hand digits touching the held object."""
 
@@ -109,18 +122,22 @@ class HandObjectContacts:
         _, digits, _ = self._pairs(data)
         return len(set(digits.tolist()))
 
+    def contact_forces(self, data: mujoco.MjData) -> HandObjectForces:
+        """Every hand–object contact now with its force (``mj_contactForce``)."""
+        index, digits, sign = self._pairs(data)
+        forces = np.zeros((len(index), 6))
+        for k, i in enumerate(index):
+            mujoco.mj_contactForce(self.model, data, int(i), forces[k])
+        return HandObjectForces(index, digits, sign, forces)
+
     def grip_force(self, data: mujoco.MjData) -> GripForce:
-        index, _, sign = self._pairs(data)
-        force = np.zeros(6)
+        found = self.contact_forces(data)
         up = -np.asarray(self.model.opt.gravity) / max(
             np.linalg.norm(self.model.opt.gravity), 1e-12
         )
-        total = lift = 0.0
-        for i, s in zip(index, sign, strict=True):
-            mujoco.mj_contactForce(self.model, data, int(i), force)
-            total += abs(float(force[0]))
-            # The frame's first row is the normal, from geom1 to geom2; the force on the
-            # object is along it when the object is geom2.
-            normal = data.contact.frame[int(i), :3]
-            lift += float(s) * float(normal @ up) * float(force[0])
-        return GripForce(total, self.weight_n, len(index), lift)
+        normal = found.forces[:, 0]
+        # The frame's first row is the normal, from geom1 to geom2; the force on the
+        # object is along it when the object is geom2.
+        normals = data.contact.frame[found.index, :3] if len(found.index) else np.zeros((0, 3))
+        lift = float(np.sum(found.sign * (normals @ up) * normal))
+        return GripForce(float(np.abs(normal).sum()), self.weight_n, len(found.index), lift)

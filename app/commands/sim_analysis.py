@@ -1,0 +1,82 @@
+"""``fdms sim --analysis [--analysis-csv FILE]``: the grasp's quality over the replay.
+
+Registered by ``app/commands/sim.py``. A ``GraspObserver`` on the simulation samples
+the hand–object contacts at 100 Hz of simulated time (``app.sim.grasp``); the report
+gains an ``analysis`` object: per phase of the demonstration the min / median
+Ferrari–Canny epsilon, the share of samples in force closure, the min / median slip
+margin, the contact count and the grip force, and the last sample. ``--analysis-csv``
+writes every sample (with the hull volume, which needs the whole hull).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import IO, Any
+
+from app.sim.grasp import ANALYSIS_HZ, analyzer_for
+from app.sim.grasp_series import GraspSeries, PhaseSpan, analysis_report, write_csv
+from app.sim.simulation import Simulation
+from synergies.errors import FdmsError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--analysis",
+        action="store_true",
+        help="grasp analysis at 100 Hz: per phase the Ferrari-Canny epsilon, force "
+        "closure, slip margin, contact count and grip force (JSON: the analysis object)",
+    )
+    parser.add_argument(
+        "--analysis-csv",
+        metavar="FILE",
+        help="also write the 100 Hz grasp series to FILE as CSV (implies --analysis)",
+    )
+
+
+def wanted(args: argparse.Namespace) -> bool:
+    return bool(args.analysis or args.analysis_csv)
+
+
+def open_csv(args: argparse.Namespace) -> IO[str] | None:
+    """The CSV file, opened before the run so a bad path fails at once."""
+    if not args.analysis_csv:
+        return None
+    try:
+        return open(args.analysis_csv, "w", encoding="utf-8", newline="")  # noqa: SIM115
+    except OSError as err:
+        raise FdmsError(f"--analysis-csv {args.analysis_csv}: {err.strerror or err}") from None
+
+
+def attach(sim: Simulation, with_volume: bool) -> GraspSeries:
+    analyzer = analyzer_for(sim, volume=with_volume)
+    if analyzer is None:
+        raise FdmsError(f"--analysis: scene {sim.scene!r} has no held object to analyse")
+    series = GraspSeries(analyzer, start=float(sim.data.time))
+    sim.observers.append(series.observer(ANALYSIS_HZ))
+    return series
+
+
+def finish(
+    series: GraspSeries, spans: tuple[PhaseSpan, ...], stream: IO[str] | None
+) -> dict[str, Any]:
+    if stream is not None:
+        with stream:
+            write_csv(stream, series, spans)
+    return analysis_report(series, spans, ANALYSIS_HZ)
+
+
+def print_text(report: dict[str, Any]) -> None:
+    print(
+        f"grasp analysis ({report['rate_hz']:g} Hz, {report['friction_cone_edges']} cone "
+        f"edges, torque scale {1000 * report['torque_scale_m']:.1f} mm):"
+    )
+    for name, phase in report["phases"].items():
+        if not phase["samples"]:
+            continue
+        print(
+            f"  {name:<8} eps min {phase['epsilon_min']:.4f} median "
+            f"{phase['epsilon_median']:.4f}  closure {100 * phase['force_closure_share']:.0f} %  "
+            f"slip margin median {phase['slip_margin_median']:.2f} (weighted "
+            f"{phase['slip_margin_weighted_median']:.2f})  contacts {phase['contacts_median']:g}  "
+            f"grip {phase['grip_force_median_n']:.1f} N"
+        )
