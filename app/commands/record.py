@@ -37,6 +37,7 @@ from synergies.hand import HAND
 from synergies.switching import SynergySwitcher
 
 POLL_S = 0.01  # the live loop's period: the dashboard runs its pipeline at 100 Hz too
+GRASP_HZ = 30.0  # /grasp/quality: the dashboard's rate, ~2 ms each on the physics thread
 FLANGE_BODY = "tool_flange"  # the UR3e body the hand is mounted on
 OUTPUT_SUFFIX = ".mcap"
 
@@ -162,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
         path = recorder.start(
             output, session, directory=DEFAULT_DIRECTORY, overwrite=args.overwrite
         )
+        _record_grasp(sim, recorder)
         try:
             recorder.record_event("source_change", text=str(spec), source=str(spec))
             _pump(recorder, pipeline, source, args.seconds, sim)
@@ -189,6 +191,17 @@ def _open_sim(scene: str | None) -> Any:
     sim = Simulation(scene)
     sim.start(realtime=True)
     return sim
+
+
+def _record_grasp(sim: Any, recorder: Recorder) -> None:
+    """The held object's grasp quality on ``/grasp/quality`` (a scene without one: none)."""
+    if sim is None:
+        return
+    from app.sim.grasp import GraspObserver, analyzer_for
+
+    analyzer = analyzer_for(sim)
+    if analyzer is not None:
+        sim.observers.append(GraspObserver(analyzer, recorder.record_grasp, GRASP_HZ))
 
 
 def _pump(

@@ -47,6 +47,7 @@ ARM_POSE = "/arm/pose"
 FRAME_TRANSFORMS = "/tf"
 SCENE = "/scene"
 EVENTS = "/events"
+GRASP_QUALITY = "/grasp/quality"
 
 # Event types on the /events channel; ``detail`` carries the specifics.
 EVENT_TYPES: tuple[str, ...] = (
@@ -224,6 +225,33 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
                 },
             },
             ["t", "type"],
+        ),
+    ),
+    GRASP_QUALITY: (
+        "fdms.GraspQuality",
+        _object(
+            "fdms.GraspQuality",
+            "The grasp of the held object (app/sim/grasp.py): Ferrari-Canny L1 epsilon "
+            "of the hand-object contacts (friction cones of 8 edges, torques over the "
+            "object's radius of gyration), force closure, slip margin 1 - |f_t|/(mu f_n) "
+            "(the contacts' smallest, and weighted by normal force), contact count, total "
+            "normal force; t is simulation time.",
+            {
+                "t": {"type": "number"},
+                "epsilon": {"type": "number"},
+                "force_closure": {"type": "boolean"},
+                "slip_margin": {"type": "number"},
+                "slip_margin_weighted": {"type": "number"},
+                "contacts": {"type": "integer"},
+                "digits": {"type": "integer"},
+                "grip_force_n": {"type": "number"},
+                "weight_share": {
+                    "type": "number",
+                    "description": "the hand's net force on the object against gravity "
+                    "over its weight (1: the grip carries it)",
+                },
+            },
+            ["t", "epsilon", "force_closure", "slip_margin", "contacts", "grip_force_n"],
         ),
     ),
 }

@@ -33,7 +33,14 @@ from typing import TYPE_CHECKING, Any
 from app.mcapfile.errors import RecordingError, RecordingRefusedError
 from app.mcapfile.foxglove import frame_names, scene_update
 from app.mcapfile.metadata import SessionInfo, write_session_header
-from app.mcapfile.schemas import ARM_POSE, EVENTS, FOXGLOVE_TOPICS, SCENE, TOPICS
+from app.mcapfile.schemas import (
+    ARM_POSE,
+    EVENTS,
+    FOXGLOVE_TOPICS,
+    GRASP_QUALITY,
+    SCENE,
+    TOPICS,
+)
 from app.mcapfile.writer import DEFAULT_FLUSH_INTERVAL_S, RecordingWriter
 from app.recording import messages
 from app.recording.live import PipelineTap, process_and_record
@@ -61,6 +68,24 @@ class _Attachment:
     @staticmethod
     def payloads(_: object) -> list[tuple[str, dict]]:
         return []
+
+
+def _grasp_payloads(sample: Any) -> list[tuple[str, dict]]:
+    row = sample.to_row()
+    return [(GRASP_QUALITY, {k: row[k] for k in _GRASP_FIELDS})]
+
+
+_GRASP_FIELDS = (
+    "t",
+    "epsilon",
+    "force_closure",
+    "slip_margin",
+    "slip_margin_weighted",
+    "contacts",
+    "digits",
+    "grip_force_n",
+    "weight_share",
+)
 
 
 def _already_attached(attached: Mapping[str, bytes], name: str, data: bytes) -> bool:
@@ -299,6 +324,10 @@ class Recorder:
                 (t, tuple(position), tuple(quat_wxyz), frame),
                 now,
             )
+
+    def record_grasp(self, sample: Any) -> None:
+        """A ``GraspSample`` (``app.sim.grasp``) on ``/grasp/quality``."""
+        self._put(_grasp_payloads, sample)
 
     def record_event(self, type: str, text: str = "", **detail: Any) -> None:
         """A session event (``schemas.EVENT_TYPES``): synergy switch, M/F toggle, ...
