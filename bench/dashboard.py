@@ -1,6 +1,6 @@
 """Benchmark of the browser dashboard; prints ONE JSON line.
 
-    python bench/dashboard.py [--seconds 10] [--frames 600]
+    python bench/dashboard.py [--seconds 10] [--frames 600] [--only grasp_panel]
 
 Measured in one run on this machine:
 
@@ -17,6 +17,12 @@ Measured in one run on this machine:
 * ``toggle_ms``: an M/F toggle to the rebuilt, active FDMS (``TeleopCore.set_finger``):
   ``cold`` fits a unit not cached yet (a unit outside the paper's twelve), ``cached``
   one fitted before; medians over repeats.
+
+* ``grasp_panel``: the live loop's CPU share while the switch demonstration plays (the
+  hand grasps, so there are contacts to analyse) with the Grasp panel against the same
+  dashboard without it, alternating runs (goal: ratio <= 1.2); the grasp worker's own
+  CPU, analyses per second (<= 30) and the thread CPU of one analysis (goal <= 2 ms).
+  ``--only grasp_panel`` runs this section alone.
 
 A benchmark, not a test: nothing here fails on a slow machine.
 """
@@ -40,10 +46,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from app.dashboard import app as dashboard_app  # noqa: E402
 from app.dashboard.app import Dashboard  # noqa: E402
 from app.dashboard.config import DashboardConfig  # noqa: E402
 from app.dashboard.core import TeleopCore  # noqa: E402
 from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable  # noqa: E402
+from app.dashboard.panels.grasp import GraspPanel  # noqa: E402
 from app.dashboard.scene import BodySceneSync, PerGeomSceneSync, PoseWriter  # noqa: E402
 from app.dashboard.server import start_viser  # noqa: E402
 from app.sim.model import load_model  # noqa: E402
@@ -98,19 +106,43 @@ class BrowserTab:
         self._thread.join()
 
 
-def live_loop_cpu(seconds: float) -> dict[str, Any]:
-    app = Dashboard(DashboardConfig(port=0, scene="switch", source="synthetic:grasps"))
+def live_loop_cpu(
+    seconds: float, source: str = "synthetic:grasps", grasp_panel: bool = True
+) -> dict[str, Any]:
+    panels = list(dashboard_app.PANELS)
+    if not grasp_panel:  # the dashboard as it was before the Grasp panel (tabs build
+        # their panels when they connect: the list stays changed for the whole run)
+        dashboard_app.PANELS[:] = [p for p in panels if p is not GraspPanel]
+    try:
+        return _live_loop_cpu(seconds, source)
+    finally:
+        dashboard_app.PANELS[:] = panels
+
+
+def _live_loop_cpu(seconds: float, source: str) -> dict[str, Any]:
+    app = Dashboard(DashboardConfig(port=0, scene="switch", source=source))
     port = app.start()
     tab = BrowserTab(f"http://127.0.0.1:{port}", "You control the hand")
     try:
         time.sleep(2.0)  # let the tab finish building before the window opens
         wall0, proc0, loop0 = time.perf_counter(), time.process_time(), app.loop_cpu_s
         frames0 = app.frames_sent
+        grasp = app.grasp
+        assert grasp is not None
+        grasp_cpu0, grasp_n0 = grasp.cpu_s, grasp.samples
         time.sleep(seconds)
         wall = time.perf_counter() - wall0
         assert app.core is not None
         stats = app.core.source_view()
+        fresh = grasp.samples - grasp_n0
+        recent = list(grasp.compute_s)[-fresh:] if fresh else []
+        compute_ms = sorted(1e3 * c for c, _ in recent)
+        grasping_ms = sorted(1e3 * c for c, n in recent if n >= 3)
         return {
+            "grasp_worker_cpu_percent": round(100 * (grasp.cpu_s - grasp_cpu0) / wall, 2),
+            "grasp_analyses_per_s": round((grasp.samples - grasp_n0) / wall, 1),
+            "grasp_compute_ms": _quantiles(compute_ms),
+            "grasp_compute_ms_3_or_more_contacts": _quantiles(grasping_ms),
             "live_loop_cpu_percent": round(100 * (app.loop_cpu_s - loop0) / wall, 2),
             "process_cpu_percent": round(100 * (time.process_time() - proc0) / wall, 2),
             "scene_hz": round((app.frames_sent - frames0) / wall, 1),
@@ -122,6 +154,55 @@ def live_loop_cpu(seconds: float) -> dict[str, Any]:
     finally:
         tab.close()
         app.stop()
+
+
+def _quantiles(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"median": None, "p90": None, "max": None}
+    return {
+        "median": round(statistics.median(values), 3),
+        "p90": round(values[int(0.9 * (len(values) - 1))], 3),
+        "max": round(values[-1], 3),
+    }
+
+
+def grasp_panel_cpu(seconds: float, rounds: int) -> dict[str, Any]:
+    """The live loop's CPU share while the switch demonstration plays (grasps, contacts)
+    with the Grasp panel against the same dashboard without it, alternating so drifting
+    machine load hits both alike."""
+    runs: dict[bool, list[dict[str, Any]]] = {True: [], False: []}
+    for _ in range(rounds):
+        for with_panel in (False, True):
+            runs[with_panel].append(live_loop_cpu(seconds, "synthetic:switch", with_panel))
+
+    def mean(key: str, with_panel: bool) -> float:
+        return statistics.fmean(r[key] for r in runs[with_panel])
+
+    with_cpu, without_cpu = (
+        mean("live_loop_cpu_percent", True),
+        mean("live_loop_cpu_percent", False),
+    )
+    panel_runs = runs[True]
+    key = "grasp_compute_ms_3_or_more_contacts"
+    compute = [r[key]["median"] for r in panel_runs if r[key]["median"] is not None]
+    return {
+        "live_loop_cpu_percent_with_panel": round(with_cpu, 2),
+        "live_loop_cpu_percent_without_panel": round(without_cpu, 2),
+        "ratio": round(with_cpu / without_cpu, 3) if without_cpu else None,
+        "per_run_with": [r["live_loop_cpu_percent"] for r in panel_runs],
+        "per_run_without": [r["live_loop_cpu_percent"] for r in runs[False]],
+        "process_cpu_percent_with_panel": round(mean("process_cpu_percent", True), 2),
+        "process_cpu_percent_without_panel": round(mean("process_cpu_percent", False), 2),
+        "grasp_worker_cpu_percent": round(mean("grasp_worker_cpu_percent", True), 2),
+        "grasp_analyses_per_s": round(mean("grasp_analyses_per_s", True), 1),
+        # Thread CPU of one analysis of a grasp (3+ contacts): median over runs of each
+        # run's median, and the worst run's 90th percentile.
+        "grasp_compute_ms_median": round(statistics.median(compute), 3) if compute else None,
+        "grasp_compute_ms_p90_worst_run": max((r[key]["p90"] or 0.0) for r in panel_runs),
+        "grasp_analyses_per_s_without_panel": round(mean("grasp_analyses_per_s", False), 1),
+        "window_s": seconds,
+        "rounds": rounds,
+    }
 
 
 def motion(model: mujoco.MjModel, frames: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -217,7 +298,20 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0, help="live-loop CPU window")
     parser.add_argument("--frames", type=int, default=600, help="scene-sync frames per mode")
     parser.add_argument("--repeats", type=int, default=8, help="toggle repeats")
+    parser.add_argument("--grasp-seconds", type=float, default=8.0,
+                        help="window of each Grasp-panel run")  # fmt: skip
+    parser.add_argument("--grasp-rounds", type=int, default=2,
+                        help="Grasp-panel runs with and without, alternating")  # fmt: skip
+    parser.add_argument("--only", choices=("live", "scene_sync", "toggle", "grasp_panel"),
+                        help="run one section only")  # fmt: skip
     args = parser.parse_args()
+    sections = {
+        "live": lambda: live_loop_cpu(args.seconds),
+        "scene_sync": lambda: scene_sync(args.frames),
+        "toggle_ms": lambda: toggle_times(args.repeats),
+        "grasp_panel": lambda: grasp_panel_cpu(args.grasp_seconds, args.grasp_rounds),
+    }
+    only = {"toggle": "toggle_ms"}.get(args.only, args.only)
     load_at_start = round(os.getloadavg()[0], 2)
     result = {
         "bench": "dashboard",
@@ -228,10 +322,13 @@ def main() -> int:
             "loadavg_1min_at_start": load_at_start,
             "loadavg_1min_at_end": None,
         },
-        "live": live_loop_cpu(args.seconds),
-        "scene_sync": scene_sync(args.frames),
-        "toggle_ms": toggle_times(args.repeats),
-        "goals": {"live_loop_cpu_percent_max": 10, "scene_sync_speedup_min": 5},
+        **{name: run() for name, run in sections.items() if only in (None, name)},
+        "goals": {
+            "live_loop_cpu_percent_max": 10,
+            "scene_sync_speedup_min": 5,
+            "grasp_panel_live_loop_ratio_max": 1.2,
+            "grasp_compute_ms_max": 2.0,
+        },
     }
     result["machine"]["loadavg_1min_at_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))

@@ -179,3 +179,31 @@ def test_observer_samples_at_its_rate() -> None:
         assert gaps.min() >= 1 / rate - 1.5e-3
     with pytest.raises(ValueError):
         GraspObserver(analyzer, samples.append, 0.0)
+
+
+def test_observer_after_a_reset_and_when_inactive() -> None:
+    model = ball_grasp(gravity=False)
+    data = mujoco.MjData(model)
+    analyzer = GraspAnalyzer(model, "ball")
+    copies: list = []
+    active = [True]
+    observer = GraspObserver(
+        analyzer, copies.append, 100.0, analyse=False, active=lambda: active[0]
+    )
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+        observer(data)
+    assert abs(len(copies) - 50) <= 1 and copies[-1].count == 3  # ContactSets, not samples
+    # Time goes back (a scene reset): sampling resumes at once, no burst.
+    mujoco.mj_resetData(model, data)
+    before = len(copies)
+    for _ in range(100):
+        mujoco.mj_step(model, data)
+        observer(data)
+    assert abs(len(copies) - before - 10) <= 1
+    assert copies[before].time <= 0.002
+    active[0] = False
+    for _ in range(100):
+        mujoco.mj_step(model, data)
+        observer(data)
+    assert len(copies) - before <= 11

@@ -66,6 +66,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="the raw demos and the paper's key lines under friction x0.5, "
                         "the pyramidal cone, servo force x0.5 and a 1 ms step "
                         "(writes DIR/sensitivity.md and .json)")  # fmt: skip
+    parser.add_argument("--analysis", action="store_true",
+                        help="grasp quality (Ferrari-Canny epsilon, slip margin) during the "
+                        "manipulation for the paper's key lines at its k "
+                        "(writes DIR/grasp-quality.md, .json and SVGs)")  # fmt: skip
     _add_trial_arguments(parser)
     parser.set_defaults(func=run)
 
@@ -211,6 +215,13 @@ def _run_task(
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.analysis and (
+        args.auto or args.sensitivity or args.pcs or args.trials is not None or args.compare
+    ):
+        raise FdmsError(
+            "--analysis runs the paper's key lines at its k by itself; "
+            "drop --auto/--sensitivity/--pcs/--trials/--compare"
+        )
     if args.trials is not None or args.compare is not None or args.resume:
         from app.commands.evaluate_trials import run as run_trials
 
@@ -225,6 +236,10 @@ def run(args: argparse.Namespace) -> int:
         return run_auto(args)
     if args.sensitivity:
         return _run_sensitivity(args)
+    if args.analysis:
+        from app.commands.evaluate_grasp import run_grasp
+
+        return run_grasp(args, list(EVALUATION_TASKS) if args.task == "all" else [args.task])
     pcs = _parse_pcs(args.pcs)
     output = Path(args.output) if args.output else None
     if output is not None and output.exists() and not output.is_dir():

@@ -24,11 +24,13 @@ from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
+from app.dashboard.grasp import GraspMonitor
 from app.dashboard.meshes import quat_to_matrix
 from app.dashboard.opener import SourceOpener
 from app.dashboard.panels.arm import ArmPanel
 from app.dashboard.panels.control import ControlPanel
 from app.dashboard.panels.coordinates import CoordinatesPanel
+from app.dashboard.panels.grasp import GraspPanel
 from app.dashboard.panels.plots import PlotsPanel
 from app.dashboard.panels.recording import RecordingPanel
 from app.dashboard.panels.source import SourcePanel
@@ -40,6 +42,7 @@ from app.dashboard.server import access_policy, is_loopback_host, new_token, sta
 from app.dashboard.setup import LoadedInputs, load_inputs
 from app.dashboard.tab import ClientSession, Panel, TabServices
 from app.dashboard.uploads import UploadReceiver
+from app.sim.grasp import analyzer_for
 from app.sim.simulation import Simulation
 from hand_assets.ur3e import ARM_JOINTS
 
@@ -52,6 +55,7 @@ PANELS: list[Callable[[ClientSession], Panel]] = [
     PlotsPanel,
     ArmPanel,
     TaskPanel,
+    GraspPanel,
     RecordingPanel,
 ]
 
@@ -69,6 +73,7 @@ class Dashboard:
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
         self.core: TeleopCore | None = None
+        self.grasp: GraspMonitor | None = None
         self.lock = ControlLock()
         self.sessions: dict[int, ClientSession] = {}
         self._sessions_lock = threading.Lock()
@@ -118,10 +123,16 @@ class Dashboard:
         self._ghost_wanted = True
         self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
         self.arm = ArmDriver(sim)
+        analyzer = analyzer_for(sim)
+        self.grasp = (
+            None if analyzer is None else GraspMonitor(sim, analyzer, server, self.recorder)
+        )
         self._palm_id = sim.model.body("palm").id
         self._task_done = False
         self._place_camera(server)
         sim.set_hand_target(core.target)
+        if self.grasp is not None:
+            self.grasp.start()
         sim.start(realtime=True)
         core.set_source(self.config.source)
         self.opener = SourceOpener(core, self.refresh_all)
@@ -137,6 +148,8 @@ class Dashboard:
         if self._loop_thread is not None:
             self._loop_thread.join()
             self._loop_thread = None
+        if self.grasp is not None:
+            self.grasp.stop()  # before the recorder: its last sample is recorded
         if getattr(self, "arm", None) is not None:
             self.arm.stop()
             self.arm = None  # type: ignore[assignment]
@@ -196,6 +209,7 @@ class Dashboard:
             opener=self.opener,
             source_view=self._shared_source_view,
             max_file_bytes=self.config.max_upload_mb * 1024**2,
+            grasp=self.grasp,
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:

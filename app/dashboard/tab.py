@@ -35,6 +35,7 @@ from synergies.errors import FdmsError, FdmsRuntimeError
 
 if TYPE_CHECKING:
     from app.dashboard.arm import ArmDriver
+    from app.dashboard.grasp import GraspMonitor
     from app.dashboard.opener import SourceOpener
     from app.dashboard.setup import LoadedInputs
     from app.recording.recorder import Recorder
@@ -90,6 +91,7 @@ class TabServices:
     opener: SourceOpener | None = None  # opens sources off the GUI thread; None: inline
     source_view: Callable[[], SourceView] | None = None  # one view per tick for all tabs
     max_file_bytes: int = 512 * 1024**2  # the largest download or upload
+    grasp: GraspMonitor | None = None  # the live grasp analysis; None: no held object
 
 
 class ClientSession:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -258,20 +259,27 @@ def _dof_count(model: mujoco.MjModel, joint: int) -> int:
 
 
 class GraspObserver:
-    """A ``Simulation.observers`` entry: a ``GraspSample`` every ``1 / rate_hz`` s of
-    simulated time (the first look at or after each due time), handed to ``sink``."""
+    """A ``Simulation.observers`` entry: every ``1 / rate_hz`` s of simulated time (the
+    first look at or after each due time) a ``GraspSample`` to ``sink``, or with
+    ``analyse=False`` just the ``ContactSet`` (the hull is then the sink's to compute,
+    on its own thread). ``active``: sample only while it returns True."""
 
     def __init__(
         self,
         analyzer: GraspAnalyzer,
-        sink: Callable[[GraspSample], None],
+        sink: Callable[[Any], None],
         rate_hz: float = ANALYSIS_HZ,
+        *,
+        analyse: bool = True,
+        active: Callable[[], bool] | None = None,
     ) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
         self.analyzer = analyzer
         self.sink = sink
         self.period = 1.0 / rate_hz
+        self._analyse = analyse
+        self._active = active
         self._due = -np.inf
 
     def reset(self) -> None:
@@ -281,14 +289,16 @@ class GraspObserver:
         t = float(data.time)
         # Half a physics step of slack: a look at 0.0299999 is the 0.03 s sample.
         slack = 0.5 * self.analyzer.model.opt.timestep
-        if self._due == -np.inf:
-            self._due = t
-        if t + slack < self._due:
+        if t + slack < self._due and t + self.period >= self._due:
             return
-        self._due += self.period
-        if self._due <= t + slack:  # after a gap in the looks: on from now, no burst
-            self._due = t + self.period
-        self.sink(self.analyzer.sample(data))
+        if self._active is not None and not self._active():
+            return
+        # The first look, a look after a gap, or after the time went back (a reset):
+        # on from now, no burst of catch-up samples.
+        due = self._due + self.period
+        self._due = due if t - self.period < due <= t + self.period else t + self.period
+        contacts = self.analyzer.read(data)
+        self.sink(self.analyzer.analyse(contacts) if self._analyse else contacts)
 
 
 def analyzer_for(sim: object, **options: object) -> GraspAnalyzer | None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import statistics
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import IO, Any
 
@@ -68,8 +68,10 @@ class GraspSeries:
     start: float = 0.0
     samples: list[GraspSample] = field(default_factory=list)
 
-    def observer(self, rate_hz: float = ANALYSIS_HZ) -> GraspObserver:
-        return GraspObserver(self.analyzer, self.samples.append, rate_hz)
+    def observer(
+        self, rate_hz: float = ANALYSIS_HZ, active: Callable[[], bool] | None = None
+    ) -> GraspObserver:
+        return GraspObserver(self.analyzer, self.samples.append, rate_hz, active=active)
 
     def between(self, start: float, end: float) -> list[GraspSample]:
         """Samples with ``start <= t - self.start < end``."""
