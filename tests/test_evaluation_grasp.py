@@ -90,7 +90,7 @@ def test_manipulation_window_is_the_press() -> None:
 def test_evaluate_analysis_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "results"
     done = run_fdms(
-        "evaluate", "--analysis", "--task", "switch", "--demos", "1", "--workers", "1",
+        "evaluate", "--analysis", "--task", "switch", "--demos", "1", "--workers", "2",
         "-o", str(out), "--format", "json",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr

@@ -14,6 +14,7 @@ A trial whose object is not in the hand any more scores what it scores: epsilon 
 
 from __future__ import annotations
 
+import json
 import statistics
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -111,6 +112,11 @@ def grasp_trial(job: Job) -> dict[str, Any]:
     }
 
 
+def grasp_trial_text(job: Job) -> str:
+    """``grasp_trial`` as JSON: the pool (``success._run_pool``) hands back strings."""
+    return json.dumps(grasp_trial(job))
+
+
 def _p10(values: Sequence[float]) -> float:
     return float(np.percentile(values, 10)) if len(values) else 0.0
 
@@ -182,7 +188,9 @@ def run_grasp_quality(
         for i in range(n_demos)
     ]
     if workers > 1:
-        results: list[Any] = _run_pool(jobs, workers, progress, grasp_trial)
+        results: list[Any] = [
+            json.loads(text) for text in _run_pool(jobs, workers, progress, grasp_trial_text)
+        ]
     else:
         results = []
         for job in jobs:

@@ -21,6 +21,7 @@ EQUAL_WITHIN = 0.05
 
 def _fmt(cell: GraspCell, key: str, digits: int = 3) -> str:
     median, p10 = cell.stat(key)
+    median, p10 = round(median, digits) + 0.0, round(p10, digits) + 0.0  # no "-0.00"
     return f"{median:.{digits}f} ({p10:.{digits}f})"
 
 
