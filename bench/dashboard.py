@@ -166,6 +166,33 @@ def _quantiles(values: list[float]) -> dict[str, float | None]:
     }
 
 
+def grasp_compute_isolated(repeats: int = 3) -> dict[str, Any]:
+    """Thread CPU of one analysis away from the dashboard's threads: the contacts of a
+    headless switch replay (3+ contacts, 30 Hz), each analysed ``repeats`` times."""
+    from app.sim.grasp import GraspObserver, analyzer_for
+    from app.sim.posture_sequence import replay_demo
+    from synergies.datasets.demos import load_demo
+
+    with Simulation("switch") as sim:
+        analyzer = analyzer_for(sim)
+        assert analyzer is not None
+        sets: list[Any] = []
+        sim.observers.append(GraspObserver(analyzer, sets.append, 30.0, analyse=False))
+        replay_demo(sim, load_demo("switch-eval-0"))
+    grasps = [c for c in sets if c.count >= 3]
+    times = []
+    for _ in range(repeats):
+        for contacts in grasps:
+            start = time.thread_time()
+            analyzer.analyse(contacts)
+            times.append(1e3 * (time.thread_time() - start))
+    return {
+        **_quantiles(sorted(times)),
+        "grasps": len(grasps),
+        "contacts_max": max((c.count for c in grasps), default=0),
+    }
+
+
 def grasp_panel_cpu(seconds: float, rounds: int) -> dict[str, Any]:
     """The live loop's CPU share while the switch demonstration plays (grasps, contacts)
     with the Grasp panel against the same dashboard without it, alternating so drifting
@@ -200,6 +227,7 @@ def grasp_panel_cpu(seconds: float, rounds: int) -> dict[str, Any]:
         "grasp_compute_ms_median": round(statistics.median(compute), 3) if compute else None,
         "grasp_compute_ms_p90_worst_run": max((r[key]["p90"] or 0.0) for r in panel_runs),
         "grasp_analyses_per_s_without_panel": round(mean("grasp_analyses_per_s", False), 1),
+        "grasp_compute_ms_isolated": grasp_compute_isolated(),
         "window_s": seconds,
         "rounds": rounds,
     }

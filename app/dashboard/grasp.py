@@ -90,6 +90,7 @@ class GraspMonitor:
         n = int(HISTORY_S * rate_hz)
         self._history: deque[GraspSample] = deque(maxlen=n)
         self._latest: GraspSample | None = None
+        self.latest_contacts: ContactSet | None = None  # what the latest sample analysed
         self._version = 0
         self._last_read = -np.inf
         self._last_take = -np.inf
@@ -154,6 +155,7 @@ class GraspMonitor:
                 self._history.clear()  # the scene was reset: a new time line
             self._history.append(sample)
             self._latest = sample
+            self.latest_contacts = contacts
             self._version += 1
             self.samples += 1
         if self.recorder is not None and self.recorder.recording:

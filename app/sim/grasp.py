@@ -114,6 +114,7 @@ class GraspAnalyzer:
         self.contacts = HandObjectContacts(model, held_body)
         self.root = free_root(model, model.body(held_body).id)
         self._bodies = np.array(sorted(subtree(model, self.root)))
+        self._masses = model.body_mass[self._bodies].copy()
         self.mass, self.torque_scale_m = self._inertia_scale()
         self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
         # The hand Jacobian's columns: every dof of the palm's subtree, in model order
@@ -149,7 +150,9 @@ class GraspAnalyzer:
         found = self.contacts.contact_forces(data)
         idx, sign = found.index, found.sign.astype(float)
         rotation = data.xmat[self.root].reshape(3, 3).copy()
-        centre = data.subtree_com[self.root].copy()
+        # The centre of mass from the bodies' own (kinematics only, not mj_comPos: an
+        # observer may be handed data that only had its kinematics and contacts redone).
+        centre = self._masses @ data.xipos[self._bodies] / self.mass
         if len(idx):
             con = data.contact
             mj_frame = con.frame[idx].reshape(-1, 3, 3)
