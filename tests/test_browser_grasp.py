@@ -13,46 +13,27 @@ Software WebGL is slow here: every step waits on a condition, nothing on a sleep
 from __future__ import annotations
 
 import io
-import tempfile
 from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
-from test_browser_dashboard import GUARD_MS, _chromium, wait_until
+
+# browser_context: the browser test's Chromium, here on this module's dashboard.
+from test_browser_dashboard import GUARD_MS, browser_context, wait_until  # noqa: F401
 
 from app.dashboard.app import Dashboard
-from app.dashboard.config import DashboardConfig
-from app.dashboard.headless import CHROMIUM_ARGS
 
 pytestmark = pytest.mark.browser
+pytest_plugins = ("grasp_fixtures",)  # dashboard: the switch demonstration playing
 
 
 @pytest.fixture(scope="module")
-def dashboard() -> Iterator[Dashboard]:
-    app = Dashboard(DashboardConfig(port=0, scene="switch", source="synthetic:switch"))
-    app.start()
-    yield app
-    app.stop()
-
-
-@pytest.fixture(scope="module")
-def page(dashboard: Dashboard) -> Iterator[object]:
-    from playwright.sync_api import sync_playwright
-
-    with tempfile.TemporaryDirectory(prefix="fdms-chromium-") as profile, sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=_chromium(),
-            headless=True,
-            args=list(CHROMIUM_ARGS),
-            viewport={"width": 800, "height": 600},
-        )
-        context.set_default_timeout(GUARD_MS)
-        tab = context.new_page()
-        tab.goto(f"http://127.0.0.1:{dashboard.server.get_port()}")  # type: ignore[union-attr]
-        tab.get_by_text("You control the hand").wait_for()
-        yield tab
-        context.close()
+def page(dashboard: Dashboard, browser_context: object) -> Iterator[object]:  # noqa: F811
+    tab = browser_context.new_page()  # type: ignore[attr-defined]
+    tab.goto(f"http://127.0.0.1:{dashboard.server.get_port()}")  # type: ignore[union-attr]
+    tab.get_by_text("You control the hand").wait_for()
+    yield tab
+    tab.close()
 
 
 def green_pixels(page: object) -> int:

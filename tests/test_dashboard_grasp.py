@@ -9,40 +9,22 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
+from dashboard_fixtures import wait_until
 
 from app.dashboard.app import Dashboard
-from app.dashboard.config import DashboardConfig
 from app.dashboard.grasp import GRASP_HZ, WATCH_S, arrow_colours, arrow_points
 from app.mcapfile.metadata import SessionInfo
 from app.mcapfile.scan import read_mcap
 from app.mcapfile.schemas import GRASP_QUALITY
 
-GUARD_S = 120.0  # a hung dashboard only; nothing here is a speed check
+pytest_plugins = ("grasp_fixtures",)  # dashboard: the switch demonstration playing
 
 
 def wait(seconds: float) -> None:
     threading.Event().wait(seconds)
-
-
-def wait_for(condition, what: str) -> None:  # type: ignore[no-untyped-def]
-    for _ in range(int(GUARD_S / 0.05)):
-        if condition():
-            return
-        wait(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
-@pytest.fixture(scope="module")
-def dashboard() -> Iterator[Dashboard]:
-    app = Dashboard(DashboardConfig(port=0, scene="switch", source="synthetic:switch"))
-    app.start()
-    yield app
-    app.stop()
 
 
 def test_nobody_watching_means_no_analysis(dashboard: Dashboard) -> None:
@@ -57,7 +39,7 @@ def test_a_reader_turns_it_on_at_most_30_a_second(dashboard: Dashboard) -> None:
     monitor = dashboard.grasp
     assert monitor is not None
     monitor.view()
-    wait_for(lambda: monitor.view().latest is not None, "a first analysis")
+    wait_until(lambda: monitor.view().latest is not None)
     before, t0 = monitor.samples, monitor.view().latest.time  # type: ignore[union-attr]
     for _ in range(20):  # a panel reads at 10 Hz
         monitor.view()
@@ -82,7 +64,7 @@ def test_arrows_of_a_grasp(dashboard: Dashboard) -> None:
         latest = monitor.view().latest
         return latest is not None and latest.contacts >= 3
 
-    wait_for(grasp, "the hand on the switch")
+    wait_until(grasp)
     contacts = monitor.latest_contacts
     assert contacts is not None and contacts.count >= 3
     points, colours = arrow_points(contacts), arrow_colours(contacts)
@@ -104,7 +86,7 @@ def test_recording_turns_it_on_and_writes_grasp_quality(
     path = tmp_path / "session.mcap"
     dashboard.recorder.start(path, SessionInfo(scene="switch", source="synthetic:switch"))
     before = monitor.samples
-    wait_for(lambda: monitor.samples >= before + 20, "analyses while recording")
+    wait_until(lambda: monitor.samples >= before + 20)
     dashboard.recorder.stop()
     payloads = [json.loads(m.data) for m in read_mcap(path).messages if m.topic == GRASP_QUALITY]
     assert len(payloads) >= 20

@@ -113,7 +113,7 @@ def grasp_trial(job: Job) -> dict[str, Any]:
 
 
 def grasp_trial_text(job: Job) -> str:
-    """``grasp_trial`` as JSON: the pool (``success._run_pool``) hands back strings."""
+    """``grasp_trial`` as JSON: ``success.run_jobs`` hands back strings."""
     return json.dumps(grasp_trial(job))
 
 
@@ -179,7 +179,7 @@ def run_grasp_quality(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[GraspCell]:
     """Every key line of ``tasks`` on the first ``n_demos`` evaluation demos."""
-    from app.evaluation.success import _run_pool
+    from app.evaluation.success import run_jobs
 
     jobs: list[Job] = [
         (task, f"{task}-eval-{i}", index)
@@ -187,14 +187,5 @@ def run_grasp_quality(
         for index in range(len(KEY_LINES[task]))
         for i in range(n_demos)
     ]
-    if workers > 1:
-        results: list[Any] = [
-            json.loads(text) for text in _run_pool(jobs, workers, progress, grasp_trial_text)
-        ]
-    else:
-        results = []
-        for job in jobs:
-            results.append(grasp_trial(job))
-            if progress:
-                progress(len(results), len(jobs))
-    return collect(results)
+    texts = run_jobs(jobs, workers, progress, grasp_trial_text)
+    return collect([json.loads(text) for text in texts])

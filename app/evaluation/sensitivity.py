@@ -176,7 +176,7 @@ def run_sensitivity(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[SensitivityCell]:
     """Every key line of ``tasks`` on the first ``n_demos`` eval demos, in each variant."""
-    from app.evaluation.success import _run_pool
+    from app.evaluation.success import run_jobs
 
     jobs: list[Job] = [
         (task, f"{task}-eval-{i}", index, line.label, variant)
@@ -185,12 +185,5 @@ def run_sensitivity(
         for variant in VARIANTS
         for i in range(n_demos)
     ]
-    if workers > 1:
-        causes = _run_pool(jobs, workers, progress, _sensitivity_trial)
-    else:
-        causes = []
-        for job in jobs:
-            causes.append(_sensitivity_trial(job))
-            if progress:
-                progress(len(causes), len(jobs))
+    causes = run_jobs(jobs, workers, progress, _sensitivity_trial)
     return collect([(j[0], j[3], j[4], c) for j, c in zip(jobs, causes, strict=True)])

@@ -234,6 +234,24 @@ def _run_pool(
     return [str(o) for o in outcomes]
 
 
+def run_jobs(
+    jobs: Sequence[tuple[Any, ...]],
+    n_workers: int,
+    progress: Callable[[int, int], None] | None,
+    trial: Callable[[Any], str] | None = None,
+) -> list[str]:
+    """``trial`` (default: a success-rate replay) of every job, results in job order:
+    in ``n_workers`` processes (``_run_pool``), or in this one when it is 1."""
+    if n_workers > 1:
+        return _run_pool(jobs, n_workers, progress, trial)
+    outcomes: list[str] = []
+    for job in jobs:
+        outcomes.append((trial or _trial)(job))
+        if progress:
+            progress(len(outcomes), len(jobs))
+    return outcomes
+
+
 def run_experiment(
     task: str,
     *,
@@ -257,14 +275,7 @@ def run_experiment(
             layout.append((line_index, k))
             jobs.extend((experiment.scene, name, line.schedule(loaded[name], k)) for name in demos)
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
-    outcomes: list[str] = []
-    if n_workers > 1:
-        outcomes = _run_pool(jobs, n_workers, progress)
-    else:
-        for job in jobs:
-            outcomes.append(_trial(job))
-            if progress:
-                progress(len(outcomes), len(jobs))
+    outcomes = run_jobs(jobs, n_workers, progress)
     result = ExperimentResult(task, experiment.scene, demos)
     by_line: dict[int, LineResult] = {}
     for block, (line_index, k) in enumerate(layout):

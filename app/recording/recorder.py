@@ -71,21 +71,10 @@ class _Attachment:
 
 
 def _grasp_payloads(sample: Any) -> list[tuple[str, dict]]:
+    from app.sim.grasp import SAMPLE_FIELDS
+
     row = sample.to_row()
-    return [(GRASP_QUALITY, {k: row[k] for k in _GRASP_FIELDS})]
-
-
-_GRASP_FIELDS = (
-    "t",
-    "epsilon",
-    "force_closure",
-    "slip_margin",
-    "slip_margin_weighted",
-    "contacts",
-    "digits",
-    "grip_force_n",
-    "weight_share",
-)
+    return [(GRASP_QUALITY, {k: row[k] for k in SAMPLE_FIELDS})]
 
 
 def _already_attached(attached: Mapping[str, bytes], name: str, data: bytes) -> bool:

@@ -39,6 +39,18 @@ from app.sim import grasp_math as gm
 from app.sim.grip import PALM_BODY, HandObjectContacts, free_root, subtree
 
 ANALYSIS_HZ = 100.0
+# A sample's fields as recorded (/grasp/quality) and written (--analysis-csv).
+SAMPLE_FIELDS = (
+    "t",
+    "epsilon",
+    "force_closure",
+    "slip_margin",
+    "slip_margin_weighted",
+    "contacts",
+    "digits",
+    "grip_force_n",
+    "weight_share",
+)
 
 
 @dataclass(frozen=True)

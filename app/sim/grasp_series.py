@@ -15,22 +15,16 @@ from typing import IO, Any
 
 import numpy as np
 
-from app.sim.grasp import ANALYSIS_HZ, GraspAnalyzer, GraspObserver, GraspSample
+from app.sim.grasp import (
+    ANALYSIS_HZ,
+    SAMPLE_FIELDS,
+    GraspAnalyzer,
+    GraspObserver,
+    GraspSample,
+)
 from synergies.datasets.demos import Demo
 
-CSV_COLUMNS = (
-    "t",
-    "phase",
-    "epsilon",
-    "volume",
-    "force_closure",
-    "slip_margin",
-    "slip_margin_weighted",
-    "contacts",
-    "digits",
-    "grip_force_n",
-    "weight_share",
-)
+CSV_COLUMNS = ("t", "phase", *SAMPLE_FIELDS[1:], "volume")
 
 
 @dataclass(frozen=True)
