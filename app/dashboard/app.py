@@ -26,11 +26,13 @@ from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
 from app.dashboard.loops import LoopThread, next_due
+from app.dashboard.grasp import GraspMonitor
 from app.dashboard.meshes import quat_to_matrix
 from app.dashboard.opener import SourceOpener
 from app.dashboard.panels.arm import ArmPanel
 from app.dashboard.panels.control import ControlPanel
 from app.dashboard.panels.coordinates import CoordinatesPanel
+from app.dashboard.panels.grasp import GraspPanel
 from app.dashboard.panels.plots import PlotsPanel
 from app.dashboard.panels.recording import RecordingPanel
 from app.dashboard.panels.source import SourcePanel
@@ -44,6 +46,7 @@ from app.dashboard.tab import ClientSession, Panel, TabServices
 from app.dashboard.uploads import UploadReceiver
 from app.recording.feed import Feeds
 from app.recording.live_foxglove import FoxgloveLive
+from app.sim.grasp import analyzer_for
 from app.sim.simulation import Simulation
 from hand_assets.ur3e import ARM_JOINTS
 
@@ -56,6 +59,7 @@ PANELS: list[Callable[[ClientSession], Panel]] = [
     PlotsPanel,
     ArmPanel,
     TaskPanel,
+    GraspPanel,
     RecordingPanel,
 ]
 
@@ -73,6 +77,7 @@ class Dashboard:
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
         self.core: TeleopCore | None = None
+        self.grasp: GraspMonitor | None = None
         self.lock = ControlLock()
         self.sessions: dict[int, ClientSession] = {}
         self._sessions_lock = threading.Lock()
@@ -134,9 +139,15 @@ class Dashboard:
         self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
         self.arm = ArmDriver(sim, sim.hand.palm) if sim.has_arm else None
         self._palm_id = sim.model.body(sim.hand.palm).id
+        analyzer = analyzer_for(sim)
+        self.grasp = (
+            None if analyzer is None else GraspMonitor(sim, analyzer, server, self.recorder)
+        )
         self._task_done = False
         self._place_camera(server)
         sim.set_hand_target(core.target)
+        if self.grasp is not None:
+            self.grasp.start()
         sim.start(realtime=True)
         core.set_source(self.config.source)
         self.opener = SourceOpener(core, self.refresh_all)
@@ -168,6 +179,8 @@ class Dashboard:
         for thread in self._threads.values():
             if thread.is_alive():
                 thread.join()
+        if getattr(self, "grasp", None) is not None:
+            self.grasp.stop()  # before the recorder: its last sample is recorded
         if getattr(self, "arm", None) is not None:
             self.arm.stop()
             self.arm = None  # type: ignore[assignment]
@@ -231,6 +244,7 @@ class Dashboard:
             source_view=self._shared_source_view,
             max_file_bytes=self.config.max_upload_mb * 1024**2,
             more_recording_dirs=self.config.allow_recordings_from,
+            grasp=self.grasp,
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from app.mcapfile.errors import RecordingError
 from app.mcapfile.foxglove import frame_names, scene_update
-from app.mcapfile.schemas import ARM_POSE, FOXGLOVE_TOPICS, SCENE, TOPICS
+from app.mcapfile.schemas import ARM_POSE, FOXGLOVE_TOPICS, GRASP_QUALITY, SCENE, TOPICS
 from app.recording import messages
 from app.recording.live import PipelineTap, process_and_record
 from synergies.errors import FdmsError, UnknownNameError
@@ -59,6 +59,13 @@ class Attachment:
 # A queued item: (converter, object, log time ns). Converters turn what the live loop
 # handed over into (topic, payload) pairs, on the feed's thread.
 _Item = tuple[Callable[[Any], list[tuple[str, dict]]], Any, int]
+
+
+def _grasp_payloads(sample: Any) -> list[tuple[str, dict]]:
+    from app.sim.grasp import SAMPLE_FIELDS
+
+    row = sample.to_row()
+    return [(GRASP_QUALITY, {k: row[k] for k in SAMPLE_FIELDS})]
 
 
 def _no_payloads(_: object) -> list[tuple[str, dict]]:
@@ -205,6 +212,10 @@ class ChannelFeed:
                 (t, tuple(position), tuple(quat_wxyz), frame),
                 now,
             )
+
+    def record_grasp(self, sample: Any) -> None:
+        """A ``GraspSample`` (``app.sim.grasp``) on ``/grasp/quality``."""
+        self._put(_grasp_payloads, sample)
 
     def record_event(self, type: str, text: str = "", **detail: Any) -> None:
         """A session event (``schemas.EVENT_TYPES``): synergy switch, M/F toggle, ...

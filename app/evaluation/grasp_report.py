@@ -1,0 +1,208 @@
+"""The grasp-quality report: tables, a verdict per task, and one SVG figure per task.
+
+Written by ``fdms evaluate --analysis -o DIR`` as ``DIR/grasp-quality.md``, ``.json``
+and ``DIR/grasp-quality-<task>.svg`` from the cells of ``app.evaluation.grasp_quality``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from xml.sax.saxutils import escape
+
+from app.evaluation.grasp_quality import CURVE_BINS, GraspCell
+from app.evaluation.plot import PALETTE
+from app.sim.grasp_math import DEFAULT_EDGES
+from app.sim.hold import CAUSES
+
+# Medians closer than this (relative) are called equal in the verdict.
+EQUAL_WITHIN = 0.05
+
+
+def _fmt(cell: GraspCell, key: str, digits: int = 3) -> str:
+    median, p10 = cell.stat(key)
+    median, p10 = round(median, digits) + 0.0, round(p10, digits) + 0.0  # no "-0.00"
+    return f"{median:.{digits}f} ({p10:.{digits}f})"
+
+
+def _causes(cell: GraspCell) -> str:
+    counts = {c: sum(t["cause"] == c for t in cell.trials) for c in CAUSES}
+    return ", ".join(f"{n} {c}" for c, n in counts.items() if n)
+
+
+def table_markdown(cells: Sequence[GraspCell]) -> str:
+    rows = [
+        "| task | line | trials | ε median (p10) | force closure | slip margin, min contact | "
+        "slip margin, force-weighted | grip force [N] | outcomes |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        closure, _ = c.stat("force_closure_share")
+        rows.append(
+            f"| {c.task} | {c.line} | {len(c.trials)} | {_fmt(c, 'epsilon_median')} | "
+            f"{100 * closure:.0f} % | {_fmt(c, 'slip_margin_median', 2)} | "
+            f"{_fmt(c, 'slip_margin_weighted_median', 2)} | "
+            f"{_fmt(c, 'grip_force_median_n', 1)} | {_causes(c)} |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def _compare(fdms: float, grasp: float) -> str:
+    if max(abs(fdms), abs(grasp)) == 0 or abs(fdms - grasp) <= EQUAL_WITHIN * max(
+        abs(fdms), abs(grasp)
+    ):
+        return "equal"
+    return "higher" if fdms > grasp else "lower"
+
+
+def verdicts(cells: Sequence[GraspCell]) -> dict[str, dict[str, str]]:
+    """Per task: is the FDMS line's median epsilon / weighted slip margin higher, lower
+    or equal (within 5 %) than the grasp synergy's alone?"""
+    out: dict[str, dict[str, str]] = {}
+    for task in dict.fromkeys(c.task for c in cells):
+        mine = [c for c in cells if c.task == task]
+        grasp = next((c for c in mine if c.line.startswith("grasp synergy")), None)
+        fdms = next((c for c in mine if "FDMS" in c.line), None)
+        if grasp is None or fdms is None:
+            continue
+        out[task] = {
+            key: _compare(fdms.stat(key)[0], grasp.stat(key)[0])
+            for key in ("epsilon_median", "slip_margin_weighted_median")
+        }
+        out[task]["grasp_line"], out[task]["fdms_line"] = grasp.line, fdms.line
+    return out
+
+
+def _not_manipulating(cell: GraspCell) -> str:
+    """A line that never actuates the task did not manipulate: its grip was not
+    disturbed, so its grasp quality is no evidence for it."""
+    idle = sum(t["cause"] == "not_actuated" for t in cell.trials)
+    if not idle:
+        return ""
+    return (
+        f" The {cell.line} alone did not actuate the task in {idle} of {len(cell.trials)} "
+        "trials: there its fingers did not manipulate, and an undisturbed grip says "
+        "nothing in its favour."
+    )
+
+
+def findings_markdown(cells: Sequence[GraspCell]) -> str:
+    lines = []
+    for task, v in verdicts(cells).items():
+        mine = {c.line: c for c in cells if c.task == task}
+        g, f = mine[v["grasp_line"]], mine[v["fdms_line"]]
+        lines.append(
+            f"* **{task}**: during the manipulation, {v['fdms_line']} has a median ε of "
+            f"{f.stat('epsilon_median')[0]:.3f} against {g.stat('epsilon_median')[0]:.3f} for "
+            f"the {v['grasp_line']} alone (**{v['epsilon_median']}**), and a force-weighted "
+            f"slip margin of {f.stat('slip_margin_weighted_median')[0]:.2f} against "
+            f"{g.stat('slip_margin_weighted_median')[0]:.2f} (**{v['slip_margin_weighted_median']}**)."
+            + _not_manipulating(g)
+        )
+    tally = verdicts(cells).values()
+    eps_higher = sum(v["epsilon_median"] == "higher" for v in tally)
+    slip_higher = sum(v["slip_margin_weighted_median"] == "higher" for v in tally)
+    if tally:
+        lines.append(
+            f"\nThe FDMS line keeps a higher grasp quality (ε) in {eps_higher} of {len(tally)} "
+            f"tasks and a higher slip margin in {slip_higher} of {len(tally)}; "
+            '"equal" is within 5 % of the grasp synergy\'s median.'
+        )
+    return "\n".join(lines) + "\n"
+
+
+def report_markdown(cells: Sequence[GraspCell], demos: int) -> str:
+    tasks = list(dict.fromkeys(c.task for c in cells))
+    parts = [
+        "# Grasp quality during the manipulation: grasp synergy against FDMS\n",
+        "Generated by `fdms evaluate --analysis -o DIR`: each task's key lines at the "
+        f"paper's k (app/evaluation/sensitivity.py) on {demos} evaluation demonstrations. "
+        "During the manipulation phase (the press, the scissors' three cycles, the pull, "
+        "the click) the hand–object contacts are analysed at 100 Hz of simulated time "
+        "(app/sim/grasp.py): the Ferrari–Canny L1 ε of their wrench space (friction cones "
+        f"linearised into {DEFAULT_EDGES} edges of unit normal force, torques divided by "
+        "the object's radius of gyration; 0 without force closure), and the slip margin "
+        "1 − |f_t| / (μ f_n) of the forces MuJoCo applies (the contacts' minimum, and "
+        "their mean weighted by normal force). Per trial the median over the phase; per "
+        "cell the median and, in brackets, the 10th percentile over the trials.\n",
+        table_markdown(cells),
+        "## What it shows\n",
+        findings_markdown(cells),
+    ]
+    for task in tasks:
+        parts.append(
+            f"![{task}: grasp quality during the manipulation](grasp-quality-{task}.svg)\n"
+        )
+    return "\n".join(parts)
+
+
+def _panel(
+    parts: list[str],
+    top: float,
+    title: str,
+    series: Sequence[tuple[str, list[float]]],
+    y_max: float,
+    left: float = 60,
+    width: float = 380,
+    height: float = 160,
+) -> None:
+    def x(i: float) -> float:
+        return left + (i + 0.5) / CURVE_BINS * width
+
+    def y(v: float) -> float:
+        return top + (1.0 - min(max(v, 0.0), y_max) / y_max) * height
+
+    parts.append(f'<text x="{left}" y="{top - 8}" font-size="12">{escape(title)}</text>')
+    for k in range(5):
+        value = y_max * k / 4
+        ty = y(value)
+        parts.append(
+            f'<line x1="{left}" x2="{left + width}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#ddd"/>'
+        )
+        parts.append(f'<text x="{left - 6}" y="{ty + 4:.1f}" text-anchor="end">{value:.2g}</text>')
+    parts.append(
+        f'<rect x="{left}" y="{top}" width="{width}" height="{height}" fill="none" stroke="#444"/>'
+    )
+    for index, (_, values) in enumerate(series):
+        colour = PALETTE[index % len(PALETTE)]
+        points = " ".join(
+            f"{x(i):.1f},{y(v):.1f}" for i, v in enumerate(values) if not math.isnan(v)
+        )
+        parts.append(
+            f'<polyline points="{points}" fill="none" stroke="{colour}" stroke-width="2"/>'
+        )
+
+
+def figure_svg(task: str, cells: Sequence[GraspCell]) -> str:
+    """ε and force-weighted slip margin over the manipulation (median over trials per
+    twentieth of the phase), one line per key line."""
+    mine = [c for c in cells if c.task == task]
+    eps = [(c.line, c.curve("epsilon_curve")) for c in mine]
+    slip = [(c.line, c.curve("slip_margin_weighted_curve")) for c in mine]
+    finite = [v for _, vs in eps for v in vs if not math.isnan(v)]
+    eps_max = max(0.05, math.ceil(20 * max(finite, default=0.05)) / 20)
+    legend = 50 + 7 * max((len(c.line) for c in mine), default=0)
+    width, height = 60 + 380 + legend, 470
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        'font-family="sans-serif" font-size="11">',
+        '<rect width="100%" height="100%" fill="white"/>',
+        f'<text x="{width / 2:.0f}" y="18" text-anchor="middle" font-size="14">'
+        f"{escape(task)}: the grasp during the manipulation</text>",
+    ]
+    _panel(parts, 50, "Ferrari–Canny ε (median over trials)", eps, eps_max)
+    _panel(parts, 270, "slip margin, force-weighted", slip, 1.0)
+    parts.append(
+        f'<text x="{60 + 190}" y="{height - 12}" text-anchor="middle">'
+        "manipulation phase: start → end</text>"
+    )
+    for index, cell in enumerate(mine):
+        colour = PALETTE[index % len(PALETTE)]
+        ly = 60 + index * 18
+        parts.append(
+            f'<line x1="452" x2="470" y1="{ly - 4}" y2="{ly - 4}" stroke="{colour}" '
+            'stroke-width="2"/>'
+        )
+        parts.append(f'<text x="476" y="{ly}">{escape(cell.line)}</text>')
+    parts.append("</svg>")
+    return "\n".join(parts) + "\n"
