@@ -25,8 +25,8 @@ from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
-from app.dashboard.loops import LoopThread, next_due
 from app.dashboard.grasp import GraspMonitor
+from app.dashboard.loops import LoopThread, next_due
 from app.dashboard.meshes import quat_to_matrix
 from app.dashboard.opener import SourceOpener
 from app.dashboard.panels.arm import ArmPanel
