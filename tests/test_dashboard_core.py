@@ -130,7 +130,7 @@ def test_task_phases(core: TeleopCore) -> None:
     core.select_synergy(BY_PHASE)
     view = core.synergy_view()
     assert view.phase_index == 0 and view.active == "grasp"
-    assert view.phase_text is not None and "phase 1/2" in view.phase_text
+    assert view.phase_text is not None and "step 1/2" in view.phase_text
     core.advance_phase(1)
     assert core.synergy_view().active == "fdms:MFFFF"
     core.advance_phase(1)  # already last: stays

@@ -92,8 +92,8 @@ def _phases(scenario: str) -> tuple[tuple[str, int], ...]:
 @pytest.mark.parametrize(
     ("detail", "phase"),
     [
-        ({"hold": "resting", "cause": "not_grasped"}, "reach and grasp"),
-        ({"hold": "held", "cause": "not_actuated"}, "lifted: manipulate"),
+        ({"hold": "resting", "cause": "not_grasped"}, "reach / grasp"),
+        ({"hold": "held", "cause": "not_actuated"}, "lift / press"),
         ({"hold": "held", "cause": "ok"}, "hold"),
         ({"hold": "slipped", "cause": "slipped"}, "grip lost (slipped)"),
         ({"hold": "dropped", "cause": "dropped"}, "grip lost (dropped)"),
@@ -102,7 +102,11 @@ def _phases(scenario: str) -> tuple[tuple[str, int], ...]:
 def test_without_a_demonstration_the_phase_is_read_off_the_object(
     detail: dict[str, object], phase: str
 ) -> None:
-    assert phase_from_object(detail) == phase
+    """In the demonstration's words (the same as the Synergy panel's plan steps)."""
+    from app.dashboard.phases import PhaseMap
+    from synergies.tasks import TaskPlan
+
+    assert phase_from_object(detail, PhaseMap.build(TaskPlan.builtin("switch"), "switch")) == phase
 
 
 def test_the_task_panel_of_the_default_dashboard_shows_the_demonstrations_phases_live() -> None:

@@ -21,7 +21,6 @@ from app.dashboard.config import (
     DEFAULT_MAX_UPLOAD_MB,
     DEFAULT_PORT,
     DEFAULT_SCENE,
-    DEFAULT_SOURCE,
     DashboardConfig,
 )
 from app.streams.spec import KIND_SYNTAX
@@ -51,8 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--source",
-        default=DEFAULT_SOURCE,
-        help=f"input at start (default {DEFAULT_SOURCE}); one of: {', '.join(KIND_SYNTAX.values())}",
+        default=None,
+        help="input at start (default synthetic:SCENE, the scene's own demonstration with "
+        f"its arm path; synthetic:grasps for bare); one of: {', '.join(KIND_SYNTAX.values())}",
     )
     parser.add_argument(
         "--db", type=Path, default=None, help="synergy database YAML (default: embedded data)"
@@ -148,12 +148,12 @@ def run(args: argparse.Namespace) -> int:
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)
     print_warning(warning)
-    print_warning(source_exposure_warning(parse_source_spec(config.source)))
+    print_warning(source_exposure_warning(parse_source_spec(config.start_source)))
     if foxglove is not None:
         print_warning(foxglove_exposure_warning(*foxglove))
     dashboard.start()  # busy port or unavailable source: FdmsRuntimeError, exit 1
     print(
-        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}; Ctrl-C to stop)"
+        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.start_source}; Ctrl-C to stop)"
     )
     if dashboard.foxglove is not None:
         print(f"fdms foxglove: {dashboard.foxglove.url}  (read-only live view)")

@@ -13,48 +13,51 @@ import gc
 import threading
 import time
 import traceback
-from collections.abc import Callable
 
 import numpy as np
 import viser
 
 from app.dashboard.arm import ArmDriver
+from app.dashboard.camera import front_view
 from app.dashboard.config import DashboardConfig
 from app.dashboard.control import ControlLock, ControlState
-from app.dashboard.core import SourceView, TeleopCore
+from app.dashboard.core import BY_PHASE, SourceView, TeleopCore
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
-from app.dashboard.meshes import quat_to_matrix
 from app.dashboard.opener import SourceOpener
 from app.dashboard.panels.arm import ArmPanel
 from app.dashboard.panels.control import ControlPanel
 from app.dashboard.panels.coordinates import CoordinatesPanel
+from app.dashboard.panels.help import HelpPanel
+from app.dashboard.panels.overview import OverviewPanel
 from app.dashboard.panels.plots import PlotsPanel
+from app.dashboard.panels.presets import PresetsPanel
 from app.dashboard.panels.recording import RecordingPanel
 from app.dashboard.panels.source import SourcePanel
 from app.dashboard.panels.synergy import SynergyPanel
 from app.dashboard.panels.task import TaskPanel
 from app.dashboard.panels.timeline import ReplayPanel
+from app.dashboard.panels.view import ViewPanel
 from app.dashboard.scene import BodySceneSync
 from app.dashboard.server import access_policy, is_loopback_host, new_token, start_viser
 from app.dashboard.setup import LoadedInputs, load_inputs
-from app.dashboard.tab import ClientSession, Panel, TabServices
+from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices
 from app.dashboard.uploads import UploadReceiver
 from app.recording.feed import Feeds
 from app.recording.live_foxglove import FoxgloveLive
 from app.sim.simulation import Simulation
 from hand_assets.ur3e import ARM_JOINTS
 
-PANELS: list[Callable[[ClientSession], Panel]] = [
+# On the page: what you see and who controls it, then one tab strip whose labels stay
+# in view, so Synergy, Task and Recording are one click away even on a 900x600 screen.
+PANELS: Layout = [
     ControlPanel,
-    SynergyPanel,
-    CoordinatesPanel,
-    SourcePanel,
-    ReplayPanel,
-    PlotsPanel,
-    ArmPanel,
-    TaskPanel,
-    RecordingPanel,
+    OverviewPanel,
+    PanelTab("Synergy", (SynergyPanel, CoordinatesPanel, PlotsPanel)),
+    PanelTab("Task", (TaskPanel, ViewPanel, ArmPanel)),
+    PanelTab("Recording", (RecordingPanel, PresetsPanel)),
+    PanelTab("Source", (SourcePanel, ReplayPanel)),
+    PanelTab("Help", (HelpPanel,)),
 ]
 
 
@@ -128,7 +131,11 @@ class Dashboard:
         self._place_camera(server)
         sim.set_hand_target(core.target)
         sim.start(realtime=True)
-        core.set_source(self.config.source)
+        if self.config.source is None and self.config.scene == self.inputs.plan.task:
+            # The scene's own demonstration plays under the paper's switching framework:
+            # grasp synergy to grasp, the task's FDMS to manipulate, following its phases.
+            core.select_synergy(BY_PHASE)
+        core.set_source(self.config.start_source)
         self.opener = SourceOpener(core, self.refresh_all)
         core.on_change(self._on_core_change)
         self.lock.on_change(self._on_control_change)
@@ -183,15 +190,8 @@ class Dashboard:
         control panel on the right does not cover it."""
         assert self.sim is not None
         state = self.sim.snapshot()
-        palm = self.sim.model.body("palm").id
-        rotation = quat_to_matrix(state.xquat[palm])
-        distal, palmar = rotation[:, 2], -rotation[:, 1]  # the hand frame's z and -y
-        hand_centre = state.xpos[palm] + 0.06 * distal
-        eye = hand_centre + 0.34 * palmar + 0.2 * np.array([0.0, 0.0, 1.0])
-        screen_right = np.cross(hand_centre - eye, [0.0, 0.0, 1.0])
-        screen_right /= np.linalg.norm(screen_right)
-        look_at = hand_centre + 0.09 * screen_right
-        server.initial_camera.position = tuple(eye + 0.09 * screen_right)
+        eye, look_at = front_view(state.xpos, state.xquat, self.sim.model.body("palm").id)
+        server.initial_camera.position = tuple(eye)
         server.initial_camera.look_at = tuple(look_at)
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
@@ -213,6 +213,7 @@ class Dashboard:
             source_view=self._shared_source_view,
             max_file_bytes=self.config.max_upload_mb * 1024**2,
             more_recording_dirs=self.config.allow_recordings_from,
+            presets_dir=self.config.presets_dir,
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:

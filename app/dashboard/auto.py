@@ -85,6 +85,19 @@ class AutoMode:
         selector = self.auto.selector
         return AutoView(selector.unit, selector.p, selector.hold, tuple(selector.top(TOP_UNITS)))
 
+    def leading(self, k: int) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
+        """Seconds before now and the posterior history of the ``k`` units that led the
+        most over the shown window (highest peak; a plot's lines then keep their units
+        while the instantaneous ranking flickers), best now first."""
+        units = self.auto.selector.units
+        if len(self._t) < 2:
+            return np.zeros(2), [(u, np.zeros(2)) for u, _ in self.view().top[:k]]
+        t = np.array(self._t)
+        p = np.array(self._p)
+        peak = np.argsort(-p.max(axis=0), kind="stable")[:k]
+        chosen = sorted(peak, key=lambda j: -p[-1, j])
+        return t - t[-1], [(units[j], p[:, j]) for j in chosen]
+
     def series(self) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
         """Seconds before now, and the posterior history of the currently top units."""
         units = self.auto.selector.units

@@ -8,7 +8,7 @@ from pathlib import Path
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
 DEFAULT_SCENE = "switch"
-DEFAULT_SOURCE = "synthetic:switch"
+DEFAULT_PRESETS_DIR = Path("presets")
 
 SCENE_HZ = 60.0  # browser scene updates; independent of the physics rate
 CONTROL_HZ = 100.0  # glove polling and hand targets, the CyberGlove's rate
@@ -21,7 +21,7 @@ class DashboardConfig:
     host: str = DEFAULT_HOST
     port: int = DEFAULT_PORT  # 0: any free port (tests)
     scene: str = DEFAULT_SCENE
-    source: str = DEFAULT_SOURCE
+    source: str | None = None  # None: the scene's own demonstration (default_source)
     db_path: Path | None = None  # None: the database built from the embedded data
     task_path: Path | None = None  # None: the scene's built-in task plan
     scene_hz: float = SCENE_HZ
@@ -34,3 +34,17 @@ class DashboardConfig:
     allowed_origins: tuple[str, ...] = ()  # besides the page's own origin
     max_upload_mb: int = DEFAULT_MAX_UPLOAD_MB
     foxglove: tuple[str, int] | None = None  # (host, port) of the live Foxglove view, if any
+    presets_dir: Path = DEFAULT_PRESETS_DIR  # where the Presets panel saves and loads
+
+    @property
+    def start_source(self) -> str:
+        """The source at start: the one given, else the scene's own demonstration."""
+        return self.source if self.source is not None else default_source(self.scene)
+
+
+def default_source(scene: str) -> str:
+    """``synthetic:<scene>`` for a task scene (its demonstration, with its arm path),
+    ``synthetic:grasps`` for a scene without a task (the 33 grasps in the air)."""
+    from app.streams.spec import SCENARIOS
+
+    return f"synthetic:{scene}" if scene in SCENARIOS and scene != "grasps" else "synthetic:grasps"

@@ -24,6 +24,10 @@ import numpy as np
 
 from app.dashboard.auto import AUTO, AutoMode, AutoView
 from app.dashboard.demo_arm import DemoArmFollower
+from app.dashboard.labels import synergy_label
+from app.dashboard.pending import FINGER, PCS, PHASE, SELECT
+from app.dashboard.phases import PhaseMap, phase_word
+from app.dashboard.scene_control import BY_PHASE, NO_BLEND_T, SceneControl
 from app.dashboard.traces import TraceBuffer
 from app.streams.base import QueueSource, Sample, SampleBatch, SourceStats
 from app.streams.pipeline import Pipeline, PipelineOutput
@@ -36,14 +40,13 @@ from synergies.switching import SynergySwitcher
 from synergies.tasks import TaskPlan
 from synergies.units import STANDARD_UNITS
 
-BY_PHASE = "phase"  # the synergy selection "by task phase"
 DEFAULT_PCS = 2
 
 # Switch time for "before the first sample of a new time base": the blend of the
 # approximation offset is over at once instead of waiting for the new clock to reach
 # the old one. A source change moves the hand to a new input anyway. Finite (not -inf)
 # because switch events are recorded as JSON.
-_NO_BLEND_T = -1e9
+_NO_BLEND_T = NO_BLEND_T
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,11 @@ class SynergyView:
     phase_index: int | None
     n_phases: int
     auto: AutoView | None = None  # with automatic selection: unit, posterior, hold
+    pending: str = ""  # changes deferred to the replay's next start ("" none)
+    pending_unit: str | None = None  # the unit they lead to
+    pending_in_s: float | None = None  # replay seconds until they apply
+    pending_error: str | None = None
+    following: bool = False  # by task phase follows the replayed demonstration
 
 
 @dataclass(frozen=True)
@@ -78,7 +86,7 @@ class SourceView:
     error: str | None
 
 
-class TeleopCore:
+class TeleopCore(SceneControl):
     def __init__(
         self,
         database: SynergyDatabase,
@@ -95,6 +103,9 @@ class TeleopCore:
         self.plan = plan
         self._clock = clock
         start = HAND.flat_posture() if start_posture is None else HAND.clamp(start_posture)
+        self.start_posture = start  # the scene's start: Reset scene locks F fingers here
+        self.phases = PhaseMap.build(plan, str(getattr(sim, "scene", "")))
+        self._init_scene_control()
         self.source_spec: SourceSpec = parse_source_spec("sliders")
         self.pipeline: Pipeline | None = None
         self.switcher = SynergySwitcher(database, "grasp", DEFAULT_PCS, start, t=self._now())
@@ -141,15 +152,22 @@ class TeleopCore:
             syn = sw.active
             phase = sw.phase
             phase_text = None
+            following = False
             if self.selection == BY_PHASE and phase is not None and sw.phase_index is not None:
+                step = f"{self.phases.step_text(sw.phase_index)}: {phase.synergy}, {phase.pcs} PCs"
+                demo_phase = self.demo_arm.phase_of(self.source)
+                following = self.follow_demo and demo_phase is not None
                 phase_text = (
-                    f"{self.plan.task} phase {sw.phase_index + 1}/{len(self.plan.phases)}: "
-                    f"{phase.name} ({phase.synergy}, {phase.pcs} PCs)"
+                    f"Following the demonstration: **{phase_word(demo_phase)}** → {step}"
+                    if following and demo_phase is not None
+                    else f"{self.plan.task} {step}"
                 )
             fit = syn.pca
             auto = self.auto_mode.view() if self.auto_mode is not None else None
             status = sw.status_line()
-            if auto is not None:
+            if auto is not None and not self.source_spec.is_stream:
+                status = f"Auto (Markov) needs a stream: {status} (stays)"
+            elif auto is not None:
                 held = " · unit held" if auto.hold else ""
                 status = f"Auto (Markov): {status} · p {auto.p:.2f}{held}"
             return SynergyView(
@@ -168,7 +186,22 @@ class TeleopCore:
                 phase_index=sw.phase_index if self.selection == BY_PHASE else None,
                 n_phases=len(self.plan.phases),
                 auto=auto,
+                **self._pending_fields(),
+                following=following,
             )
+
+    def _pending_fields(self) -> dict[str, Any]:
+        if not self.pending:
+            return {"pending_error": self.pending_error}
+        names = self.synergy_choices()
+        return {
+            "pending": self.pending.describe({n: synergy_label(n) for n in names}),
+            "pending_unit": self.pending.predicted_unit(
+                self.switcher.unit.code, self._unit_of(), tuple(HAND.fingers)
+            ),
+            "pending_in_s": self.seconds_to_start(),
+            "pending_error": self.pending_error,
+        }
 
     def source_view(self) -> SourceView:
         with self.lock:
@@ -197,49 +230,63 @@ class TeleopCore:
         return self.switcher.last_target
 
     def select_synergy(self, selection: str) -> None:
-        with self.lock:
-            now = self._now()
-            self._stop_auto()
-            if selection == AUTO:
-                self.switcher.stop_plan()
-                self._start_auto(now)
-            elif selection == BY_PHASE:
-                self.switcher.start_plan(self.plan, self._current(), now)
-            else:
-                self.switcher.stop_plan()
-                self.switcher.activate(selection, None, self._current(), now)
-            self.selection = selection
-            self._after_switch()
-        self._changed("synergy")
+        self._act(SELECT, selection)
 
     def set_finger(self, finger: str, function: str) -> None:
         """M or F for one finger: rebuild the FDMS of the new unit at once."""
-        with self.lock:
-            unit = self.switcher.unit.with_finger(finger, function)
-            self._stop_auto()  # a unit chosen by hand ends automatic selection
-            self.switcher.stop_plan()
-            self.switcher.set_unit(unit, self._current(), self._now())
-            self.selection = self.switcher.active.name
-            self._after_switch()
-        self._changed("synergy")
+        self._act(FINGER, (finger, function))
 
     def set_pcs(self, pcs: int) -> None:
-        with self.lock:
-            self.switcher.set_pcs(int(pcs), self._current(), self._now())
-            if self.auto_mode is not None:
-                self.auto_mode.set_pcs(int(pcs))
-            self._after_switch()
-        self._changed("synergy")
+        self._act(PCS, int(pcs))
 
     def advance_phase(self, step: int = 1) -> None:
-        with self.lock:
-            if self.selection != BY_PHASE or self.switcher.phase_index is None:
-                raise FdmsError("choose 'by task phase' first")
-            index = self.switcher.phase_index + step
-            index = max(0, min(index, len(self.plan.phases) - 1))
-            self.switcher.go_to_phase(index, self._current(), self._now())
-            self._after_switch()
-        self._changed("synergy")
+        self._act(PHASE, int(step))
+
+    def _apply(self, kind: str, value: Any) -> None:
+        """One synergy change, now (under the lock; ``_act`` decides when)."""
+        {
+            SELECT: self._select_now,
+            FINGER: lambda v: self._finger_now(*v),
+            PCS: self._pcs_now,
+            PHASE: self._phase_now,
+        }[kind](value)
+
+    def _select_now(self, selection: str) -> None:
+        now = self._now()
+        self._stop_auto()
+        if selection == AUTO:
+            self.switcher.stop_plan()
+            self._start_auto(now)
+        elif selection == BY_PHASE:
+            self.switcher.start_plan(self.plan, self._current(), now)
+        else:
+            self.switcher.stop_plan()
+            self.switcher.activate(selection, None, self._current(), now)
+        self.selection = selection
+        self._after_switch()
+
+    def _finger_now(self, finger: str, function: str, unit_code: str | None = None) -> None:
+        """``unit_code``: the whole unit a deferred toggle made (see scene_control)."""
+        unit = self.switcher.unit.with_finger(finger, function) if unit_code is None else unit_code
+        self._stop_auto()  # a unit chosen by hand ends automatic selection
+        self.switcher.stop_plan()
+        self.switcher.set_unit(unit, self._current(), self._now())
+        self.selection = self.switcher.active.name
+        self._after_switch()
+
+    def _pcs_now(self, pcs: int) -> None:
+        self.switcher.set_pcs(int(pcs), self._current(), self._now())
+        if self.auto_mode is not None:
+            self.auto_mode.set_pcs(int(pcs))
+        self._after_switch()
+
+    def _phase_now(self, step: int) -> None:
+        if self.selection != BY_PHASE or self.switcher.phase_index is None:
+            raise FdmsError("choose 'by task phase' first")
+        index = self.switcher.phase_index + step
+        index = max(0, min(index, len(self.plan.phases) - 1))
+        self.switcher.go_to_phase(index, self._current(), self._now())
+        self._after_switch()
 
     def _start_auto(self, t: float) -> None:
         self.auto_mode = AutoMode(self.switcher, self.db.auto_selector(), t)
@@ -311,6 +358,8 @@ class TeleopCore:
                 self.auto_mode = self.auto_mode.restarted(_NO_BLEND_T)
                 self.auto_mode.attach(self.pipeline)
             self.slider_coords = self.switcher.coords
+            self.apply_pending()  # what waited for the old replay's next start
+            self._start_replay(new_source)
         if old is not None:
             old.close()
         if self.recorder is not None:
@@ -374,7 +423,7 @@ class TeleopCore:
                     switched = True
             if source.error is not None and self.source_error is None:
                 self.source_error = str(source.error)
-        if switched:
+        if self.take_announcement() or switched:
             self._changed("synergy")
         return len(outputs)
 
@@ -415,7 +464,8 @@ class TeleopCore:
         self._command(out.target)
         if self.source is not None:
             # A replayed demonstration moves the arm along its own path (demo_arm.py).
-            self.demo_arm.follow(self.source, out.t)
+            started_over = self.demo_arm.follow(self.source, out.t)
+            self._after_output(out.t, started_over)
 
     def _command(self, target: np.ndarray) -> None:
         self.target = np.asarray(target, dtype=float)

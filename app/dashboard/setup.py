@@ -31,7 +31,7 @@ def load_inputs(config: DashboardConfig) -> LoadedInputs:
     """Raise ``FdmsError`` (exit 2 in the CLI) for any bad argument."""
     if config.scene not in SCENES:
         raise UnknownNameError("scene", config.scene, SCENES)
-    parse_source_spec(config.source)  # the syntax; availability is checked when opened
+    parse_source_spec(config.start_source)  # the syntax; availability is checked when opened
     database = (
         SynergyDatabase.load(config.db_path)
         if config.db_path is not None

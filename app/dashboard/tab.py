@@ -75,6 +75,18 @@ class Panel(Protocol):
 
 
 @dataclass(frozen=True)
+class PanelTab:
+    """Panels shown together under one tab of the page's tab strip (the tab labels
+    stay in view, so every panel is one click away on a small screen)."""
+
+    label: str
+    factories: tuple[Callable[[ClientSession], Panel], ...]
+
+
+Layout = list["Callable[[ClientSession], Panel] | PanelTab"]
+
+
+@dataclass(frozen=True)
 class TabServices:
     """What the dashboard hands every tab's panels besides the core and the lock."""
 
@@ -92,6 +104,7 @@ class TabServices:
     source_view: Callable[[], SourceView] | None = None  # one view per tick for all tabs
     max_file_bytes: int = 512 * 1024**2  # the largest download or upload
     more_recording_dirs: tuple[Path, ...] = ()  # fdms serve --allow-recordings-from
+    presets_dir: Path = Path("presets")  # the Presets panel's folder
 
     @property
     def recording_dirs(self) -> tuple[Path, ...]:
@@ -105,7 +118,7 @@ class ClientSession:
         client: viser.ClientHandle,
         core: TeleopCore,
         lock: ControlLock,
-        panel_factories: list[Callable[[ClientSession], Panel]],
+        panel_factories: Layout,
         services: TabServices,
     ) -> None:
         self.client = client
@@ -121,8 +134,22 @@ class ClientSession:
         self.errors = 0  # panel errors caught in this tab
         viser_guard.check_handle_internals(client)
         with self._refresh_lock:
-            self.panels: list[Panel] = [factory(self) for factory in panel_factories]
+            self.panels: list[Panel] = self._build(panel_factories)
         self.apply_control(lock.state)
+
+    def _build(self, layout: Layout) -> list[Panel]:
+        """The panels in page order: plain factories where they stand, each PanelTab's
+        panels inside its tab of one tab strip."""
+        panels: list[Panel] = []
+        strip: viser.GuiTabGroupHandle | None = None
+        for entry in layout:
+            if isinstance(entry, PanelTab):
+                strip = strip or self.gui.add_tab_group()
+                with strip.add_tab(entry.label):
+                    panels += [factory(self) for factory in entry.factories]
+            else:
+                panels.append(entry(self))
+        return panels
 
     @property
     def client_id(self) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -34,6 +34,8 @@ REALTIME_SLICE = 0.01
 # after the last step of every ``step()`` call, not after every 2 ms step: they cost
 # as much as the physics, and a drop, slip or press lasts far longer than 10 ms.
 DETECT_PERIOD = 0.01
+# The real-time loop's speeds (the dashboard's x0.25..x2); 1 is real time.
+MIN_SPEED, MAX_SPEED = 0.25, 2.0
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,16 @@ class SimState:
     contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
     task: TaskStatus
     realtime_factor: float | None
+
+
+@dataclass(frozen=True)
+class SceneStart:
+    """Where a scene starts when it is not its keyframe (a recording's first moment):
+    joint angles in HAND / ARM_JOINTS order and free bodies' world poses (w x y z)."""
+
+    hand_q: np.ndarray | None = None
+    arm_q: np.ndarray | None = None
+    bodies: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -82,6 +94,11 @@ class Simulation:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._realtime_factor: float | None = None
+        # The real-time loop's pace: paused, speed, and a flag to re-anchor its clock
+        # (after a reset the simulated time starts over; see _loop).
+        self._paused = False
+        self._speed = 1.0
+        self._repace = threading.Event()
         self._ik: ArmIK | None = None
         # Called with the data wherever the task detectors look (every DETECT_PERIOD and
         # after each step() call's last step), after them: per-step analyses that are
@@ -90,14 +107,60 @@ class Simulation:
         self.reset()
 
     # -- state -----------------------------------------------------------------
-    def reset(self) -> None:
-        """Back to the scene's start keyframe, servo targets at the keyframe pose."""
+    def reset(self, start: SceneStart | None = None) -> None:
+        """Back to the scene's start keyframe, servo targets at the keyframe pose; with
+        ``start``, then its joint angles (targets too) and free bodies' poses."""
         with self._lock:
             key = self.model.key(START_KEY).id
             mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            if start is not None:
+                self._apply_start(start)
             mujoco.mj_forward(self.model, self.data)
             self.detector.reset()
             self.detector.update(self.data)
+        # The keyframe's time is 0: the real-time loop must not race to catch up with
+        # the simulated time it had before.
+        self._repace.set()
+
+    def _apply_start(self, start: SceneStart) -> None:
+        d = self.data
+        if start.hand_q is not None:
+            d.qpos[self._hand_qadr] = start.hand_q
+            d.ctrl[self._hand_ctrl] = HAND.clamp(start.hand_q)
+        if start.arm_q is not None:
+            d.qpos[self._arm_qadr] = start.arm_q
+            d.ctrl[self._arm_ctrl] = np.clip(start.arm_q, self._arm_lo, self._arm_hi)
+        for body, (pos, quat) in start.bodies.items():
+            joint = self._free_joint(body)
+            if joint is not None:
+                adr = int(self.model.jnt_qposadr[joint])
+                d.qpos[adr : adr + 3] = pos
+                d.qpos[adr + 3 : adr + 7] = np.asarray(quat) / np.linalg.norm(quat)
+        d.qvel[:] = 0.0
+
+    def _free_joint(self, body: str) -> int | None:
+        """The free joint of body ``body`` (a task object), if it has one."""
+        try:
+            body_id = self.model.body(body).id
+        except KeyError:
+            return None
+        for joint in range(self.model.njnt):
+            if (
+                self.model.jnt_bodyid[joint] == body_id
+                and self.model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE
+            ):
+                return joint
+        return None
+
+    @property
+    def free_bodies(self) -> tuple[str, ...]:
+        """The bodies with a free joint (the task objects a scene start places)."""
+        model = self.model
+        return tuple(
+            model.body(int(model.jnt_bodyid[j])).name
+            for j in range(model.njnt)
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+        )
 
     def mark_grasped(self) -> None:
         """The grasp phase ends now: the held object's drift counts from here."""
@@ -284,18 +347,56 @@ class Simulation:
             self._thread.join(timeout)
             self._thread = None
 
+    # -- pace of the real-time loop ---------------------------------------------
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    def set_paused(self, paused: bool) -> None:
+        """Hold the physics where it is (the real-time loop stops stepping)."""
+        self._paused = bool(paused)
+        self._repace.set()
+
+    def set_speed(self, speed: float) -> None:
+        """Simulated seconds per wall second of the real-time loop, MIN..MAX_SPEED."""
+        value = float(speed)
+        if not MIN_SPEED <= value <= MAX_SPEED:
+            raise FdmsError(f"simulation speed {speed!r}: must be {MIN_SPEED:g}..{MAX_SPEED:g}")
+        self._speed = value
+        self._repace.set()
+
+    def step_slice(self) -> None:
+        """While paused: advance one slice of the real-time loop (10 ms)."""
+        if not self._paused:
+            raise FdmsError("pause the simulation first to step it")
+        self.step(self._slice_steps())
+
+    def _slice_steps(self) -> int:
+        return max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+
     def _loop(self, realtime: bool) -> None:
-        steps = max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+        steps = self._slice_steps()
         wall0 = time.perf_counter()
         sim0 = self.data.time
         while not self._stop.is_set():
+            if self._repace.is_set():  # paused, resumed, a new speed or a reset
+                self._repace.clear()
+                wall0, sim0 = time.perf_counter(), self.data.time
+            if self._paused:
+                self._realtime_factor = 0.0
+                self._stop.wait(REALTIME_SLICE * 5)
+                continue
             self.step(steps)
             wall = time.perf_counter() - wall0
             simulated = self.data.time - sim0
             if wall > 0:
                 self._realtime_factor = simulated / wall
             if realtime:
-                ahead = simulated - wall
+                ahead = simulated / self._speed - wall
                 if ahead > 0:
                     self._stop.wait(ahead)
 

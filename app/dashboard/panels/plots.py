@@ -19,6 +19,14 @@ from synergies.hand import HAND
 
 BAR_HALF_WIDTH = 0.35
 _EMPTY = (np.zeros(2), np.zeros(2))
+# The legends name the lines only: uPlot's live values ("--" off the plot, raw floats
+# such as 38.090259 on it) are formatted in the browser, where we cannot round them.
+LEGEND = uplot.Legend(live=False)
+PERCENT_TICKS = uplot.Axis(
+    label="share of variance",
+    splits=(0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+    values=("0%", "20%", "40%", "60%", "80%", "100%"),
+)
 
 
 def contribution_bars(ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -38,6 +46,19 @@ def contribution_series(ratios: np.ndarray, cumulative: np.ndarray) -> tuple[np.
     # The cumulative ratio as a step that reaches each PC's value at its bar.
     cum = np.interp(x, np.arange(1, len(cumulative) + 1), cumulative) if len(cumulative) else x * 0
     return x, bars, cum, np.full_like(x, 0.8), np.full_like(x, 0.9)
+
+
+def contribution_text(cumulative: np.ndarray, pcs: int) -> str:
+    """The figures the bars show, rounded: what k PCs explain, and the 80 / 90 % marks."""
+    if not len(cumulative):
+        return "No PCs: every finger is fixed."
+    k = min(max(pcs, 1), len(cumulative))
+    marks = []
+    for level in (0.8, 0.9):
+        reached = np.flatnonzero(np.asarray(cumulative) >= level - 1e-9)
+        if len(reached):
+            marks.append(f"{level:.0%} at {reached[0] + 1} PCs")
+    return f"{k} PCs explain {cumulative[k - 1]:.0%} of the variance; " + ", ".join(marks)
 
 
 class PlotsPanel:
@@ -60,9 +81,13 @@ class PlotsPanel:
                     uplot.Series(label="90%", stroke="#c0392b", dash=(4, 4), width=1),
                 ),
                 title="Contribution ratio",
-                scales={"x": uplot.Scale(time=False), "y": uplot.Scale(range=(0.0, 1.0))},
+                # A little headroom above 100 %: the top tick is not clipped.
+                scales={"x": uplot.Scale(time=False), "y": uplot.Scale(range=(0.0, 1.05))},
+                axes=(uplot.Axis(label="principal component"), PERCENT_TICKS),
+                legend=LEGEND,
                 aspect=2.0,
             )
+            self.gui_contribution_text = gui.add_markdown("")
             # A view choice: every tab picks its own finger (the gate checks the value).
             self.gui_finger = session.view_control(
                 gui.add_dropdown(
@@ -80,6 +105,8 @@ class PlotsPanel:
                 ),
                 title="Joint angles (rad)",
                 scales={"x": uplot.Scale(time=False)},
+                axes=(uplot.Axis(label="seconds before now (s)"), uplot.Axis(label="angle (rad)")),
+                legend=LEGEND,
                 aspect=2.0,
             )
             self.gui_error = gui.add_uplot(
@@ -90,6 +117,8 @@ class PlotsPanel:
                 ),
                 title="Approximation error",
                 scales={"x": uplot.Scale(time=False)},
+                axes=(uplot.Axis(label="seconds before now (s)"), uplot.Axis(label="RMS (rad)")),
+                legend=LEGEND,
                 aspect=3.0,
             )
 
@@ -120,6 +149,7 @@ class PlotsPanel:
         if core.structure_version != self._structure_version:
             view = core.synergy_view()
             self.gui_contribution.data = contribution_series(view.contribution, view.cumulative)
+            self.gui_contribution_text.content = contribution_text(view.cumulative, view.pcs)
             self._structure_version = core.structure_version
         self._draw_traces()
 

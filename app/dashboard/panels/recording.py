@@ -23,6 +23,7 @@ class RecordingPanel:
         self.session = session
         self.recorder = session.services.recorder
         self.directory = session.services.recordings_dir
+        self._enabled = False
         gui = session.gui
         with gui.add_folder("Recording", expand_by_default=False):
             self.gui_record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD, color="red")
@@ -32,6 +33,7 @@ class RecordingPanel:
             self.gui_status = gui.add_markdown("")
             self.gui_sessions = session.view_control(gui.add_dropdown("Sessions", (NO_SESSIONS,)))
             self.gui_replay = gui.add_button("Replay session", icon=viser.Icon.PLAYER_PLAY)
+            self.gui_why = gui.add_markdown("")
             self.gui_download = session.view_control(
                 gui.add_button("Download session", icon=viser.Icon.DOWNLOAD)
             )
@@ -119,6 +121,7 @@ class RecordingPanel:
         names = self._session_files() or [NO_SESSIONS]
         if tuple(names) != tuple(self.gui_sessions.options):
             self.gui_sessions.options = names
+        self.set_enabled(self._enabled)  # Replay / Download follow the list
         self.refresh_live()
 
     def refresh_live(self) -> None:
@@ -128,5 +131,19 @@ class RecordingPanel:
         set_visible(self.gui_stop, status.recording)
 
     def set_enabled(self, enabled: bool) -> None:
-        for handle in (self.gui_record, self.gui_stop, self.gui_replay, self.gui_upload):
+        self._enabled = enabled
+        for handle in (self.gui_record, self.gui_stop, self.gui_upload):
             handle.disabled = not enabled
+        none = self.gui_sessions.options == (NO_SESSIONS,)
+        self.gui_replay.disabled = not enabled or none
+        self.gui_download.disabled = none
+        why = (
+            "no recordings yet: Record one, or upload an .mcap"
+            if none
+            else "view only: take control to replay"
+            if not enabled
+            else "replay the chosen session from its start, the scene as it was then"
+        )
+        self.gui_replay.hint = why
+        self.gui_download.hint = "no recordings yet" if none else "download the chosen session"
+        set_content(self.gui_why, f"Replay: {why}." if none or not enabled else "")

@@ -48,10 +48,14 @@ def stats_text(view: SourceView) -> str:
     for reason, n in view.pipeline_drops.items():
         drops[reason] = drops.get(reason, 0) + n
     dropped = sum(drops.values())
-    reasons = ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v) or "none"
-    state = (
-        "⏸ paused" if view.paused else ("**⚠ STREAM LOST, holding**" if stats.lost else "● live")
+    synthetic = view.spec.startswith("synthetic")
+    reasons = ", ".join(
+        # The synthetic glove sends invalid bytes on purpose, as a real one can.
+        f"{k} {v}{' (injected by the simulated glove)' if synthetic and k == 'invalid_byte' else ''}"
+        for k, v in sorted(drops.items())
+        if v
     )
+    state = stream_state(view)
     latency = view.latency_ms.get("p50")
     latency_text = (
         f"latency p50 {latency:.2f} ms · p99 {view.latency_ms.get('p99') or 0:.2f} ms"
@@ -60,9 +64,22 @@ def stats_text(view: SourceView) -> str:
     )
     return (
         f"{state} · {stats.rate_hz:.0f} Hz  \n"
-        f"received {stats.received} · dropped {dropped} ({reasons})  \n"
+        f"received {stats.received} · dropped {dropped} ({reasons or 'none'})  \n"
         f"{latency_text}"
     )
+
+
+def stream_state(view: SourceView) -> str:
+    """``● live`` only while samples arrive; else why none do."""
+    stats = view.stats
+    assert stats is not None
+    if view.paused:
+        return "⏸ paused"
+    if stats.status == "replay ended":
+        return "■ replay ended (Play starts it again)"
+    if stats.lost:
+        return "**⚠ STREAM LOST, holding**"
+    return "● live" if stats.rate_hz > 0 else "○ waiting for samples"
 
 
 class SourcePanel:

@@ -15,6 +15,12 @@ Every scenario repeats (the motion returns to its start and plays again), so the
 stream never finishes; with ``realtime=0`` its timestamps (``i / rate``) are the
 measure of how much stream was produced.
 
+A real-time glove has a timeline like a replay's: :meth:`pause`, :meth:`play`,
+:meth:`step` (forward), ``speed`` (0.25-4x) and :meth:`restart`, which jumps to the
+start of the motion's next loop. Timestamps stay ``i / rate`` of the sample shown, so
+they only ever grow (a restart skips the rest of the loop) and ``motion_index`` keeps
+naming the motion's sample; a dashboard pauses the glove with its simulation.
+
 :meth:`SyntheticGlove.hold` makes the simulated wearer hold any hand posture from the
 next sample on (``None``: back to the scenario), the way a user follows the prompts
 of ``fdms calibrate``; the readings keep their noise, cross-talk and invalid bytes.
@@ -51,6 +57,7 @@ from synergies.glove import glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
 
 BATCH = 256
+MIN_SPEED, MAX_SPEED = 0.25, 4.0
 POSES: tuple[str, ...] = ("flat", "fist")  # what the ``pose`` option can hold
 
 # Where flexion leaks: each abduction / arch sensor picks up the MCP flexion of the
@@ -126,6 +133,92 @@ class SyntheticGlove(QueueSource):
             self.hold(pose_posture(config.pose))
         what = f"holding {config.pose}" if config.pose else config.scenario
         self._set_status(f"synthetic CyberGlove, {config.sensors} sensors, {what}")
+        # The real-time timeline: the stream position (in samples) runs from _anchor
+        # at _anchor_wall at speed x rate while playing; _next is the next sample made.
+        self._control = threading.Condition()
+        self._playing = True
+        self._speed = 1.0
+        self._anchor = 0.0
+        self._anchor_wall = time.perf_counter()
+        self._next = 0
+
+    # -- timeline (real time only) -------------------------------------------------------
+    def _position_locked(self) -> float:
+        if not self._playing:
+            return self._anchor
+        elapsed = time.perf_counter() - self._anchor_wall
+        return self._anchor + elapsed * self._speed * self.config.rate_hz
+
+    def _reanchor_locked(self) -> None:
+        self._anchor, self._anchor_wall = self._position_locked(), time.perf_counter()
+
+    @property
+    def playing(self) -> bool:
+        return self._playing
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    @speed.setter
+    def speed(self, value: float) -> None:
+        value = float(value)
+        if not MIN_SPEED <= value <= MAX_SPEED:
+            raise SourceSpecError(f"synthetic glove speed {value} out of {MIN_SPEED}..{MAX_SPEED}")
+        with self._control:
+            self._reanchor_locked()
+            self._speed = value
+            self._control.notify_all()
+
+    def pause(self) -> None:
+        with self._control:
+            self._reanchor_locked()
+            self._playing = False
+            self._control.notify_all()
+
+    def play(self) -> None:
+        with self._control:
+            if not self._playing:
+                # Go on from the next sample, not from where the wall clock got to.
+                self._anchor, self._anchor_wall = float(self._next), time.perf_counter()
+                self._playing = True
+                self._control.notify_all()
+
+    def step(self, n: int = 1) -> None:
+        """Pause and emit the next ``n`` samples (forward only: the glove has no past)."""
+        with self._control:
+            self._playing = False
+            self._anchor = float(self._next + max(int(n), 0)) - 1.0 + 1e-9
+            self._control.notify_all()
+
+    def restart(self) -> None:
+        """Jump to the start of the motion's next loop (the current loop's rest skipped)."""
+        with self._control:
+            n = len(self.motion)
+            self._next = -(-self._next // n) * n
+            self._anchor, self._anchor_wall = float(self._next), time.perf_counter()
+            self._control.notify_all()
+
+    def _due_index(self) -> int | None:
+        """Wait until the next sample is due; its index, or None once closed."""
+        with self._control:
+            while not self._stop.is_set():
+                position = self._position_locked()
+                if position >= self._next:
+                    return self._next
+                rate = self._speed * self.config.rate_hz
+                wait = (self._next - position) / rate if self._playing else 0.1
+                self._control.wait(min(wait, 0.1))
+            return None
+
+    def _on_close(self) -> None:
+        with self._control:
+            self._control.notify_all()
+
+    @property
+    def lost(self) -> bool:
+        """A paused glove is not a lost stream."""
+        return self._playing and super().lost
 
     def clean_readings(self, postures: np.ndarray) -> np.ndarray:
         """Noise-free readings (n, s) this glove gives for hand postures (n, 10)."""
@@ -195,17 +288,19 @@ class SyntheticGlove(QueueSource):
     def _run(self) -> None:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
-        start_wall = time.perf_counter()
-        i = 0
+        with self._control:
+            self._anchor_wall = time.perf_counter()
         while not self._stop.is_set():
-            n = 1 if cfg.realtime else BATCH
+            if cfg.realtime:
+                due = self._due_index()
+                if due is None:
+                    return
+                i, n = due, 1
+            else:
+                i, n = self._next, BATCH
             version, held, _ = self._held
             counts, bad = self._batch(i, n, held)
             for j in range(n):
-                if cfg.realtime:
-                    delay = start_wall + (i + j) * period - time.perf_counter()
-                    if delay > 0 and self._stop.wait(delay):
-                        return
                 if self._held[0] != version:  # a new pose: regenerate from this sample
                     n = j
                     break
@@ -218,7 +313,9 @@ class SyntheticGlove(QueueSource):
                 )
                 if self._stop.is_set():
                     return
-            i += n
+            with self._control:
+                if self._next == i:  # a restart meanwhile wins
+                    self._next = i + n
 
 
 def open_synthetic(spec: SourceSpec) -> SyntheticGlove:
