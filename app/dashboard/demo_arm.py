@@ -40,6 +40,7 @@ class DemoArmFollower:
         self.phase: str | None = None
         # The hand posture of the replay's last start (where F fingers lock again).
         self.start_posture: np.ndarray | None = None
+        self.starts = 0  # how many times a replay started (over) here
 
     # ---- what the current source is ------------------------------------------------------
     def drives(self, source: object | None) -> bool:
@@ -100,6 +101,7 @@ class DemoArmFollower:
         if started_over:
             self._reset_scene(index)
             self.start_posture = self._posture_at(index)
+            self.starts += 1
         self._last_index = index
         self.sim.set_arm_target(self._path[index % len(self._path)])
         if self._recorded is None:
@@ -115,6 +117,7 @@ class DemoArmFollower:
 
     def _to_start(self, index: int) -> np.ndarray | None:
         self._reset_scene(index)
+        self.starts += 1
         self._last_index = index - 1
         self.phase = None
         assert self._path is not None

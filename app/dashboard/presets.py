@@ -101,10 +101,11 @@ def _read_bounded(path: Path, shown: str) -> bytes:
     except OSError as err:  # ELOOP: a link
         why = "a link, not a preset file" if err.errno == errno.ELOOP else err.strerror
         raise PresetError(f"{shown}: cannot open ({why})") from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        raise PresetError(f"{shown}: not a regular file")
     with os.fdopen(fd, "rb") as stream:
-        info = os.fstat(stream.fileno())
-        if not stat.S_ISREG(info.st_mode):
-            raise PresetError(f"{shown}: not a regular file")
         if info.st_size > MAX_PRESET_BYTES:
             raise PresetError(
                 f"{shown}: {info.st_size} bytes, a preset is at most {MAX_PRESET_BYTES}"
@@ -121,6 +122,8 @@ def parse_preset(data: bytes, shown: str, fingers: Sequence[str], max_pcs: int) 
         document = yaml.safe_load(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise PresetError(f"{shown}: not UTF-8 text") from None
+    except RecursionError:  # thousands of nested brackets fit in 4 KB
+        raise PresetError(f"{shown}: not valid YAML (nested too deeply)") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

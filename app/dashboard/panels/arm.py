@@ -33,6 +33,7 @@ class ArmPanel:
         self.arm: ArmDriver = session.services.arm
         gui = session.gui
         self.gui_gizmo: viser.TransformControlsHandle | None = None
+        self._palm = session.services.sim.model.body("palm").id
         with gui.add_folder("Arm", expand_by_default=False):
             self.gui_hint = gui.add_markdown(
                 "Drag the gizmo at the palm, or jog: J/L x, K/I y, U/O z (1 cm), H home."
@@ -109,7 +110,10 @@ class ArmPanel:
 
     def refresh_live(self) -> None:
         error = self.arm.last_error
-        set_content(self.gui_status, f"IK: {error}" if error else f"IK solves: {self.arm.solves}")
+        ik = f"IK: {error}" if error else f"IK solves: {self.arm.solves}"
+        # Where the palm is now, whoever moves the arm (a replay, the gizmo, a jog).
+        x, y, z = self.session.services.sim.poses().xpos[self._palm]
+        set_content(self.gui_status, f"Palm at x {x:.3f} · y {y:.3f} · z {z:.3f} m · {ik}")
 
     def set_enabled(self, enabled: bool) -> None:
         self.gui_jog.visible = enabled  # button groups cannot be disabled

@@ -74,9 +74,9 @@ class CoordinatesPanel:
         self._mirror()
         streaming = core.source_spec.is_stream
         self.gui_hint.content = (
-            f"Following the stream ({core.source_spec})."
+            f"Following the stream ({core.source_spec}); Source → sliders to drive them."
             if streaming
-            else "The sliders drive the hand."
+            else "The sliders drive the hand; each spans ±3√λ of its PC."
         )
 
     def refresh_live(self) -> None:

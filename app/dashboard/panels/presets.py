@@ -25,6 +25,7 @@ class PresetsPanel:
         self.directory = session.services.presets_dir
         gui = session.gui
         self._enabled = False
+        self._ticks = 0
         with gui.add_folder("Presets", expand_by_default=False):
             gui.add_markdown(
                 f"Synergy, unit (M/F), PCs and source, as `{self.directory}/NAME.yaml`."
@@ -91,7 +92,10 @@ class PresetsPanel:
         self.set_enabled(self._enabled)
 
     def refresh_live(self) -> None:
-        pass
+        # A file put in the folder by hand shows up within two seconds.
+        self._ticks += 1
+        if not self._ticks % 20:
+            self.refresh()
 
     def set_enabled(self, enabled: bool) -> None:
         self._enabled = enabled

@@ -1,0 +1,205 @@
+"""Replays that drive the scene, on the dashboard's core with a real simulation and the
+real synthetic glove (no browser): changes wait for the replay's next start, Reset
+scene restores the start in every mode, by task phase follows the demonstration, a
+recorded session starts where its recording did.
+
+The glove plays at 1000 Hz (``rate=1000``): the switch demonstration's 665 samples loop
+in 0.67 s, so a test sees several starts without waiting for real seconds; the
+physics is stepped by hand where a test needs it (the sim thread is not started).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from app.dashboard.auto import AUTO
+from app.dashboard.core import BY_PHASE, TeleopCore
+from app.sim.simulation import Simulation
+from synergies.database import SynergyDatabase
+from synergies.errors import FdmsError
+from synergies.hand import HAND
+from synergies.tasks import TaskPlan
+
+DEMO = "synthetic:switch?rate=1000"
+RING_PINKY = [HAND.joint_index(j) for j in ("ring_mcp", "ring_pip", "pinky_mcp", "pinky_pip")]
+GUARD_TICKS = 5_000  # a hung stream only
+
+
+@pytest.fixture(scope="module")
+def database() -> SynergyDatabase:
+    return SynergyDatabase.build_default()
+
+
+@pytest.fixture()
+def core(database: SynergyDatabase) -> Iterator[TeleopCore]:
+    sim = Simulation("switch")
+    teleop = TeleopCore(
+        database, sim, TaskPlan.builtin("switch"), start_posture=sim.snapshot().hand_q
+    )
+    yield teleop
+    teleop.close()
+
+
+def stream_until(core: TeleopCore, done: Callable[[], bool]) -> None:
+    for _ in range(GUARD_TICKS):
+        if done():
+            return
+        core.control_tick(first=core.wait_for_sample(0.05))
+    raise AssertionError("condition not reached (hung stream guard)")
+
+
+def object_position(sim: Simulation) -> np.ndarray:
+    adr = sim.model.joint("switch_free").qposadr[0]
+    return sim.data.qpos[adr : adr + 3].copy()
+
+
+def keyframe_object(sim: Simulation) -> np.ndarray:
+    adr = sim.model.joint("switch_free").qposadr[0]
+    return sim.model.key_qpos[0][adr : adr + 3].copy()
+
+
+def knock_object(sim: Simulation) -> None:
+    adr = sim.model.joint("switch_free").qposadr[0]
+    sim.data.qpos[adr] += 0.2
+
+
+def test_a_change_during_the_replay_waits_for_its_next_start_and_says_so(core) -> None:
+    core.set_source(DEMO)
+    assert core.drives_scene()
+    stream_until(core, lambda: core.demo_arm.phase == "reach")
+    core.set_finger("ring", "F")
+    core.set_finger("pinky", "F")
+    view = core.synergy_view()
+    # Nothing changed yet: the unit the hand uses is still the grasp synergy's...
+    assert core.switcher.unit.code == "MMMMM" and view.unit == "MMMMM"
+    # ...and the panel is told what waits, what it makes, and when.
+    assert view.pending == "Ring → F, Pinky → F" and view.pending_unit == "MMMFF"
+    assert view.pending_in_s is not None and 0 < view.pending_in_s <= 0.7
+    starts = core.demo_arm.starts
+    stream_until(core, lambda: core.demo_arm.starts > starts)  # the next start
+    assert core.switcher.unit.code == "MMMFF" and not core.pending
+    # Ring and pinky lock at the demonstration's start posture, not where they were.
+    start = core.source.posture_at(0)
+    np.testing.assert_allclose(core.switcher.lock_values[RING_PINKY], start[RING_PINKY])
+    assert core.synergy_view().pending == ""
+
+
+def test_a_bad_change_is_refused_at_once_even_during_a_replay(core) -> None:
+    core.set_source(DEMO)
+    with pytest.raises(FdmsError):
+        core.set_finger("wrist", "F")
+    with pytest.raises(FdmsError):
+        core.select_synergy("fdms:MMX")
+    with pytest.raises(FdmsError, match="by task phase"):
+        core.advance_phase(1)
+    assert not core.pending
+
+
+def test_apply_now_applies_and_restarts_the_replay_with_the_scene_at_its_start(core) -> None:
+    core.set_source(DEMO)
+    stream_until(core, lambda: core.demo_arm.phase == "lift")
+    core.select_synergy("fdms:MMMFF")
+    knock_object(core.sim)
+    core.apply_now()
+    assert core.switcher.active.name == "fdms:MMMFF" and not core.pending
+    np.testing.assert_allclose(object_position(core.sim), keyframe_object(core.sim))
+    stream_until(core, lambda: core.demo_arm.phase is not None)
+    assert core.demo_arm.phase == "reach"  # from its start, not from where it was
+
+
+@pytest.mark.parametrize("mode", ["fdms:MMMFF", BY_PHASE, AUTO, "grasp"])
+def test_reset_scene_restores_the_start_in_every_mode_with_the_sliders(core, mode) -> None:
+    core.select_synergy(mode)
+    core.set_coord(0, 1.0)  # a posture away from the start
+    core.sim.run_for(0.2)
+    knock_object(core.sim)
+    core.reset_scene()
+    np.testing.assert_allclose(object_position(core.sim), keyframe_object(core.sim))
+    np.testing.assert_allclose(core.sim.snapshot().hand_q, core.start_posture, atol=1e-9)
+    # F fingers lock at the start again; by task phase is back at its first step.
+    code = core.switcher.unit.code
+    fixed = [
+        j for f, c in zip(HAND.fingers, code, strict=True) if c == "F"
+        for j in HAND.finger_joint_indices(f)
+    ]  # fmt: skip
+    if fixed:
+        np.testing.assert_allclose(
+            core.switcher.lock_values[fixed], HAND.clamp(core.start_posture)[fixed]
+        )
+    if mode == BY_PHASE:
+        assert core.switcher.phase_index == 0
+    assert core.selection == mode
+
+
+@pytest.mark.parametrize("mode", ["fdms:MMMFF", BY_PHASE, AUTO])
+def test_reset_scene_during_the_replay_plays_it_again_from_its_start(core, mode) -> None:
+    if mode != AUTO:
+        core.select_synergy(mode)  # before the replay: at once
+    core.set_source(DEMO)
+    if mode == AUTO:
+        core.select_synergy(AUTO)
+        core.apply_now()
+    stream_until(core, lambda: core.demo_arm.phase == "press")
+    knock_object(core.sim)
+    core.reset_scene()
+    np.testing.assert_allclose(object_position(core.sim), keyframe_object(core.sim))
+    assert core.selection == mode and core.demo_arm.phase is None
+    stream_until(core, lambda: core.demo_arm.phase is not None)
+    assert core.demo_arm.phase == "reach"
+    if mode == BY_PHASE:
+        assert core.switcher.phase_index == 0
+
+
+def test_by_task_phase_follows_the_demonstration_until_stepped_by_hand(core) -> None:
+    core.select_synergy(BY_PHASE)
+    core.set_source(DEMO)
+    seen = []
+    for phase in ("grasp", "lift", "press", "hold"):
+        stream_until(core, lambda p=phase: core.demo_arm.phase == p)
+        seen.append((phase, core.switcher.phase_index))
+    # One vocabulary: the plan step of each demonstration phase, as an evaluation applies it.
+    assert seen == [("grasp", 0), ("lift", 0), ("press", 1), ("hold", 1)]
+    text = core.synergy_view().phase_text or ""
+    assert "Following the demonstration: **hold** → step 2/2 (press, hold)" in text
+    core.advance_phase(-1)  # by hand: following ends, the step waits for the next start
+    assert not core.follow_demo and core.pending
+    assert core.switcher.phase_index == 1
+    starts = core.demo_arm.starts
+    stream_until(core, lambda: core.demo_arm.starts > starts)
+    stream_until(core, lambda: core.demo_arm.phase == "press")
+    assert core.switcher.phase_index == 0  # held at step 1 through the press
+    core.set_follow_demo(True)
+    stream_until(core, lambda: core.switcher.phase_index == 1)
+
+
+def test_a_recorded_session_replays_from_where_its_recording_began(core, tmp_path) -> None:
+    from app.mcapfile.metadata import SessionInfo
+    from app.recording.recorder import Recorder
+
+    sim = core.sim
+    recorder = Recorder()
+    core.recorder = recorder
+    core.set_source("synthetic:grasps?rate=1000")
+    # The scene when recording begins: the handle moved aside, the arm bent.
+    knock_object(sim)
+    arm = sim.snapshot().arm_q + 0.05
+    sim.data.qpos[sim._arm_qadr] = arm
+    sim.set_arm_target(arm)
+    sim.run_for(0.01)
+    start_object = object_position(sim)
+    start_arm = sim.snapshot().arm_q
+    path = recorder.start(None, SessionInfo(scene="switch"), directory=tmp_path)
+    for _ in range(30):
+        core.control_tick(first=core.wait_for_sample(0.05))
+        sim.run_for(0.01)
+        recorder.record_sim(sim.poses(), ee_body=sim.model.body("palm").id)
+    recorder.stop()
+    sim.reset()  # the scene elsewhere, then the replay is started
+    np.testing.assert_allclose(object_position(sim), keyframe_object(sim))
+    core.set_source(f"recording:{path}")
+    assert core.drives_scene()
+    np.testing.assert_allclose(object_position(sim), start_object, atol=2e-3)
+    np.testing.assert_allclose(sim.snapshot().arm_q, start_arm, atol=2e-3)
