@@ -1,8 +1,10 @@
-"""Take the README's screenshot (docs/dashboard.png): the default dashboard — switch
-scene, the synthetic glove replaying the switch demonstration — under automatic FDMS
-selection, at the moment the held handle's button is pressed, with the Task panel.
+"""Take the README's screenshots: the default dashboard — switch scene, the synthetic
+glove replaying the switch demonstration, *by task phase* following it — at the moment
+the held handle's button is pressed, at 1280x720 (docs/dashboard.png) and 900x600
+(docs/dashboard-900x600.png): the top line, the Synergy panel and the tab strip with
+Task and Recording in reach.
 
-    PYTHONPATH=. python scripts/screenshot.py [-o docs/dashboard.png]
+    PYTHONPATH=. python scripts/screenshot.py [-o docs]
 
 Needs chromium on PATH and playwright (the test extra).
 """
@@ -14,11 +16,11 @@ import threading
 from pathlib import Path
 
 from app.dashboard.app import Dashboard
-from app.dashboard.auto import AUTO
 from app.dashboard.config import DashboardConfig
 from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
 
-GUARD_MS = 180_000  # a hung browser only; software WebGL is slow
+GUARD_MS = 300_000  # a hung browser only; software WebGL is slow
+SIZES = {(1280, 720): "dashboard.png", (900, 600): "dashboard-900x600.png"}
 
 
 def wait_for(condition: object, what: str) -> None:
@@ -30,9 +32,17 @@ def wait_for(condition: object, what: str) -> None:
     raise SystemExit(f"timed out waiting for {what}")
 
 
+def dismiss_webgl_notice(page: object) -> None:
+    """This machine's software renderer notice, not our UI."""
+    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")  # type: ignore[attr-defined]
+    if notice.count():
+        notice.locator("button").first.click()
+        notice.wait_for(state="detached")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("-o", "--output", type=Path, default=Path("docs/dashboard.png"))
+    parser.add_argument("-o", "--output", type=Path, default=Path("docs"), help="folder")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -45,30 +55,28 @@ def main() -> None:
             browser = pw.chromium.launch(
                 executable_path=chromium_executable(), headless=True, args=list(CHROMIUM_ARGS)
             )
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.set_default_timeout(GUARD_MS)
-            page.goto(dashboard.url)
-            page.get_by_text("You control the hand").wait_for()
-            core.select_synergy(AUTO)
-            # The next loop of the replay from its start, then the press.
+            pages = {}
+            for (width, height), name in SIZES.items():
+                page = browser.new_page(viewport={"width": width, "height": height})
+                page.set_default_timeout(GUARD_MS)
+                page.goto(dashboard.url)
+                page.get_by_text("What you are seeing").wait_for()
+                pages[name] = page
+            # The next loop of the replay from its start, then the press with the handle
+            # held; then the physics and the glove pause there (the browser draws more
+            # slowly than the replay runs).
             wait_for(lambda: core.demo_arm.phase == "reach", "the replay's start")
             wait_for(lambda: sim.task.success, "the switch pressed with the handle held")
-            # Freeze the glove there (the physics goes on holding that posture): the
-            # browser draws more slowly than the replay runs.
-            core.set_paused(True)
-            task = page.get_by_text("switch pressed ✓").first
-            task.wait_for()
-            task.scroll_into_view_if_needed()
-            notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
-            if notice.count():  # this machine's software renderer notice, not our UI
-                notice.locator("button").first.click()
-                notice.wait_for(state="detached")
-            page.wait_for_timeout(1000)  # let the 3D view draw the pressed pose
-            args.output.write_bytes(page.screenshot())
+            core.set_sim_paused(True)
+            for name, page in pages.items():
+                page.get_by_text("Phase: hold").first.wait_for(state="attached")
+                dismiss_webgl_notice(page)
+                page.wait_for_timeout(1500)  # let the 3D view draw the pressed pose
+                page.screenshot(path=str(args.output / name))
+                print(f"wrote {args.output / name}")
             browser.close()
     finally:
         dashboard.stop()
-    print(f"wrote {args.output}")
 
 
 if __name__ == "__main__":

@@ -101,6 +101,30 @@ def choose(page: object, label: str, option: str) -> None:
     page.get_by_role("option", name=option, exact=True).click()  # type: ignore[attr-defined]
 
 
+# The visible widgets of the shown tab; true when they are the same elements as at the
+# last poll (none replaced, none added).
+_SETTLED = """() => {
+    const now = [...document.querySelectorAll('[role="tabpanel"] .uplot, [role="tabpanel"] input')]
+        .filter(e => e.offsetParent !== null);
+    const prev = window.__fdmsSeen || [];
+    window.__fdmsSeen = now;
+    return now.length > 0 && prev.length === now.length && prev.every(e => e.isConnected && now.includes(e));
+}"""
+
+
+def open_tab(page: object, name: str) -> None:
+    """Show one tab of the panel's tab strip (Synergy, Task, Recording, Source, Help).
+    The browser mounts a tab's widgets anew when it is shown: this returns once they
+    stand still, so a locator resolved afterwards is not replaced under the action."""
+    page.get_by_role("tab", name=name, exact=True).click()  # type: ignore[attr-defined]
+    page.evaluate("() => { window.__fdmsSeen = []; }")  # type: ignore[attr-defined]
+    for _ in range(GUARD_MS // 100):
+        page.wait_for_timeout(100)  # type: ignore[attr-defined]
+        if page.evaluate(_SETTLED):  # type: ignore[attr-defined]
+            return
+    raise AssertionError(f"tab {name} did not settle")
+
+
 def pc_slider_labels(page: object) -> list[str]:
     texts = page.locator("label").all_inner_texts()  # type: ignore[attr-defined]
     return [t.strip() for t in texts if t.strip().startswith("PC") and t.strip()[2:].isdigit()]
@@ -142,6 +166,7 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     )
     before = dashboard.sim.snapshot().hand_q
     slider = widget(page, "PC1")
+    slider.scroll_into_view_if_needed()
     thumb = slider.locator('[role="slider"]')
     box = slider.bounding_box()
     thumb.hover()
@@ -189,8 +214,10 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     np.testing.assert_allclose(dashboard.arm.last_target.position, palm + [0.01, 0, 0], atol=1e-6)
 
     # The synthetic glove: the projected traces update, in the server and in the plot.
+    open_tab(page, "Source")
     choose(page, "Source", "synthetic:grasps")
     wait_until(lambda: len(dashboard.core.traces) > 50, "projected samples in the traces", page)
+    open_tab(page, "Synergy")
     plot = page.locator(".uplot", has_text="Joint angles").first
     plot.scroll_into_view_if_needed()
     first = plot.screenshot()
@@ -218,7 +245,9 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     # Automatic selection: on the switch demo the Markov model picks MFFFF when the
     # thumb presses; the status line names the unit, the posterior plot draws, and
     # "Hold unit" freezes the choice.
+    open_tab(page, "Source")
     choose(page, "Source", "synthetic:switch")
+    open_tab(page, "Synergy")
     choose(page, "Synergy", "Auto (Markov)")
     page.get_by_text("Auto (Markov): Grasp synergy MMMMM").first.wait_for()
     wait_until(lambda: dashboard.core.switcher.unit.code == "MFFFF", "an automatic MFFFF", page)

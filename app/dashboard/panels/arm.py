@@ -34,6 +34,7 @@ class ArmPanel:
         gui = session.gui
         self.gui_gizmo: viser.TransformControlsHandle | None = None
         self._palm = session.services.sim.model.body("palm").id
+        self._ticks = -1
         with gui.add_folder("Arm", expand_by_default=False):
             self.gui_hint = gui.add_markdown(
                 "Drag the gizmo at the palm, or jog: J/L x, K/I y, U/O z (1 cm), H home."
@@ -106,9 +107,13 @@ class ArmPanel:
         self.gui_gizmo = gizmo
 
     def refresh(self) -> None:
+        self._ticks = -1
         self.refresh_live()
 
     def refresh_live(self) -> None:
+        self._ticks += 1
+        if self._ticks % 5:  # 2 Hz: enough to read, and a moving arm is not redrawn 10x a second
+            return
         error = self.arm.last_error
         ik = f"IK: {error}" if error else f"IK solves: {self.arm.solves}"
         # Where the palm is now, whoever moves the arm (a replay, the gizmo, a jog).

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from app.dashboard.auto import AUTO
+from app.dashboard.labels import synergy_label
+from app.dashboard.scene_control import BY_PHASE
 from app.dashboard.tab import ClientSession, set_content
 
 
@@ -14,7 +17,10 @@ def seeing_text(core: object, scene: str, controlling: bool) -> str:
     source = core.source  # type: ignore[attr-defined]
     spec = core.source_spec  # type: ignore[attr-defined]
     demo_arm = core.demo_arm  # type: ignore[attr-defined]
-    synergy = core.switcher.status_line()  # type: ignore[attr-defined]
+    # Named unlike the Synergy panel's status line, so the two are never the same text.
+    synergy = synergy_label(core.selection)  # type: ignore[attr-defined]
+    if core.selection in (BY_PHASE, AUTO):  # type: ignore[attr-defined]
+        synergy += f", now {synergy_label(core.switcher.active.name)}"  # type: ignore[attr-defined]
     paused = " (paused)" if core.paused else ""  # type: ignore[attr-defined]
     if demo_arm.is_demo(source):
         what = (

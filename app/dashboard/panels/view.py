@@ -95,10 +95,11 @@ class ViewPanel:
 
     def refresh_live(self) -> None:
         sim = self.sim
-        state = sim.poses()
-        pace = f"paused at {state.time:.2f} s" if sim.paused else f"running x{sim.speed:g}"
-        set_content(self.gui_status, f"Physics {pace} (simulated time {state.time:.1f} s).")
+        # A line that changes only with the pace (a clock here would redraw 10x a second).
+        pace = f"paused at {sim.poses().time:.2f} s" if sim.paused else f"running x{sim.speed:g}"
+        set_content(self.gui_status, f"Physics {pace}.")
         if self._follow:
+            state = sim.poses()
             # Keep the eye's offset from what it looks at; put that on the palm.
             with contextlib.suppress(AssertionError):
                 camera = self.session.client.camera

@@ -1,0 +1,265 @@
+"""What a newcomer sees, in a real headless Chromium (issue 23).
+
+- ``fdms serve --scene S`` (a real process per scene, one browser for all): the scene's
+  own demonstration plays — the Arm panel's palm position moves, the Task panel reaches
+  S's manipulation phase with the object ``held``.
+- On the default dashboard (in this process, so the test can look at the simulation):
+  Ring and Pinky set to F during the reach wait for the replay's next start, visibly,
+  and the run in progress still holds the object; Reset scene restores the start in
+  every mode; a replayed session starts where its recording began; a preset saved and
+  loaded restores the status line, a malformed one is one line and changes nothing.
+
+Software WebGL draws a few frames a second here: every step waits on a condition, and
+nothing asserts on speed.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_until, widget
+
+from app.dashboard.auto import AUTO
+from app.dashboard.core import BY_PHASE
+from app.dashboard.headless import CHROMIUM_ARGS
+from app.dashboard.panels.presets import PresetsPanel
+from app.dashboard.recorded_scene import recorded_scene
+from app.mcapfile.reader import load_recording
+
+pytestmark = pytest.mark.browser
+ROOT = Path(__file__).resolve().parents[1]
+MANIPULATION = {"switch": "press", "scissors": "cycle", "spray": "pull", "pen": "click"}
+PALM = re.compile(r"Palm at x (-?[\d.]+) · y (-?[\d.]+) · z (-?[\d.]+) m")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        launched = pw.chromium.launch(
+            executable_path=_chromium(), headless=True, args=list(CHROMIUM_ARGS)
+        )
+        yield launched
+        launched.close()
+
+
+def new_page(browser: object, width: int = 1280, height: int = 720) -> object:
+    page = browser.new_page(viewport={"width": width, "height": height})  # type: ignore[attr-defined]
+    page.set_default_timeout(GUARD_MS)
+    return page
+
+
+def expand(page: object, folder: str) -> None:
+    """Open a collapsed folder by its title, as a user does."""
+    title = page.get_by_text(folder, exact=True).first  # type: ignore[attr-defined]
+    title.click()
+
+
+def palm(page: object) -> np.ndarray:
+    text = page.get_by_text("Palm at x").first.inner_text()  # type: ignore[attr-defined]
+    found = PALM.search(text)
+    assert found, text
+    return np.array([float(v) for v in found.groups()])
+
+
+@pytest.mark.parametrize("scene", list(MANIPULATION))
+def test_each_scene_plays_its_own_demonstration(browser: object, scene: str, tmp_path) -> None:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as stderr:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "serve", "--scene", scene, "--port", "0"],
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
+    try:
+        assert server.stdout is not None
+        line = ""
+        while not line.startswith("fdms dashboard: "):  # after viser's banner
+            line = server.stdout.readline()
+            assert line, log.read_text()
+        assert f"source synthetic:{scene}" in line  # the scene's own demonstration
+        url = line.split()[2]
+        page = new_page(browser)
+        page.goto(url)
+        page.get_by_text(f"the {scene} demonstration replays").wait_for()
+        open_tab(page, "Task")
+        page.get_by_text(f"Replaying the {scene} demonstration").wait_for()
+        expand(page, "Arm")
+        start = palm(page)
+        for _ in range(GUARD_MS // 100):  # the arm moves along the demonstration's path
+            if np.linalg.norm(palm(page) - start) > 0.03:
+                break
+            page.wait_for_timeout(100)
+        else:
+            raise AssertionError("the palm did not move")
+        manipulation = MANIPULATION[scene]
+        page.get_by_text(re.compile(rf"Phase: {manipulation}[\s\S]*Object: held")).first.wait_for()
+        page.close()
+    finally:
+        server.send_signal(signal.SIGTERM)
+        assert server.wait() == 0, log.read_text()
+
+
+@pytest.fixture(scope="module")
+def dashboard() -> Iterator[object]:
+    from app.dashboard.app import Dashboard
+    from app.dashboard.config import DashboardConfig
+
+    with tempfile.TemporaryDirectory(prefix="fdms-newcomer-") as folder:
+        app = Dashboard(
+            DashboardConfig(
+                port=0,
+                recordings_dir=Path(folder) / "recordings",
+                presets_dir=Path(folder) / "presets",
+            )
+        )
+        app.start()
+        yield app
+        app.stop()
+
+
+def object_position(sim: object) -> np.ndarray:
+    adr = sim.model.joint("switch_free").qposadr[0]  # type: ignore[attr-defined]
+    with sim._lock:  # type: ignore[attr-defined]
+        return sim.data.qpos[adr : adr + 3].copy()  # type: ignore[attr-defined]
+
+
+def knock_object(sim: object) -> None:
+    """What a bad grasp does: the handle off its pedestal, lying on the table."""
+    adr = sim.model.joint("switch_free").qposadr[0]  # type: ignore[attr-defined]
+    with sim._lock:  # type: ignore[attr-defined]
+        sim.data.qpos[adr : adr + 2] += (0.15, 0.1)  # type: ignore[attr-defined]
+
+
+def at_start(sim: object) -> bool:
+    adr = sim.model.joint("switch_free").qposadr[0]  # type: ignore[attr-defined]
+    key = sim.model.key_qpos[0][adr : adr + 3]  # type: ignore[attr-defined]
+    return bool(np.linalg.norm(object_position(sim) - key) < 0.01)
+
+
+def test_a_newcomer_session(dashboard: object, browser: object) -> None:
+    core, sim = dashboard.core, dashboard.sim  # type: ignore[attr-defined]
+    page = new_page(browser)
+    page.goto(dashboard.url)  # type: ignore[attr-defined]
+    page.get_by_text("You control the hand").wait_for()
+    page.get_by_text("the switch demonstration replays").wait_for()
+    assert core.selection == BY_PHASE  # the paper's switching framework follows the demo
+    page.get_by_text("Following the demonstration").first.wait_for()
+
+    # Ring and Pinky to F during the reach: deferred to the replay's next start, visibly.
+    wait_until(lambda: core.demo_arm.phase == "reach", "the replay's reach", page)
+    starts = core.demo_arm.starts
+    choose(page, "Ring", "F")
+    choose(page, "Pinky", "F")
+    page.get_by_text("Waits for the replay's next start").wait_for()
+    page.get_by_text("Ring → F, Pinky → F → unit MMMFF").wait_for()
+    assert core.switcher.unit.code == "MMMMM"
+    # The run in progress is not wrecked: the handle is carried through the press.
+    wait_until(
+        lambda: core.demo_arm.phase == "press" and sim.task.detail.get("hold") == "held",
+        "the handle held during the press",
+        page,
+    )
+    assert core.demo_arm.starts == starts
+    page.get_by_text("FDMS MMMFF · 6 joints").first.wait_for()  # at the next start
+    assert core.demo_arm.starts > starts and not core.pending
+
+    # Reset scene, whatever the mode: the replay from its start, the handle on its pedestal.
+    open_tab(page, "Task")
+    for mode in ("fdms:MMMFF", BY_PHASE, AUTO):
+        if core.selection != mode:
+            core.select_synergy(mode)
+            core.apply_now()
+        wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
+        knock_object(sim)
+        page.get_by_role("button", name="Reset scene").click()
+        wait_until(lambda: at_start(sim) and core.demo_arm.phase == "reach", "the start", page)
+        assert core.selection == mode
+    # ... and with the sliders.
+    open_tab(page, "Source")
+    choose(page, "Source", "sliders")
+    wait_until(lambda: not core.source_spec.is_stream, "the sliders", page)
+    knock_object(sim)
+    open_tab(page, "Task")
+    page.get_by_role("button", name="Reset scene").click()
+    wait_until(lambda: at_start(sim), "the handle back on its pedestal", page)
+
+    # A replay starts where its recording began.
+    open_tab(page, "Source")
+    choose(page, "Source", "synthetic:switch")
+    wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
+    open_tab(page, "Recording")
+    page.get_by_role("button", name="Record").click()
+    wait_until(lambda: core.demo_arm.phase == "press", "the press", page)
+    page.get_by_role("button", name="Stop recording").click()
+    page.get_by_text("Recording saved").first.wait_for()
+    session = next(iter(sorted(dashboard.config.recordings_dir.glob("*.mcap"))))  # type: ignore[attr-defined]
+    recorded = recorded_scene(load_recording(session), "switch", sim.free_bodies)
+    assert recorded is not None
+    recorded_from = recorded.start_at(0).bodies["switch"][0]  # in the lift, in the hand
+    wait_until(lambda: core.demo_arm.phase == "reach", "the next run", page)  # the handle moved
+    assert np.linalg.norm(object_position(sim) - recorded_from) > 0.03
+    choose(page, "Sessions", session.name)
+    page.get_by_role("button", name="Replay session").click()
+    wait_until(lambda: core.replay is not None, "the replay", page)
+    # The handle where it was when Record was pressed, not where the demo had put it.
+    assert np.linalg.norm(object_position(sim) - recorded_from) < 0.02
+    open_tab(page, "Task")
+    page.get_by_text(f"Replaying the session {session.name}").wait_for()
+
+    # Presets: saved and loaded restores the status line; a malformed one changes nothing.
+    open_tab(page, "Source")
+    choose(page, "Source", "sliders")
+    wait_until(lambda: not core.source_spec.is_stream, "the sliders", page)
+    open_tab(page, "Synergy")
+    choose(page, "Synergy", "FDMS MMMFF")
+    wait_until(lambda: core.selection == "fdms:MMMFF", "FDMS MMMFF", page)
+    saved = core.synergy_view().status
+    status = page.get_by_text(saved, exact=True).first
+    status.wait_for()
+    open_tab(page, "Recording")
+    expand(page, "Presets")
+    widget(page, "Name").fill("ring-pinky")
+    widget(page, "Name").press("Enter")
+    page.get_by_role("button", name="Save preset").click()
+    page.get_by_text("Saved ring-pinky.yaml").wait_for()
+    open_tab(page, "Synergy")
+    choose(page, "Synergy", "Grasp synergy (MMMMM)")
+    page.get_by_text("Grasp synergy MMMMM · 10 joints").first.wait_for()
+    open_tab(page, "Recording")
+    choose(page, "Presets", "ring-pinky")
+    page.get_by_role("button", name="Load preset").click()
+    open_tab(page, "Synergy")
+    status.wait_for()  # the same status line as when it was saved
+    assert core.synergy_view().status == saved
+    (dashboard.config.presets_dir / "broken.yaml").write_text("synergy: fdms:MMMFF\nunit: [M\n")  # type: ignore[attr-defined]
+    panel = next(
+        p
+        for s in dashboard._all_sessions()
+        for p in s.panels
+        if isinstance(p, PresetsPanel)  # type: ignore[attr-defined]
+    )
+    wait_until(lambda: "broken" in panel.gui_presets.options, "the file listed", page)
+    open_tab(page, "Recording")
+    choose(page, "Presets", "broken")
+    page.get_by_role("button", name="Load preset").click()
+    notice = page.locator(".mantine-Notification-root", has_text="presets/broken.yaml")
+    notice.wait_for()
+    body = notice.locator(".mantine-Notification-description").inner_text()
+    assert "\n" not in body.strip() and "not valid YAML" in body, body
+    assert core.synergy_view().status == saved and not core.source_spec.is_stream
+    page.close()
