@@ -55,23 +55,24 @@ def main() -> None:
             browser = pw.chromium.launch(
                 executable_path=chromium_executable(), headless=True, args=list(CHROMIUM_ARGS)
             )
-            pages = {}
-            for (width, height), name in SIZES.items():
-                page = browser.new_page(viewport={"width": width, "height": height})
-                page.set_default_timeout(GUARD_MS)
-                page.goto(dashboard.url)
-                page.get_by_text("What you are seeing").wait_for()
-                pages[name] = page
+            # One page, resized between the shots: a second page in the same headless
+            # browser is not drawn while the first one is (and software WebGL is slow).
+            width, height = next(iter(SIZES))
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.set_default_timeout(GUARD_MS)
+            page.goto(dashboard.url)
+            page.get_by_text("What you are seeing").wait_for()
             # The next loop of the replay from its start, then the press with the handle
             # held; then the physics and the glove pause there (the browser draws more
             # slowly than the replay runs).
             wait_for(lambda: core.demo_arm.phase == "reach", "the replay's start")
             wait_for(lambda: sim.task.success, "the switch pressed with the handle held")
             core.set_sim_paused(True)
-            for name, page in pages.items():
-                page.get_by_text("Phase: hold").first.wait_for(state="attached")
-                dismiss_webgl_notice(page)
-                page.wait_for_timeout(1500)  # let the 3D view draw the pressed pose
+            page.get_by_text("Phase: hold").first.wait_for(state="attached")
+            dismiss_webgl_notice(page)
+            for (width, height), name in SIZES.items():
+                page.set_viewport_size({"width": width, "height": height})
+                page.wait_for_timeout(2000)  # let the 3D view draw the pressed pose
                 page.screenshot(path=str(args.output / name))
                 print(f"wrote {args.output / name}")
             browser.close()

@@ -196,7 +196,7 @@ class PhasePart:
         set_visible(self.gui_phase, self._in_plan)
         set_content(self.gui_phase, view.phase_text or "")
         set_visible(self.gui_follow, self._in_plan and demo)
-        self.gui_follow.value = view.following or (self._in_plan and demo and core.follow_demo)
+        self.gui_follow.value = bool(core.follow_demo)
         self.set_enabled(self.session.controlling)
 
     def set_enabled(self, enabled: bool) -> None:
