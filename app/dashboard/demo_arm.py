@@ -144,7 +144,8 @@ class DemoArmFollower:
         if source is None:
             return
         if hasattr(source, "seek") and hasattr(source, "recording"):
-            recorded = recorded_scene(source.recording, self.sim.scene, self.sim.free_bodies)
+            hand = tuple(getattr(getattr(self.sim, "hand", None), "joints", ()))
+            recorded = recorded_scene(source.recording, self.sim.scene, self.sim.free_bodies, hand)
             if recorded is not None:
                 self._recorded, self._path = recorded, recorded.arm
             return

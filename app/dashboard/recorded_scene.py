@@ -82,9 +82,15 @@ class RecordedScene:
         return SceneStart(hand_q=self.hand[i].copy(), arm_q=self.arm[i].copy(), bodies=poses)
 
 
-def recorded_scene(recording: Any, scene: str, bodies: tuple[str, ...]) -> RecordedScene | None:
+def recorded_scene(
+    recording: Any,
+    scene: str,
+    bodies: tuple[str, ...],
+    hand_joints: tuple[str, ...] = HAND.joints,
+) -> RecordedScene | None:
     """What ``recording`` saw of ``scene`` (of its free ``bodies``, only their poses are
-    kept); None if it was made elsewhere or has no usable joint states."""
+    kept; ``hand_joints``: the hand's joints, as recorded); None if it was made
+    elsewhere, with another hand, or has no usable joint states."""
     if recording_scene(recording) != scene:
         return None
     joints = recording.channels.get(SIM_JOINT_STATE)
@@ -93,7 +99,7 @@ def recorded_scene(recording: Any, scene: str, bodies: tuple[str, ...]) -> Recor
         return None
     times, hands, arms = [], [], []
     for log_time, message in zip(joints.log_time, joints.messages, strict=True):
-        hand = _angles(message.get("hand_name"), message.get("hand_position"), HAND.joints)
+        hand = _angles(message.get("hand_name"), message.get("hand_position"), hand_joints)
         arm = _angles(message.get("arm_name"), message.get("arm_position"), tuple(ARM_JOINTS))
         if hand is not None and arm is not None:
             times.append(int(log_time))
