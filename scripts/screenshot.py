@@ -68,7 +68,7 @@ def main() -> None:
             wait_for(lambda: core.demo_arm.phase == "reach", "the replay's start")
             wait_for(lambda: sim.task.success, "the switch pressed with the handle held")
             core.set_sim_paused(True)
-            page.get_by_text("Phase: hold").first.wait_for(state="attached")
+            page.get_by_text("replays (paused)").first.wait_for()  # the top line
             dismiss_webgl_notice(page)
             for (width, height), name in SIZES.items():
                 page.set_viewport_size({"width": width, "height": height})

@@ -203,3 +203,46 @@ def test_a_recorded_session_replays_from_where_its_recording_began(core, tmp_pat
     assert core.drives_scene()
     np.testing.assert_allclose(object_position(sim), start_object, atol=2e-3)
     np.testing.assert_allclose(sim.snapshot().arm_q, start_arm, atol=2e-3)
+
+
+def wait_until_controlling(app: object) -> None:
+    from dashboard_fixtures import wait_until
+
+    wait_until(
+        lambda: any(s.controlling for s in app._all_sessions())  # type: ignore[attr-defined]
+    )
+
+
+def test_a_unit_made_with_the_toggles_joins_the_fdms_units_not_the_modes() -> None:
+    """Seen from a real websocket tab: MMMFM is listed after the twelve FDMS units,
+    before the task synergies and the two modes, which stay last."""
+    from raw_tab import RawTab
+
+    from app.dashboard.app import Dashboard
+    from app.dashboard.config import DashboardConfig
+
+    app = Dashboard(DashboardConfig(port=0, scene="bare", source="sliders"))
+    app.start()
+    try:
+        with RawTab(f"ws://127.0.0.1:{app.server.get_port()}") as tab:  # type: ignore[union-attr]
+            # The tab's panels are built and it holds control.
+            wait_until_controlling(app)
+            synergy = tab.widget("Synergy", "GuiDropdownMessage")["uuid"]
+            start = tab.mark()
+            tab.set_value("Ring", "F")
+            update = tab.wait_for(
+                lambda m: (
+                    m["type"] == "GuiUpdateMessage"
+                    and m["uuid"] == synergy
+                    and "options" in m["updates"]
+                ),
+                start,
+            )
+            options = list(update["updates"]["options"])
+            assert options[-2:] == ["By task phase (switching)", "Auto (Markov)"]
+            made = options.index("FDMS MMMFM")
+            assert options[made - 1].startswith("FDMS ") and not options[made + 1].startswith(
+                "FDMS "
+            )
+    finally:
+        app.stop()

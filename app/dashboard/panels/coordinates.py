@@ -94,7 +94,16 @@ class CoordinatesPanel:
 
     def set_enabled(self, enabled: bool) -> None:
         self._enabled = enabled
-        drive = enabled and not self.session.core.source_spec.is_stream
+        streaming = self.session.core.source_spec.is_stream
+        drive = enabled and not streaming
+        why = (
+            "view only: take control to drive"
+            if not enabled
+            else "the stream drives the hand: Source → sliders to use these"
+            if streaming
+            else "back to the synergy's mean posture"
+        )
         for handle in self.gui_sliders:
             handle.disabled = not drive
         self.gui_reset.disabled = not drive
+        self.gui_reset.hint = why

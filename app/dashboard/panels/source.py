@@ -148,6 +148,7 @@ class SourcePanel:
     def set_enabled(self, enabled: bool) -> None:
         streaming = self.session.core.source_spec.is_stream
         self.gui_source.disabled = not enabled
+        self.gui_source.hint = None if enabled else "view only: take control to change the source"
         self.gui_custom.disabled = not enabled
         self.gui_open.disabled = not enabled
         # viser button groups cannot be disabled: a viewer does not get them at all.
