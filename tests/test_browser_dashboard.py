@@ -101,10 +101,11 @@ def choose(page: object, label: str, option: str) -> None:
     page.get_by_role("option", name=option, exact=True).click()  # type: ignore[attr-defined]
 
 
-# The visible widgets of the shown tab; true when they are the same elements as at the
-# last poll (none replaced, none added).
+# The visible widgets of the shown tab (viser draws only the shown tab's content, next
+# to its tab list); true when they are the same elements as at the last poll.
 _SETTLED = """() => {
-    const now = [...document.querySelectorAll('[role="tabpanel"] .uplot, [role="tabpanel"] input')]
+    const shown = [...document.querySelectorAll('[role="tablist"]')].map(l => l.nextElementSibling);
+    const now = shown.filter(Boolean).flatMap(c => [...c.querySelectorAll('.uplot, input, button')])
         .filter(e => e.offsetParent !== null);
     const prev = window.__fdmsSeen || [];
     window.__fdmsSeen = now;

@@ -24,8 +24,6 @@ import numpy as np
 
 from app.dashboard.auto import AUTO, AutoMode, AutoView
 from app.dashboard.demo_arm import DemoArmFollower
-from app.dashboard.labels import synergy_label
-from app.dashboard.pending import FINGER, PCS, PHASE, SELECT
 from app.dashboard.phases import PhaseMap, phase_word
 from app.dashboard.scene_control import BY_PHASE, NO_BLEND_T, SceneControl
 from app.dashboard.traces import TraceBuffer
@@ -190,19 +188,6 @@ class TeleopCore(SceneControl):
                 following=following,
             )
 
-    def _pending_fields(self) -> dict[str, Any]:
-        if not self.pending:
-            return {"pending_error": self.pending_error}
-        names = self.synergy_choices()
-        return {
-            "pending": self.pending.describe({n: synergy_label(n) for n in names}),
-            "pending_unit": self.pending.predicted_unit(
-                self.switcher.unit.code, self._unit_of(), tuple(HAND.fingers)
-            ),
-            "pending_in_s": self.seconds_to_start(),
-            "pending_error": self.pending_error,
-        }
-
     def source_view(self) -> SourceView:
         with self.lock:
             stats = self.source.stats() if self.source is not None else None
@@ -228,28 +213,6 @@ class TeleopCore(SceneControl):
         # Switch from the last commanded target, not the measured joints: the fixed
         # fingers then lock exactly where they were commanded, with no sag creeping in.
         return self.switcher.last_target
-
-    def select_synergy(self, selection: str) -> None:
-        self._act(SELECT, selection)
-
-    def set_finger(self, finger: str, function: str) -> None:
-        """M or F for one finger: rebuild the FDMS of the new unit at once."""
-        self._act(FINGER, (finger, function))
-
-    def set_pcs(self, pcs: int) -> None:
-        self._act(PCS, int(pcs))
-
-    def advance_phase(self, step: int = 1) -> None:
-        self._act(PHASE, int(step))
-
-    def _apply(self, kind: str, value: Any) -> None:
-        """One synergy change, now (under the lock; ``_act`` decides when)."""
-        {
-            SELECT: self._select_now,
-            FINGER: lambda v: self._finger_now(*v),
-            PCS: self._pcs_now,
-            PHASE: self._phase_now,
-        }[kind](value)
 
     def _select_now(self, selection: str) -> None:
         now = self._now()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from app.dashboard.auto import AUTO
-from app.dashboard.scene_control import BY_PHASE
+from app.dashboard.phases import BY_PHASE
 
 
 def synergy_label(name: str) -> str:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from synergies.tasks import TaskPlan
 
 RETURN_PHASE = "return"  # a looping replay on its way back to its start
+BY_PHASE = "phase"  # the synergy selection "by task phase" (the plan's steps)
 
 
 def phase_word(name: str) -> str:

@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 
 from app.dashboard.auto import AUTO
+from app.dashboard.labels import synergy_label
 from app.dashboard.pending import FINGER, PCS, PHASE, SELECT, PendingChanges
+from app.dashboard.phases import BY_PHASE
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.units import parse_unit
-
-BY_PHASE = "phase"  # the synergy selection "by task phase"
 
 # Switch time for "before the first sample of a new time base": the blend of the
 # approximation offset is over at once (see core._NO_BLEND_T).
@@ -56,6 +56,42 @@ class SceneControl:
         self.pending_error: str | None = None  # why a deferred change could not apply
         self.follow_demo = True
         self._announce = False  # a switch made on the live loop, to tell the tabs
+
+    # ---- the synergy actions: now, or at the replay's next start ------------------------
+    def select_synergy(self, selection: str) -> None:
+        self._act(SELECT, selection)
+
+    def set_finger(self, finger: str, function: str) -> None:
+        """M or F for one finger: rebuild the FDMS of the new unit at once."""
+        self._act(FINGER, (finger, function))
+
+    def set_pcs(self, pcs: int) -> None:
+        self._act(PCS, int(pcs))
+
+    def advance_phase(self, step: int = 1) -> None:
+        self._act(PHASE, int(step))
+
+    def _apply(self, kind: str, value: Any) -> None:
+        """One synergy change, now (under the lock; ``_act`` decides when)."""
+        {
+            SELECT: self._select_now,  # type: ignore[attr-defined]
+            FINGER: lambda v: self._finger_now(*v),  # type: ignore[attr-defined]
+            PCS: self._pcs_now,  # type: ignore[attr-defined]
+            PHASE: self._phase_now,  # type: ignore[attr-defined]
+        }[kind](value)
+
+    def _pending_fields(self) -> dict[str, Any]:
+        if not self.pending:
+            return {"pending_error": self.pending_error}
+        names = self.synergy_choices()  # type: ignore[attr-defined]
+        return {
+            "pending": self.pending.describe({n: synergy_label(n) for n in names}),
+            "pending_unit": self.pending.predicted_unit(
+                self.switcher.unit.code, self._unit_of(), tuple(HAND.fingers)
+            ),
+            "pending_in_s": self.seconds_to_start(),
+            "pending_error": self.pending_error,
+        }
 
     # ---- hooks the core's actions call ----------------------------------------------------
     def drives_scene(self) -> bool:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -19,6 +19,7 @@ import numpy as np
 
 from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
+from app.sim.scene_start import SceneStart, free_bodies, free_joint
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
 from hand_assets.handfile import check_scene_for_hand
 from hand_assets.ur3e import ARM_JOINTS
@@ -52,16 +53,6 @@ class SimState:
     contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
     task: TaskStatus
     realtime_factor: float | None
-
-
-@dataclass(frozen=True)
-class SceneStart:
-    """Where a scene starts when it is not its keyframe (a recording's first moment):
-    joint angles in the hand's / ARM_JOINTS order and free bodies' world poses (w x y z)."""
-
-    hand_q: np.ndarray | None = None
-    arm_q: np.ndarray | None = None
-    bodies: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -157,36 +148,17 @@ class Simulation:
             d.qpos[self._arm_qadr] = start.arm_q
             d.ctrl[self._arm_ctrl] = np.clip(start.arm_q, self._arm_lo, self._arm_hi)
         for body, (pos, quat) in start.bodies.items():
-            joint = self._free_joint(body)
+            joint = free_joint(self.model, body)
             if joint is not None:
                 adr = int(self.model.jnt_qposadr[joint])
                 d.qpos[adr : adr + 3] = pos
                 d.qpos[adr + 3 : adr + 7] = np.asarray(quat) / np.linalg.norm(quat)
         d.qvel[:] = 0.0
 
-    def _free_joint(self, body: str) -> int | None:
-        """The free joint of body ``body`` (a task object), if it has one."""
-        try:
-            body_id = self.model.body(body).id
-        except KeyError:
-            return None
-        for joint in range(self.model.njnt):
-            if (
-                self.model.jnt_bodyid[joint] == body_id
-                and self.model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE
-            ):
-                return joint
-        return None
-
     @property
     def free_bodies(self) -> tuple[str, ...]:
         """The bodies with a free joint (the task objects a scene start places)."""
-        model = self.model
-        return tuple(
-            model.body(int(model.jnt_bodyid[j])).name
-            for j in range(model.njnt)
-            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
-        )
+        return free_bodies(self.model)
 
     def mark_grasped(self) -> None:
         """The grasp phase ends now: the held object's drift counts from here."""
