@@ -107,9 +107,9 @@ _SETTLED = """() => {
     const shown = [...document.querySelectorAll('[role="tablist"]')].map(l => l.nextElementSibling);
     const now = shown.filter(Boolean).flatMap(c => [...c.querySelectorAll('.uplot, input, button')])
         .filter(e => e.offsetParent !== null);
-    const prev = window.__fdmsSeen || [];
+    const prev = window.__fdmsSeen;
     window.__fdmsSeen = now;
-    return now.length > 0 && prev.length === now.length && prev.every(e => e.isConnected && now.includes(e));
+    return prev !== null && prev.length === now.length && prev.every(e => e.isConnected && now.includes(e));
 }"""
 
 
@@ -118,9 +118,9 @@ def open_tab(page: object, name: str) -> None:
     The browser mounts a tab's widgets anew when it is shown: this returns once they
     stand still, so a locator resolved afterwards is not replaced under the action."""
     page.get_by_role("tab", name=name, exact=True).click()  # type: ignore[attr-defined]
-    page.evaluate("() => { window.__fdmsSeen = []; }")  # type: ignore[attr-defined]
-    for _ in range(GUARD_MS // 100):
-        page.wait_for_timeout(100)  # type: ignore[attr-defined]
+    page.evaluate("() => { window.__fdmsSeen = null; }")  # type: ignore[attr-defined]
+    for _ in range(GUARD_MS // 250):
+        page.wait_for_timeout(250)  # type: ignore[attr-defined]
         if page.evaluate(_SETTLED):  # type: ignore[attr-defined]
             return
     raise AssertionError(f"tab {name} did not settle")

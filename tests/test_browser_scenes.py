@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_until, widget
+from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_until
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE
@@ -63,6 +63,15 @@ def expand(page: object, folder: str) -> None:
     """Open a collapsed folder by its title, as a user does."""
     title = page.get_by_text(folder, exact=True).first  # type: ignore[attr-defined]
     title.click()
+
+
+def text_input(page: object, label: str) -> object:
+    """A viser text field by its label (its label's ``for`` names no element: the
+    field sits in the label's row)."""
+    row = page.locator(
+        ".mantine-Flex-root", has=page.locator("label", has_text=re.compile(f"^{label}$"))
+    )  # type: ignore[attr-defined]
+    return row.locator("input").first
 
 
 def palm(page: object) -> np.ndarray:
@@ -161,13 +170,18 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     page.get_by_text("Following the demonstration").first.wait_for()
 
     # Ring and Pinky to F during the reach: deferred to the replay's next start, visibly.
+    # The physics (and the replay with it) is paused in the reach while this slow
+    # browser makes the two choices, as View → Pause does.
     wait_until(lambda: core.demo_arm.phase == "reach", "the replay's reach", page)
+    core.set_sim_paused(True)
     starts = core.demo_arm.starts
     choose(page, "Ring", "F")
-    choose(page, "Pinky", "F")
     page.get_by_text("Waits for the replay's next start").wait_for()
+    page.get_by_text("Ring → F → unit MMMFM").wait_for()
+    choose(page, "Pinky", "F")
     page.get_by_text("Ring → F, Pinky → F → unit MMMFF").wait_for()
-    assert core.switcher.unit.code == "MMMMM"
+    assert core.switcher.unit.code == "MMMMM" and core.demo_arm.phase == "reach"
+    core.set_sim_paused(False)
     # The run in progress is not wrecked: the handle is carried through the press.
     wait_until(
         lambda: core.demo_arm.phase == "press" and sim.task.detail.get("hold") == "held",
@@ -189,6 +203,15 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
         page.get_by_role("button", name="Reset scene").click()
         wait_until(lambda: at_start(sim) and core.demo_arm.phase == "reach", "the start", page)
         assert core.selection == mode
+    # The camera presets move this tab's own camera: Top looks down on the hand.
+    expand(page, "View")
+    page.get_by_role("button", name="Top", exact=True).click()
+    session = dashboard._all_sessions()[0]  # type: ignore[attr-defined]
+    wait_until(
+        lambda: session.client.camera.position[2] - session.client.camera.look_at[2] > 0.5,
+        "the camera above the hand",
+        page,
+    )
     # ... and with the sliders.
     open_tab(page, "Source")
     choose(page, "Source", "sliders")
@@ -232,9 +255,9 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     status = page.get_by_text(saved, exact=True).first
     status.wait_for()
     open_tab(page, "Recording")
-    expand(page, "Presets")
-    widget(page, "Name").fill("ring-pinky")
-    widget(page, "Name").press("Enter")
+    name = text_input(page, "Name")
+    name.fill("ring-pinky")
+    name.press("Enter")
     page.get_by_role("button", name="Save preset").click()
     page.get_by_text("Saved ring-pinky.yaml").wait_for()
     open_tab(page, "Synergy")

@@ -167,7 +167,7 @@ def _wait_until_listed(tab: RawTab) -> None:
     """viser sends a tab its widgets while the dashboard builds it, and drops what the
     tab sends until it is listed (the in-process tests wait on ``dashboard.sessions``).
     From outside: probe with a refused value until the refusal comes back."""
-    tab.widget("Upload .mcap")  # the last panel's last widget
+    tab.widget("Load preset")  # the last input of the last panel with inputs (Presets)
     pause = threading.Event()
     while True:
         start = tab.mark()

@@ -246,3 +246,25 @@ def test_a_unit_made_with_the_toggles_joins_the_fdms_units_not_the_modes() -> No
             )
     finally:
         app.stop()
+
+
+def test_the_simulation_pauses_steps_and_changes_speed_with_its_replay(core) -> None:
+    core.set_source(DEMO)
+    stream_until(core, lambda: core.demo_arm.phase == "grasp")
+    core.set_sim_paused(True)
+    assert core.sim.paused and core.paused and not core.source.playing
+    core.source.drain()
+    t = core.sim.snapshot().time
+    index = core.demo_arm._last_index
+    core.step_sim()  # one 10 ms slice of physics and the glove's next sample
+    assert core.sim.snapshot().time == pytest.approx(t + 0.01)
+    stream_until(core, lambda: core.demo_arm._last_index == index + 1)
+    assert core.control_tick(first=core.wait_for_sample(0.1)) == 0  # nothing more comes
+    core.set_sim_speed(0.5)
+    assert core.sim.speed == 0.5 and core.source.speed == 0.5  # the replay keeps pace
+    with pytest.raises(FdmsError, match="0.25..2"):
+        core.set_sim_speed(4.0)
+    core.set_sim_paused(False)
+    assert not core.sim.paused and core.source.playing
+    with pytest.raises(FdmsError, match="pause the simulation first"):
+        core.step_sim()

@@ -26,7 +26,7 @@ class PresetsPanel:
         gui = session.gui
         self._enabled = False
         self._ticks = 0
-        with gui.add_folder("Presets", expand_by_default=False):
+        with gui.add_folder("Presets"):
             gui.add_markdown(
                 f"Synergy, unit (M/F), PCs and source, as `{self.directory}/NAME.yaml`."
             )

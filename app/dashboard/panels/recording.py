@@ -25,7 +25,7 @@ class RecordingPanel:
         self.directory = session.services.recordings_dir
         self._enabled = False
         gui = session.gui
-        with gui.add_folder("Recording", expand_by_default=False):
+        with gui.add_folder("Recording"):  # its own tab: open
             self.gui_record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD, color="red")
             self.gui_stop = gui.add_button(
                 "Stop recording", icon=viser.Icon.PLAYER_STOP, visible=False
