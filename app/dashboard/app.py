@@ -41,7 +41,7 @@ from app.dashboard.panels.view import ViewPanel
 from app.dashboard.scene import BodySceneSync
 from app.dashboard.server import access_policy, is_loopback_host, new_token, start_viser
 from app.dashboard.setup import LoadedInputs, load_inputs
-from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices
+from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices, without_panel
 from app.dashboard.uploads import UploadReceiver
 from app.recording.feed import Feeds
 from app.recording.live_foxglove import FoxgloveLive
@@ -110,8 +110,10 @@ class Dashboard:
         return server.get_port()
 
     def _build(self, server: viser.ViserServer) -> None:
-        sim = Simulation(self.config.scene)
+        sim = Simulation(self.config.scene, self.inputs.hand)
         self.sim = sim
+        # A hand on a fixed mount has no arm: no arm driver, no Arm panel.
+        self.panels = PANELS if sim.has_arm else without_panel(PANELS, ArmPanel)
         start_q = sim.snapshot().hand_q
         core = TeleopCore(self.inputs.database, sim, self.inputs.plan, start_posture=start_q)
         self.core = core
@@ -121,12 +123,18 @@ class Dashboard:
         self.feeds = Feeds(self.recorder, self.foxglove)
         core.recorder = self.feeds
         self.scene_sync = BodySceneSync(server, sim.model)
-        self.ghost = GhostHand(server, sim.model, tuple(ARM_JOINTS))
+        self.ghost = GhostHand(
+            server,
+            sim.model,
+            tuple(ARM_JOINTS) if sim.has_arm else (),
+            hand_root_body=sim.hand.palm,
+            hand_joints=sim.hand.joints,
+        )
         self.ghost.set_visible(False)
         self._ghost_wanted = True
         self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
-        self.arm = ArmDriver(sim)
-        self._palm_id = sim.model.body("palm").id
+        self.arm = ArmDriver(sim, sim.hand.palm) if sim.has_arm else None
+        self._palm_id = sim.model.body(sim.hand.palm).id
         self._task_done = False
         self._place_camera(server)
         sim.set_hand_target(core.target)
@@ -148,7 +156,7 @@ class Dashboard:
         if self.config.foxglove is None:
             return None
         host, port = self.config.foxglove
-        live = FoxgloveLive(host, port, scene=self.config.scene)
+        live = FoxgloveLive(host, port, scene=self.config.scene + self.inputs.scene_suffix)
         live.start()  # a busy port: FdmsRuntimeError, and stop() undoes the rest
         return live
 
@@ -190,7 +198,9 @@ class Dashboard:
         control panel on the right does not cover it."""
         assert self.sim is not None
         state = self.sim.snapshot()
-        eye, look_at = front_view(state.xpos, state.xquat, self.sim.model.body("palm").id)
+        eye, look_at = front_view(
+            state.xpos, state.xquat, self.sim.model.body(self.sim.hand.palm).id
+        )
         server.initial_camera.position = tuple(eye)
         server.initial_camera.look_at = tuple(look_at)
         server.initial_camera.up = (0.0, 0.0, 1.0)
@@ -227,7 +237,7 @@ class Dashboard:
                 self._departed.discard(client_id)
                 return
         self.lock.connect(client_id, f"tab {client_id}")
-        session = ClientSession(client, self.core, self.lock, PANELS, self._services())
+        session = ClientSession(client, self.core, self.lock, self.panels, self._services())
         with self._sessions_lock:
             gone = client_id in self._departed
             self._departed.discard(client_id)

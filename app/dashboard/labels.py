@@ -6,10 +6,10 @@ from app.dashboard.auto import AUTO
 from app.dashboard.phases import BY_PHASE
 
 
-def synergy_label(name: str) -> str:
-    """Dropdown text of a synergy selection."""
+def synergy_label(name: str, n_fingers: int = 5) -> str:
+    """Dropdown text of a synergy selection (``n_fingers``: the hand's)."""
     if name == "grasp":
-        return "Grasp synergy (MMMMM)"
+        return f"Grasp synergy ({'M' * n_fingers})"
     if name == BY_PHASE:
         return "By task phase (switching)"
     if name == AUTO:

@@ -29,7 +29,6 @@ from app.dashboard.labels import synergy_label
 from app.dashboard.pending import FINGER, PCS, PHASE, SELECT, PendingChanges
 from app.dashboard.phases import BY_PHASE
 from synergies.errors import FdmsError
-from synergies.hand import HAND
 from synergies.units import parse_unit
 
 # Switch time for "before the first sample of a new time base": the blend of the
@@ -85,9 +84,13 @@ class SceneControl:
             return {"pending_error": self.pending_error}
         names = self.synergy_choices()  # type: ignore[attr-defined]
         return {
-            "pending": self.pending.describe({n: synergy_label(n) for n in names}),
+            "pending": self.pending.describe(
+                {n: synergy_label(n, self.hand.n_fingers) for n in names}
+            ),
             "pending_unit": self.pending.predicted_unit(
-                self.switcher.unit.code, self._unit_of(), tuple(HAND.fingers)
+                self.switcher.unit.code,
+                self._unit_of(),
+                tuple(self.hand.fingers),  # type: ignore[attr-defined]
             ),
             "pending_in_s": self.seconds_to_start(),
             "pending_error": self.pending_error,
@@ -110,7 +113,9 @@ class SceneControl:
                     # The unit the toggle makes from what is pending, kept whole: at the
                     # replay's start it is this unit, whatever the plan is in by then.
                     unit = self.pending.predicted_unit(
-                        self.switcher.unit.code, self._unit_of(), tuple(HAND.fingers)
+                        self.switcher.unit.code,
+                        self._unit_of(),
+                        tuple(self.hand.fingers),  # type: ignore[attr-defined]
                     )
                     finger, role = value  # type: ignore[misc]
                     value = (finger, role, parse_unit(unit).with_finger(finger, role).code)

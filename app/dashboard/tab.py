@@ -86,12 +86,24 @@ class PanelTab:
 Layout = list["Callable[[ClientSession], Panel] | PanelTab"]
 
 
+def without_panel(layout: Layout, factory: Callable[[ClientSession], Panel]) -> Layout:
+    """``layout`` without one kind of panel, wherever it stands (e.g. no Arm panel for
+    a hand on a fixed mount)."""
+    out: Layout = []
+    for entry in layout:
+        if isinstance(entry, PanelTab):
+            out.append(PanelTab(entry.label, tuple(f for f in entry.factories if f is not factory)))
+        elif entry is not factory:
+            out.append(entry)
+    return out
+
+
 @dataclass(frozen=True)
 class TabServices:
     """What the dashboard hands every tab's panels besides the core and the lock."""
 
     sim: Simulation
-    arm: ArmDriver
+    arm: ArmDriver | None  # None: a hand on a fixed mount (no Arm panel then)
     recorder: Recorder
     inputs: LoadedInputs
     recordings_dir: Path

@@ -53,6 +53,7 @@ class SimState:
     contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
     task: TaskStatus
     realtime_factor: float | None
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class SimPoses:
     xpos: np.ndarray  # (nbody, 3)
     xquat: np.ndarray  # (nbody, 4) w x y z
     task: TaskStatus
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 class Simulation:
@@ -228,6 +230,7 @@ class Simulation:
                 contacts=tuple(dict.fromkeys(pairs)),
                 task=self.detector.status(),
                 realtime_factor=self._realtime_factor,
+                hand_joints=self.hand.joints,
             )
 
     def poses(self) -> SimPoses:
@@ -247,6 +250,7 @@ class Simulation:
                 xpos=d.xpos.copy(),
                 xquat=d.xquat.copy(),
                 task=self.detector.status(),
+                hand_joints=self.hand.joints,
             )
 
     # -- targets ---------------------------------------------------------------

@@ -33,7 +33,7 @@ class ArmPanel:
         self.arm: ArmDriver = session.services.arm
         gui = session.gui
         self.gui_gizmo: viser.TransformControlsHandle | None = None
-        self._palm = session.services.sim.model.body("palm").id
+        self._palm = session.services.sim.model.body(session.services.sim.hand.palm).id
         self._ticks = -1
         with gui.add_folder("Arm", expand_by_default=False):
             self.gui_hint = gui.add_markdown(

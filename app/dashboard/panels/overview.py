@@ -18,9 +18,10 @@ def seeing_text(core: object, scene: str, controlling: bool) -> str:
     spec = core.source_spec  # type: ignore[attr-defined]
     demo_arm = core.demo_arm  # type: ignore[attr-defined]
     # Named unlike the Synergy panel's status line, so the two are never the same text.
-    synergy = synergy_label(core.selection)  # type: ignore[attr-defined]
+    fingers = core.hand.n_fingers  # type: ignore[attr-defined]
+    synergy = synergy_label(core.selection, fingers)  # type: ignore[attr-defined]
     if core.selection in (BY_PHASE, AUTO):  # type: ignore[attr-defined]
-        synergy += f", now {synergy_label(core.switcher.active.name)}"  # type: ignore[attr-defined]
+        synergy += f", now {synergy_label(core.switcher.active.name, fingers)}"  # type: ignore[attr-defined]
     paused = " (paused)" if core.paused else ""  # type: ignore[attr-defined]
     if demo_arm.is_demo(source):
         what = (

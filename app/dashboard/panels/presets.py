@@ -14,7 +14,6 @@ from app.dashboard.core import BY_PHASE
 from app.dashboard.opener import tab_source
 from app.dashboard.presets import Preset, PresetError, list_presets, load_preset, save_preset
 from app.dashboard.tab import ClientSession, set_content
-from synergies.hand import HAND
 
 NO_PRESETS = "(no presets yet)"
 
@@ -66,7 +65,7 @@ class PresetsPanel:
     def _load(self) -> None:
         session, core = self.session, self.session.core
         name = self.gui_presets.value
-        preset = load_preset(self.directory, name, HAND.fingers, HAND.n_joints)
+        preset = load_preset(self.directory, name, core.hand.fingers, core.hand.n_joints)
         # Everything is checked before anything changes.
         spec = tab_source(preset.source, session.services.recording_dirs)
         if preset.synergy not in core.synergy_choices():

@@ -12,7 +12,6 @@ import viser
 from app.dashboard.labels import synergy_label
 from app.dashboard.panels.synergy_parts import VIEW_ONLY, AutoPart, PendingPart, PhasePart
 from app.dashboard.tab import ClientSession, set_content
-from synergies.hand import HAND
 
 FINGER_LABELS: dict[str, str] = {
     "thumb": "Thumb",
@@ -29,6 +28,11 @@ SYNERGY_HINT = (
 PCS_HINT = "number of principal components (coordinates) the synergy uses"
 
 
+def finger_label(finger: str) -> str:
+    """A finger's widget label: ``Index``; another hand's finger by its own name."""
+    return FINGER_LABELS.get(finger, finger.replace("_", " ").capitalize())
+
+
 class SynergyPanel:
     def __init__(self, session: ClientSession) -> None:
         self.session = session
@@ -37,25 +41,27 @@ class SynergyPanel:
         self._ticks = 0
         self._max_pcs = 0
         self._choices = list(core.synergy_choices())
-        self._by_label = {synergy_label(n): n for n in self._choices}
+        self._n_fingers = n_fingers = core.hand.n_fingers
+        self._by_label = {synergy_label(n, n_fingers): n for n in self._choices}
         with gui.add_folder("Synergy"):
             self.gui_status = gui.add_markdown("")
             self.pending = PendingPart(session)
             self.gui_synergy = gui.add_dropdown(
                 "Synergy",
-                [synergy_label(n) for n in self._choices],
+                [synergy_label(n, n_fingers) for n in self._choices],
                 hint=SYNERGY_HINT,
             )
             self.gui_roles = gui.add_markdown(
                 "**M** moves in the synergy · **F** holds its posture"
             )
+            # One M/F control per finger the hand has, in its order.
             self.gui_fingers = {
                 finger: gui.add_dropdown(
-                    FINGER_LABELS[finger],
+                    finger_label(finger),
                     ROLE_OPTIONS,
-                    hint=f"{FINGER_LABELS[finger]}: M manipulates (in the synergy), F holds its posture",
+                    hint=f"{finger_label(finger)}: M manipulates (in the synergy), F holds its posture",
                 )
-                for finger in HAND.fingers
+                for finger in core.hand.fingers
             }
             self.gui_pcs = gui.add_slider(
                 "PCs", min=1, max=2, step=1, initial_value=1, hint=PCS_HINT
@@ -97,12 +103,13 @@ class SynergyPanel:
             # FDMS units, after the last of them (never between the modes).
             last_fdms = max(i for i, n in enumerate(self._choices) if n.startswith("fdms:"))
             self._choices.insert(last_fdms + 1, view.selection)
-            self._by_label = {synergy_label(n): n for n in self._choices}
-            self.gui_synergy.options = [synergy_label(n) for n in self._choices]
-        self.gui_synergy.value = synergy_label(view.selection)
+            n_fingers = self._n_fingers
+            self._by_label = {synergy_label(n, n_fingers): n for n in self._choices}
+            self.gui_synergy.options = [synergy_label(n, n_fingers) for n in self._choices]
+        self.gui_synergy.value = synergy_label(view.selection, self._n_fingers)
         # A change waiting for the replay's next start shows the unit it will make.
         unit = view.pending_unit or view.unit
-        for finger, letter in zip(HAND.fingers, unit, strict=True):
+        for finger, letter in zip(self.session.core.hand.fingers, unit, strict=True):
             self.gui_fingers[finger].value = letter
         # A slider needs min < max; with one PC (or none, FFFFF) it is shown disabled.
         self.gui_pcs.max = max(view.max_pcs, 2)

@@ -67,8 +67,9 @@ class TaskPanel:
     def _reset(self) -> None:
         core = self.session.core
         core.reset_scene()
-        if not core.demo_arm.drives(core.source):
-            self.session.services.arm.home()  # the arm the replay does not drive
+        arm = self.session.services.arm
+        if arm is not None and not core.demo_arm.drives(core.source):
+            arm.home()  # the arm the replay does not drive
 
     def refresh(self) -> None:
         self.refresh_live()

@@ -25,7 +25,7 @@ class ViewPanel:
     def __init__(self, session: ClientSession) -> None:
         self.session = session
         self.sim = session.services.sim
-        self._palm = self.sim.model.body("palm").id
+        self._palm = self.sim.model.body(self.sim.hand.palm).id
         self._follow = False
         self._start_view = self._front()
         gui = session.gui
