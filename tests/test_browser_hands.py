@@ -16,6 +16,7 @@ from test_browser_dashboard import (
     GUARD_MS,
     _chromium,
     choose,
+    open_tab,
     pixel_std,
     wait_until,
     widget,
@@ -112,6 +113,7 @@ def test_serve_a_built_in_hand(browser: object, served: tuple[str, Dashboard]) -
     fixed = list(hand.finger_joint_indices(held.lower()))
     lock = dashboard.core.switcher.lock_values[fixed]
     before = dashboard.sim.snapshot().hand_q
+    open_tab(page, "Source")  # the Source panel is in its tab
     choose(page, "Source", "synthetic:grasps")
     wait_until(lambda: len(dashboard.core.traces) > 50, "projected samples", page)
     wait_until(

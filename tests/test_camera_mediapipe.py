@@ -154,6 +154,7 @@ def test_dashboard_shows_the_camera_image_and_the_score(camera_dashboard: object
         context.set_default_timeout(120_000)
         page = context.new_page()
         page.goto(f"http://127.0.0.1:{port}")
+        page.get_by_role("tab", name="Source", exact=True).click()  # the Source panel's tab
         page.get_by_text("Camera: hand found, score").first.wait_for()
         # The frame itself: an <img> of the preview's size, with the drawn landmarks.
         page.wait_for_function(
