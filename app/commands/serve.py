@@ -23,7 +23,6 @@ from app.dashboard.config import (
     DEFAULT_MAX_UPLOAD_MB,
     DEFAULT_PORT,
     DEFAULT_SCENE,
-    DEFAULT_SOURCE,
     DashboardConfig,
 )
 from app.streams.spec import KIND_SYNTAX
@@ -56,8 +55,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--source",
-        default=DEFAULT_SOURCE,
-        help=f"input at start (default {DEFAULT_SOURCE}); one of: {', '.join(KIND_SYNTAX.values())}",
+        default=None,
+        help="input at start (default synthetic:SCENE, the scene's own demonstration with "
+        f"its arm path; synthetic:grasps for bare); one of: {', '.join(KIND_SYNTAX.values())}",
     )
     parser.add_argument(
         "--db", type=Path, default=None, help="synergy database YAML (default: embedded data)"
@@ -176,12 +176,12 @@ def run(args: argparse.Namespace) -> int:
     dashboard = Dashboard(config)  # bad scene / db / task / source syntax: exit 2 here
     warning = exposure_warning(config.host, config.port)
     print_warning(warning)
-    print_warning(source_exposure_warning(parse_source_spec(config.source)))
+    print_warning(source_exposure_warning(parse_source_spec(config.start_source)))
     if foxglove is not None:
         print_warning(foxglove_exposure_warning(*foxglove))
     dashboard.start()  # busy port or unavailable source: FdmsRuntimeError, exit 1
     print(
-        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.source}"
+        f"fdms dashboard: {dashboard.url}  (scene {config.scene}, source {config.start_source}"
         + (f", hand {dashboard.inputs.hand.name}" if dashboard.inputs.hand is not None else "")
         + "; Ctrl-C to stop)"
     )

@@ -47,7 +47,7 @@ def load_inputs(config: DashboardConfig) -> LoadedInputs:
     """Raise ``FdmsError`` (exit 2 in the CLI) for any bad argument."""
     if config.scene not in SCENES:
         raise UnknownNameError("scene", config.scene, SCENES)
-    parse_source_spec(config.source)  # the syntax; availability is checked when opened
+    parse_source_spec(config.start_source)  # the syntax; availability is checked when opened
     hand = load_hand(hand_path(str(config.hand))) if config.hand is not None else None
     description = HAND if hand is None else hand.description
     if hand is not None:

@@ -26,6 +26,7 @@ import numpy as np
 
 from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
+from app.sim.scene_start import SceneStart, free_bodies, free_joint
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
 from hand_assets.handfile import check_scene_for_hand
 from hand_assets.ur3e import ARM_JOINTS
@@ -43,6 +44,8 @@ REALTIME_SLICE = 0.01
 # after the last step of every ``step()`` call, not after every 2 ms step: they cost
 # as much as the physics, and a drop, slip or press lasts far longer than 10 ms.
 DETECT_PERIOD = 0.01
+# The real-time loop's speeds (the dashboard's x0.25..x2); 1 is real time.
+MIN_SPEED, MAX_SPEED = 0.25, 2.0
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,11 @@ class Simulation:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._realtime_factor: float | None = None
+        # The real-time loop's pace: paused, speed, and a flag to re-anchor its clock
+        # (after a reset the simulated time starts over; see _loop).
+        self._paused = False
+        self._speed = 1.0
+        self._repace = threading.Event()
         self._ik: ArmIK | None = None
         # Called with the data wherever the task detectors look (every DETECT_PERIOD and
         # after each step() call's last step), after them: per-step analyses that are
@@ -126,8 +134,9 @@ class Simulation:
         self.reset()
 
     # -- state -----------------------------------------------------------------
-    def reset(self) -> None:
-        """Back to the scene's start keyframe, servo targets at the keyframe pose."""
+    def reset(self, start: SceneStart | None = None) -> None:
+        """Back to the scene's start keyframe, servo targets at the keyframe pose; with
+        ``start``, then its joint angles (targets too) and free bodies' poses."""
         with self._lock:
             with self._inbox_lock:  # targets set before the reset are older than it
                 self._pending_hand = self._pending_arm = None
@@ -141,10 +150,36 @@ class Simulation:
                 self.data.ctrl[self._hand_ctrl] = flat
             else:
                 mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            if start is not None:
+                self._apply_start(start)
             mujoco.mj_forward(self.model, self.data)
             self.detector.reset()
             self.detector.update(self.data)
             self._publish()
+        # The keyframe's time is 0: the real-time loop must not race to catch up with
+        # the simulated time it had before.
+        self._repace.set()
+
+    def _apply_start(self, start: SceneStart) -> None:
+        d = self.data
+        if start.hand_q is not None and len(start.hand_q) == self.hand.n_joints:
+            d.qpos[self._hand_qadr] = start.hand_q
+            d.ctrl[self._hand_ctrl] = self.hand.clamp(start.hand_q)
+        if start.arm_q is not None and len(start.arm_q) == len(self._arm_qadr):
+            d.qpos[self._arm_qadr] = start.arm_q
+            d.ctrl[self._arm_ctrl] = np.clip(start.arm_q, self._arm_lo, self._arm_hi)
+        for body, (pos, quat) in start.bodies.items():
+            joint = free_joint(self.model, body)
+            if joint is not None:
+                adr = int(self.model.jnt_qposadr[joint])
+                d.qpos[adr : adr + 3] = pos
+                d.qpos[adr + 3 : adr + 7] = np.asarray(quat) / np.linalg.norm(quat)
+        d.qvel[:] = 0.0
+
+    @property
+    def free_bodies(self) -> tuple[str, ...]:
+        """The bodies with a free joint (the task objects a scene start places)."""
+        return free_bodies(self.model)
 
     def mark_grasped(self) -> None:
         """The grasp phase ends now: the held object's drift counts from here (or from
@@ -404,18 +439,56 @@ class Simulation:
             self._thread.join(timeout)
             self._thread = None
 
+    # -- pace of the real-time loop ---------------------------------------------
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    def set_paused(self, paused: bool) -> None:
+        """Hold the physics where it is (the real-time loop stops stepping)."""
+        self._paused = bool(paused)
+        self._repace.set()
+
+    def set_speed(self, speed: float) -> None:
+        """Simulated seconds per wall second of the real-time loop, MIN..MAX_SPEED."""
+        value = float(speed)
+        if not MIN_SPEED <= value <= MAX_SPEED:
+            raise FdmsError(f"simulation speed {speed!r}: must be {MIN_SPEED:g}..{MAX_SPEED:g}")
+        self._speed = value
+        self._repace.set()
+
+    def step_slice(self) -> None:
+        """While paused: advance one slice of the real-time loop (10 ms)."""
+        if not self._paused:
+            raise FdmsError("pause the simulation first to step it")
+        self.step(self._slice_steps())
+
+    def _slice_steps(self) -> int:
+        return max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+
     def _loop(self, realtime: bool) -> None:
-        steps = max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+        steps = self._slice_steps()
         wall0 = time.perf_counter()
         sim0 = self.data.time
         while not self._stop.is_set():
+            if self._repace.is_set():  # paused, resumed, a new speed or a reset
+                self._repace.clear()
+                wall0, sim0 = time.perf_counter(), self.data.time
+            if self._paused:
+                self._realtime_factor = 0.0
+                self._stop.wait(REALTIME_SLICE * 5)
+                continue
             self.step(steps)
             wall = time.perf_counter() - wall0
             simulated = self.data.time - sim0
             if wall > 0:
                 self._realtime_factor = simulated / wall
             if realtime:
-                ahead = simulated - wall
+                ahead = simulated / self._speed - wall
                 if ahead > 0:
                     self._stop.wait(ahead)
 
