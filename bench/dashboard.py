@@ -54,6 +54,7 @@ from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable  # noqa: E
 from app.dashboard.panels.grasp import GraspPanel  # noqa: E402
 from app.dashboard.scene import BodySceneSync, PerGeomSceneSync, PoseWriter  # noqa: E402
 from app.dashboard.server import start_viser  # noqa: E402
+from app.dashboard.tab import without_panel  # noqa: E402
 from app.sim.model import load_model  # noqa: E402
 from app.sim.simulation import Simulation  # noqa: E402
 from synergies.database import SynergyDatabase  # noqa: E402
@@ -64,8 +65,9 @@ from synergies.tasks import TaskPlan  # noqa: E402
 class BrowserTab:
     """One real Chromium tab on ``url`` in its own thread (playwright is not thread-safe)."""
 
-    def __init__(self, url: str, ready_text: str) -> None:
-        self._url, self._ready_text = url, ready_text
+    def __init__(self, url: str, ready_text: str, tab: str | None = None) -> None:
+        """``tab``: the label of the page's tab to show once it is ready."""
+        self._url, self._ready_text, self._tab = url, ready_text, tab
         self.ready = threading.Event()
         self._close = threading.Event()
         self.error: BaseException | None = None
@@ -93,6 +95,9 @@ class BrowserTab:
                 page = context.new_page()
                 page.goto(self._url)
                 page.get_by_text(self._ready_text).first.wait_for(timeout=120_000)
+                if self._tab is not None:
+                    tab = page.get_by_role("tab", name=self._tab, exact=True)
+                    tab.click(timeout=120_000)
                 self.ready.set()
                 while not self._close.is_set():
                     page.wait_for_timeout(200)
@@ -112,17 +117,18 @@ def live_loop_cpu(
     panels = list(dashboard_app.PANELS)
     if not grasp_panel:  # the dashboard as it was before the Grasp panel (tabs build
         # their panels when they connect: the list stays changed for the whole run)
-        dashboard_app.PANELS[:] = [p for p in panels if p is not GraspPanel]
+        dashboard_app.PANELS[:] = without_panel(panels, GraspPanel)
     try:
-        return _live_loop_cpu(seconds, source)
+        # The Grasp panel is one of the Task tab's: that tab shown in both runs.
+        return _live_loop_cpu(seconds, source, tab="Task" if source == "synthetic:switch" else None)
     finally:
         dashboard_app.PANELS[:] = panels
 
 
-def _live_loop_cpu(seconds: float, source: str) -> dict[str, Any]:
+def _live_loop_cpu(seconds: float, source: str, tab: str | None = None) -> dict[str, Any]:
     app = Dashboard(DashboardConfig(port=0, scene="switch", source=source))
     port = app.start()
-    tab = BrowserTab(f"http://127.0.0.1:{port}", "You control the hand")
+    browser = BrowserTab(f"http://127.0.0.1:{port}", "You control the hand", tab)
     try:
         time.sleep(2.0)  # let the tab finish building before the window opens
         wall0, proc0, loop0 = time.perf_counter(), time.process_time(), app.loop_cpu_s
@@ -152,7 +158,7 @@ def _live_loop_cpu(seconds: float, source: str) -> dict[str, Any]:
             "window_s": round(wall, 2),
         }
     finally:
-        tab.close()
+        browser.close()
         app.stop()
 
 

@@ -1,11 +1,11 @@
 """The Grasp panel and the contact arrows in a real headless Chromium (issue 18).
 
 The switch demonstration plays in its scene (``synthetic:switch``: the arm follows the
-demonstration, the hand grasps and lifts the switch). The page must show the Grasp
-panel with its status line and plot, the plot must redraw, and the arrows must be in
-the 3D view: the server's arrows node carries one arrow per contact, heads on the
-contact points; and drawn large in pure green (the colour nothing else in the scene
-has) they appear in the canvas, and disappear with the node hidden.
+demonstration, the hand grasps and lifts the switch). The page, on its Task tab, must
+show the Grasp panel with its status line and plot, the plot must redraw, and the
+arrows must be in the 3D view: the server's arrows node carries one arrow per contact,
+heads on the contact points; and drawn large in pure green (the colour nothing else in
+the scene has) they appear in the canvas, and disappear with the node hidden.
 
 Software WebGL is slow here: every step waits on a condition, nothing on a sleep.
 """
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 # browser_context: the browser test's Chromium, here on this module's dashboard.
-from test_browser_dashboard import GUARD_MS, browser_context, wait_until  # noqa: F401
+from test_browser_dashboard import GUARD_MS, browser_context, open_tab, wait_until  # noqa: F401
 
 from app.dashboard.app import Dashboard
 
@@ -32,6 +32,7 @@ def page(dashboard: Dashboard, browser_context: object) -> Iterator[object]:  # 
     tab = browser_context.new_page()  # type: ignore[attr-defined]
     tab.goto(f"http://127.0.0.1:{dashboard.server.get_port()}")  # type: ignore[union-attr]
     tab.get_by_text("You control the hand").wait_for()
+    open_tab(tab, "Task")  # the Grasp panel is one of the Task tab's
     yield tab
     tab.close()
 

@@ -52,7 +52,9 @@ def ball_grasp(
             f'<geom type="capsule" size="{TIP} 0.02" friction="{MU} 0.005 0.0001" mass="0.01"/>'
             "</body>"
         )
-        actuators.append(f'<position joint="{name}_slide" kp="2000" ctrlrange="0 0.01"/>')
+        actuators.append(
+            f'<position name="{name}_servo" joint="{name}_slide" kp="2000" ctrlrange="0 0.01"/>'
+        )
     palm = (
         f'<body name="palm" {pose}><geom type="box" size="0.005 0.005 0.005" '
         f'pos="0 0 -0.05" contype="0" conaffinity="0"/>{"".join(tips)}</body>'

@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     if demo is not None and args.perturb and args.perturb.startswith("release"):
         spec = parse_release(args.perturb, demo)
         release = ServoRelease(spec.start, spec.joints)
-    grip = series = csv_file = None
+    grip = series = csv_file = released_at = None
     with Simulation(args.scene, hand) as sim:
         if sim_analysis.wanted(args):
             series = sim_analysis.attach(sim, with_volume=bool(args.analysis_csv))
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             result = _run_realtime(sim, demo, args.seconds)
         elif demo is not None:
             replay = replay_demo(sim, demo, seconds=args.seconds, release=release)
-            result, grip = replay.status, replay.grip
+            result, grip, released_at = replay.status, replay.grip, replay.released_at
         else:
             sim.run_for(args.seconds or DEFAULT_HOLD_SECONDS)
             result = sim.task
@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         "warnings": warnings,
     }
     if series is not None:
-        report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file)
+        report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file, released_at)
     if args.format == "json":
         print(json.dumps(report, ensure_ascii=False))
     else:

@@ -3,8 +3,10 @@
 Registered by ``app/commands/sim.py``. A ``GraspObserver`` on the simulation samples
 the hand–object contacts at 100 Hz of simulated time (``app.sim.grasp``); the report
 gains an ``analysis`` object: per phase of the demonstration the min / median
-Ferrari–Canny epsilon, the share of samples in force closure, the min / median slip
-margin, the contact count and the grip force, and the last sample. ``--analysis-csv``
+Ferrari–Canny epsilon, the share of samples in force closure (of all contacts, and of
+the contacts the hand's actuation can press: ``app.sim.actuation``), the min / median
+slip margin, the contact count and the grip force, and the last sample; after
+``--perturb release`` also ``after_release``, the same summary from the release on. ``--analysis-csv``
 writes every sample (with the hull volume, which needs the whole hull).
 """
 
@@ -57,12 +59,15 @@ def attach(sim: Simulation, with_volume: bool) -> GraspSeries:
 
 
 def finish(
-    series: GraspSeries, spans: tuple[PhaseSpan, ...], stream: IO[str] | None
+    series: GraspSeries,
+    spans: tuple[PhaseSpan, ...],
+    stream: IO[str] | None,
+    released_at: float | None = None,
 ) -> dict[str, Any]:
     if stream is not None:
         with stream:
             write_csv(stream, series, spans)
-    return analysis_report(series, spans, ANALYSIS_HZ)
+    return analysis_report(series, spans, ANALYSIS_HZ, released_at)
 
 
 def print_text(report: dict[str, Any]) -> None:
@@ -70,12 +75,16 @@ def print_text(report: dict[str, Any]) -> None:
         f"grasp analysis ({report['rate_hz']:g} Hz, {report['friction_cone_edges']} cone "
         f"edges, torque scale {1000 * report['torque_scale_m']:.1f} mm):"
     )
-    for name, phase in report["phases"].items():
+    segments = dict(report["phases"])
+    if "after_release" in report:
+        segments["after release"] = report["after_release"]
+    for name, phase in segments.items():
         if not phase["samples"]:
             continue
         print(
-            f"  {name:<8} eps min {phase['epsilon_min']:.4f} median "
-            f"{phase['epsilon_median']:.4f}  closure {100 * phase['force_closure_share']:.0f} %  "
+            f"  {name:<13} eps min {phase['epsilon_min']:.4f} median "
+            f"{phase['epsilon_median']:.4f}  closure {100 * phase['force_closure_share']:.0f} % "
+            f"(actuated {100 * phase['force_closure_actuated_share']:.0f} %)  "
             f"slip margin median {phase['slip_margin_median']:.2f} (weighted "
             f"{phase['slip_margin_weighted_median']:.2f})  contacts {phase['contacts_median']:g}  "
             f"grip {phase['grip_force_median_n']:.1f} N"

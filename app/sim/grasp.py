@@ -13,6 +13,11 @@ What a sample holds, all of the held object (the free body's whole subtree):
   wrench space, friction cones linearised into ``edges`` edges, torques divided by the
   object's radius of gyration (``torque_scale_m``): a geometric measure, as GraspIt!'s,
   of what the contacts *could* resist with unit total normal force;
+* ``epsilon_actuated``, ``force_closure_actuated``: the same of the contacts the hand's
+  actuation can press (``actuated_contacts`` of them; ``app.sim.actuation``: a finger
+  whose servos have no force cannot push, SynGrasp's view). Equal to ``epsilon`` while
+  every servo has force; after ``--perturb release`` the limp hand that still cradles
+  the object is out of this closure at once;
 * ``slip_margin``: the loaded contacts' smallest ``1 - |f_t| / (mu f_n)``, of the forces
   the hand *does* apply (mu: MuJoCo's sliding friction of the contact), and
   ``slip_margin_weighted``, their mean weighted by normal force (the minimum is 0 as
@@ -36,6 +41,7 @@ import mujoco
 import numpy as np
 
 from app.sim import grasp_math as gm
+from app.sim.actuation import HandActuation
 from app.sim.grip import PALM_BODY, HandObjectContacts, free_root, subtree
 
 ANALYSIS_HZ = 100.0
@@ -66,6 +72,7 @@ class ContactSet:
     mu: np.ndarray  # (n,) sliding friction
     torsion: np.ndarray  # (n,) torsional friction (m) of a soft finger (condim >= 4), else 0
     digits: np.ndarray  # (n,) 0 palm, 1.. the fingers (HAND.fingers order)
+    actuated: np.ndarray  # (n,) bool: the hand's actuation can press it (HandActuation)
     world_points: np.ndarray  # (n, 3)
     world_normals: np.ndarray  # (n, 3) into the object
     rotation: np.ndarray  # (3, 3) object frame -> world
@@ -81,6 +88,9 @@ class GraspSample:
     epsilon: float
     volume: float | None  # None: not computed (it needs the whole hull: volume=True)
     force_closure: bool
+    epsilon_actuated: float  # epsilon of the actuated contacts alone
+    force_closure_actuated: bool
+    actuated_contacts: int
     slip_margin: float  # the loaded contacts' smallest
     slip_margin_weighted: float  # their normal-force-weighted mean
     contacts: int
@@ -95,6 +105,9 @@ class GraspSample:
             "epsilon": round(self.epsilon, 6),
             "volume": None if self.volume is None else float(f"{self.volume:.6g}"),
             "force_closure": self.force_closure,
+            "epsilon_actuated": round(self.epsilon_actuated, 6),
+            "force_closure_actuated": self.force_closure_actuated,
+            "actuated_contacts": self.actuated_contacts,
             "slip_margin": round(self.slip_margin, 4) + 0.0,  # + 0.0: no "-0.0"
             "slip_margin_weighted": round(self.slip_margin_weighted, 4) + 0.0,
             "contacts": self.contacts,
@@ -124,6 +137,7 @@ class GraspAnalyzer:
         self.volume = volume
         self._hint: np.ndarray | None = None  # warm start of the next epsilon
         self.contacts = HandObjectContacts(model, held_body)
+        self.actuation = HandActuation(model)
         self.root = free_root(model, model.body(held_body).id)
         self._bodies = np.array(sorted(subtree(model, self.root)))
         self._masses = model.body_mass[self._bodies].copy()
@@ -183,10 +197,14 @@ class GraspAnalyzer:
             dim = con.dim[idx]
             torsion = np.where(dim >= 4, con.friction[idx, 1], 0.0)
             torsion_torque = np.where(dim >= 4, found.forces[:, 3], 0.0)
+            # The object is geom2 where sign > 0: the hand's geom is then geom1.
+            hand_geom = np.where(found.sign > 0, con.geom1[idx], con.geom2[idx])
+            actuated = self.actuation.actuated_bodies()[self.model.geom_bodyid[hand_geom]]
         else:
             frame = frame_obj = np.zeros((0, 3, 3))
             forces = world_points = np.zeros((0, 3))
             mu = torsion = torsion_torque = np.zeros(0)
+            actuated = np.zeros(0, dtype=bool)
         return ContactSet(
             time=float(data.time),
             points=(world_points - centre) @ rotation,
@@ -196,6 +214,7 @@ class GraspAnalyzer:
             mu=mu,
             torsion=torsion,
             digits=found.digit.copy(),
+            actuated=actuated,
             world_points=world_points,
             world_normals=frame[:, 0].copy(),
             rotation=rotation,
@@ -222,15 +241,19 @@ class GraspAnalyzer:
     def grasp_matrix(self, contacts: ContactSet) -> np.ndarray:
         return gm.grasp_matrix(contacts.points, contacts.frames, contacts.torsion > 0)
 
-    def analyse(self, contacts: ContactSet) -> GraspSample:
-        wrenches = gm.primitive_wrenches(
-            contacts.points,
-            contacts.frames,
-            contacts.mu,
+    def _wrenches(self, contacts: ContactSet, keep: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The primitive wrenches of the contacts ``keep`` selects."""
+        return gm.primitive_wrenches(
+            contacts.points[keep],
+            contacts.frames[keep],
+            contacts.mu[keep],
             self.torque_scale_m,
             self.edges,
-            contacts.torsion,
+            contacts.torsion[keep],
         )
+
+    def analyse(self, contacts: ContactSet) -> GraspSample:
+        wrenches = self._wrenches(contacts)
         volume = None
         if self.volume:
             quality = gm.wrench_space_quality(wrenches)
@@ -240,6 +263,7 @@ class GraspAnalyzer:
             # epsilon, so a stale one (another thread's) costs time, never accuracy.
             found = gm.epsilon(wrenches, self._hint)
             eps, closure, self._hint = found.epsilon, found.force_closure, found.normals
+        eps_actuated, closure_actuated = self._actuated_epsilon(contacts, eps, closure)
         margins = gm.slip_margins(
             contacts.forces, contacts.mu, contacts.torsion_torque, contacts.torsion
         )
@@ -255,6 +279,9 @@ class GraspAnalyzer:
             epsilon=eps,
             volume=volume,
             force_closure=closure,
+            epsilon_actuated=eps_actuated,
+            force_closure_actuated=closure_actuated,
+            actuated_contacts=int(np.count_nonzero(contacts.actuated)),
             slip_margin=gm.min_slip_margin(margins),
             slip_margin_weighted=gm.weighted_slip_margin(margins, contacts.forces[:, 0]),
             contacts=contacts.count,
@@ -263,6 +290,19 @@ class GraspAnalyzer:
             weight_share=gm.weight_share(world[:3], self._gravity, self.mass),
             net_wrench=tuple(float(v) for v in world),
         )
+
+    def _actuated_epsilon(
+        self, contacts: ContactSet, eps: float, closure: bool
+    ) -> tuple[float, bool]:
+        """Epsilon and force closure of the contacts the hand can press: the grasp's
+        own while every contact is actuated (no second hull in a normal run)."""
+        act = contacts.actuated
+        if act.all():
+            return eps, closure
+        if not act.any():
+            return 0.0, False
+        found = gm.epsilon(self._wrenches(contacts, act))
+        return found.epsilon, found.force_closure
 
     def sample(self, data: mujoco.MjData) -> GraspSample:
         return self.analyse(self.read(data))

@@ -24,7 +24,15 @@ from app.sim.grasp import (
 )
 from synergies.datasets.demos import Demo
 
-CSV_COLUMNS = ("t", "phase", *SAMPLE_FIELDS[1:], "volume")
+CSV_COLUMNS = (
+    "t",
+    "phase",
+    *SAMPLE_FIELDS[1:],
+    "epsilon_actuated",
+    "force_closure_actuated",
+    "actuated_contacts",
+    "volume",
+)
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,7 @@ def summary(samples: Sequence[GraspSample]) -> dict[str, Any]:
     if not samples:
         return {"samples": 0}
     eps = [s.epsilon for s in samples]
+    actuated = [s.epsilon_actuated for s in samples]
     slip = [s.slip_margin for s in samples]
     weighted = [s.slip_margin_weighted for s in samples]
     return {
@@ -84,6 +93,13 @@ def summary(samples: Sequence[GraspSample]) -> dict[str, Any]:
         "epsilon_min": _round(min(eps), 6),
         "epsilon_median": _round(statistics.median(eps), 6),
         "force_closure_share": _round(float(np.mean([s.force_closure for s in samples])), 4),
+        # Of the contacts the hand can press (app.sim.actuation): the grasp's own while
+        # every servo has force; after --perturb release, what the limp hand can hold.
+        "epsilon_actuated_median": _round(statistics.median(actuated), 6),
+        "epsilon_actuated_max": _round(max(actuated), 6),
+        "force_closure_actuated_share": _round(
+            float(np.mean([s.force_closure_actuated for s in samples])), 4
+        ),
         "slip_margin_min": _round(min(slip), 4),
         "slip_margin_median": _round(statistics.median(slip), 4),
         "slip_margin_weighted_median": _round(statistics.median(weighted), 4),
@@ -97,11 +113,18 @@ def _round(value: float, digits: int) -> float:
     return round(float(value), digits) + 0.0  # + 0.0: no "-0.0" in the JSON
 
 
-def analysis_report(series: GraspSeries, spans: Sequence[PhaseSpan], rate_hz: float) -> dict:
+def analysis_report(
+    series: GraspSeries,
+    spans: Sequence[PhaseSpan],
+    rate_hz: float,
+    released_at: float | None = None,
+) -> dict:
     """What ``fdms sim --analysis`` adds to its JSON: the settings, a summary per phase,
-    and the last sample (after ``--perturb release`` it shows the grasp lost)."""
+    the last sample and, after ``--perturb release`` (``released_at``: its simulation
+    time), ``after_release``: the summary from the release to the end, which the phases
+    (cut at the demonstration's times) split."""
     analyzer = series.analyzer
-    return {
+    report: dict[str, Any] = {
         "rate_hz": rate_hz,
         "friction_cone_edges": analyzer.edges,
         "torque_scale_m": round(analyzer.torque_scale_m, 6),
@@ -115,6 +138,15 @@ def analysis_report(series: GraspSeries, spans: Sequence[PhaseSpan], rate_hz: fl
         },
         "end": series.samples[-1].to_row() if series.samples else None,
     }
+    if released_at is not None:
+        # Strictly after: the sample at the release's own time was taken at the end of
+        # the step before it (observers look after a step; the release comes between).
+        after = [s for s in series.samples if s.time > released_at]
+        report["after_release"] = {
+            "start_s": round(released_at - series.start, 4),
+            **summary(after),
+        }
+    return report
 
 
 def write_csv(stream: IO[str], series: GraspSeries, spans: Sequence[PhaseSpan]) -> int:
@@ -124,6 +156,7 @@ def write_csv(stream: IO[str], series: GraspSeries, spans: Sequence[PhaseSpan]) 
     for sample in series.samples:
         row = sample.to_row()
         row["phase"] = span_of(spans, sample.time - series.start)  # type: ignore[assignment]
-        row["force_closure"] = int(bool(row["force_closure"]))
+        for flag in ("force_closure", "force_closure_actuated"):
+            row[flag] = int(bool(row[flag]))
         writer.writerow({k: "" if row.get(k) is None else row[k] for k in CSV_COLUMNS})
     return len(series.samples)

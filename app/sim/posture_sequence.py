@@ -35,6 +35,8 @@ class ReplayResult:
     warnings: dict[str, int]
     # Hand–object normal force at the sample ``probe_at`` (mid-hold for a demo).
     grip: GripForce | None = None
+    # Simulation time at which ``release`` took the servos' force away (None: never).
+    released_at: float | None = None
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,7 @@ def replay_postures(
     change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
     done = 0
     hand_targets, arm_targets = sim.checked_targets(postures, arm)
-    grip = None
+    grip = released_at = None
     for i, begin in enumerate(change_steps):
         if begin >= total:
             break
@@ -106,6 +108,7 @@ def replay_postures(
             i == release.start if release.start is not None else sim.object_lifted()
         ):
             sim.release_hand(release.joints)
+            released_at = float(sim.data.time)
             release = None
         if probe_at is not None and i == probe_at:
             grip = sim.grip_force()
@@ -117,7 +120,9 @@ def replay_postures(
         done = stop
     if done < total:
         sim.step(total - done)
-    return ReplayResult(sim.task, float(sim.data.time - start_time), sim.warnings(), grip)
+    return ReplayResult(
+        sim.task, float(sim.data.time - start_time), sim.warnings(), grip, released_at
+    )
 
 
 def phase_start(phases: tuple[tuple[str, int], ...], name: str) -> int | None:
