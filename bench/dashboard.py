@@ -20,7 +20,8 @@ Measured in one run on this machine:
 
 * ``grasp_panel``: the live loop's CPU share while the switch demonstration plays (the
   hand grasps, so there are contacts to analyse) with the Grasp panel against the same
-  dashboard without it, alternating runs (goal: ratio <= 1.2); the grasp worker's own
+  dashboard without it, the browser tab on the Task tab (the Grasp panel's) in both,
+  alternating runs (goal: ratio <= 1.2); the grasp worker's own
   CPU, analyses per second (<= 30) and the thread CPU of one analysis (goal <= 2 ms).
   ``--only grasp_panel`` runs this section alone.
 
