@@ -237,10 +237,18 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     wait_until(lambda: core.demo_arm.phase == "reach", "the next run", page)  # the handle moved
     assert np.linalg.norm(object_position(sim) - recorded_from) > 0.03
     choose(page, "Sessions", session.name)
+    # The physics paused (View → Pause), so the restored start stands still to be seen.
+    core.set_sim_paused(True)
     page.get_by_role("button", name="Replay session").click()
-    wait_until(lambda: core.replay is not None, "the replay", page)
+
+    def replay_installed() -> bool:
+        with core.lock:  # the source and the scene's start are installed together
+            return core.replay is not None
+
+    wait_until(replay_installed, "the replay", page)
     # The handle where it was when Record was pressed, not where the demo had put it.
     assert np.linalg.norm(object_position(sim) - recorded_from) < 0.02
+    core.set_sim_paused(False)
     open_tab(page, "Task")
     page.get_by_text(f"Replaying the session {session.name}").wait_for()
 
