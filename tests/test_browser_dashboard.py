@@ -12,6 +12,7 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from synergies.errors import FdmsRuntimeError
 from synergies.hand import HAND
 
 pytestmark = pytest.mark.browser
+T = TypeVar("T")
 
 # Guards against a hung browser only (playwright needs some timeout); not a speed check.
 GUARD_MS = 120_000
@@ -126,6 +128,21 @@ def open_tab(page: object, name: str) -> None:
     raise AssertionError(f"tab {name} did not settle")
 
 
+def on_mounted(action: Callable[[], T]) -> T:
+    """Run a playwright action on an element the browser may mount anew meanwhile (a
+    plot is, when its lines are relabelled or its panel is redrawn): again on the new
+    one, never on a detached one."""
+    from playwright.sync_api import Error
+
+    for _ in range(GUARD_MS // 1000):
+        try:
+            return action()
+        except Error as err:
+            if "not attached to the DOM" not in str(err):
+                raise
+    raise AssertionError("the element kept being replaced")
+
+
 def pc_slider_labels(page: object) -> list[str]:
     texts = page.locator("label").all_inner_texts()  # type: ignore[attr-defined]
     return [t.strip() for t in texts if t.strip().startswith("PC") and t.strip()[2:].isdigit()]
@@ -220,17 +237,17 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     wait_until(lambda: len(dashboard.core.traces) > 50, "projected samples in the traces", page)
     open_tab(page, "Synergy")
     plot = page.locator(".uplot", has_text="Joint angles").first
-    plot.scroll_into_view_if_needed()
-    first = plot.screenshot()
+    on_mounted(plot.scroll_into_view_if_needed)
+    first = on_mounted(plot.screenshot)
     version = dashboard.core.traces.version
     wait_until(lambda: dashboard.core.traces.version > version + 20, "new samples", page)
-    wait_until(lambda: plot.screenshot() != first, "the traces plot to redraw", page)
+    wait_until(lambda: on_mounted(plot.screenshot) != first, "the traces plot to redraw", page)
     t, raw, projected = dashboard.core.traces.snapshot()
     np.testing.assert_array_equal(
         projected[:, RING_PINKY], projected[-1:, RING_PINKY].repeat(len(t), 0)
     )
 
-    page.get_by_text("Synergy", exact=True).first.scroll_into_view_if_needed()
+    on_mounted(page.get_by_text("Synergy", exact=True).first.scroll_into_view_if_needed)
     warning = page.locator(".mantine-Notification-root", has_text="Software WebGL")
     if warning.count():  # this machine's software renderer notice, not our UI
         warning.locator("button").first.click()
@@ -254,10 +271,12 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     wait_until(lambda: dashboard.core.switcher.unit.code == "MFFFF", "an automatic MFFFF", page)
     page.get_by_text("Auto (Markov): FDMS MFFFF").first.wait_for()
     posterior = page.locator(".uplot", has_text="Unit posterior").first
-    posterior.scroll_into_view_if_needed()
+    on_mounted(posterior.scroll_into_view_if_needed)  # rebuilt when a unit enters the top 3
     page.get_by_text("MFFFF 0.").first.wait_for()  # the legend names the leading unit
-    drawn = posterior.screenshot()
-    wait_until(lambda: posterior.screenshot() != drawn, "the posterior plot to redraw", page)
+    drawn = on_mounted(posterior.screenshot)
+    wait_until(
+        lambda: on_mounted(posterior.screenshot) != drawn, "the posterior plot to redraw", page
+    )
     widget(page, "Hold unit").click()
     wait_until(lambda: dashboard.core.auto_mode.hold, "the unit held", page)
     page.get_by_text("unit held").first.wait_for()

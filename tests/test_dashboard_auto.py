@@ -72,3 +72,22 @@ def test_auto_survives_a_source_change_and_pcs_apply_to_every_unit(core):
     assert core.pipeline.auto is core.auto_mode.auto
     stream_until(core, lambda: core.switcher.unit.code == "MFFFF")
     assert core.switcher.pcs == 1
+
+
+@pytest.mark.parametrize(
+    ("shown", "leading", "lines"),
+    [
+        (("MMMMM", "MFFFF", "MMMFF"), ("MFFFF", "MMMMM", "MMMFF"), ("MMMMM", "MFFFF", "MMMFF")),
+        (("MMMMM", "MFFFF", "MMMFF"), ("MFFFF", "FMFFF", "MMMMM"), ("MMMMM", "MFFFF", "FMFFF")),
+        (("…", "…", "…"), ("MFFFF", "MMMMM", "MMMFF"), ("MFFFF", "MMMMM", "MMMFF")),
+        ((), ("MMMMM", "MFFFF"), ("MMMMM", "MFFFF")),
+    ],
+)
+def test_the_posterior_plot_keeps_a_units_line_while_the_ranking_changes(
+    shown: tuple[str, ...], leading: tuple[str, ...], lines: tuple[str, ...]
+) -> None:
+    # A change of lines rebuilds the browser's plot: only a unit entering the top three
+    # may cause one, taking the line of the unit that left.
+    from app.dashboard.panels.synergy_parts import stable_slots
+
+    assert stable_slots(shown, leading) == lines

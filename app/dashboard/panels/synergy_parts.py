@@ -24,6 +24,18 @@ def _axes(x: str, y: str) -> tuple[uplot.Axis, uplot.Axis]:
     return (uplot.Axis(label=x), uplot.Axis(label=y))
 
 
+def stable_slots(shown: tuple[str, ...], leading: tuple[str, ...]) -> tuple[str, ...]:
+    """The plot's lines for the ``leading`` units: a unit already shown keeps its line
+    (and colour); a newcomer takes the line of one that left."""
+    if len(shown) != len(leading):
+        return leading
+    slots: list[str | None] = []
+    for unit in shown:
+        slots.append(unit if unit in leading and unit not in slots else None)
+    newcomers = iter(unit for unit in leading if unit not in slots)
+    return tuple(unit if unit is not None else next(newcomers) for unit in slots)
+
+
 class AutoPart:
     """Hold unit, the posterior of the three leading units (each line named by its
     unit), and a note when there is no stream for the model to observe."""
@@ -94,17 +106,19 @@ class AutoPart:
             return
         self._version = mode.version
         t, series = mode.leading(TOP_UNITS)
-        units = tuple(unit for unit, _ in series)
+        history = dict(series)
+        units = stable_slots(self._units, tuple(history))
         if units != self._units:
-            # A relabel rebuilds the plot: only when another unit enters the top three.
+            # A relabel rebuilds the plot (the browser mounts a new one): only when
+            # another unit enters the top three, not when the three change places.
             self._units = units
             self.gui_plot.series = self._series(units)
-        legend = " · ".join(
-            f"<span style='color:{colour}'>■</span> {unit} {p[-1]:.2f}"
-            for colour, (unit, p) in zip(POSTERIOR_COLOURS, series, strict=False)
+        colour = dict(zip(units, POSTERIOR_COLOURS, strict=False))
+        legend = " · ".join(  # best now first, each in its line's colour
+            f"<span style='color:{colour[unit]}'>■</span> {unit} {p[-1]:.2f}" for unit, p in series
         )
         set_content(self.gui_legend, f"now: {legend}")
-        self.gui_plot.data = (t, *(p for _, p in series))
+        self.gui_plot.data = (t, *(history[unit] for unit in units))
 
     def set_enabled(self, enabled: bool) -> None:
         self.gui_hold.disabled = not enabled
