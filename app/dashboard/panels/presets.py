@@ -8,12 +8,16 @@ changes the shared hand, saving writes on the server."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import viser
 
+from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE
 from app.dashboard.opener import tab_source
 from app.dashboard.presets import Preset, PresetError, list_presets, load_preset, save_preset
 from app.dashboard.tab import ClientSession, set_content
+from synergies.errors import FdmsError
 
 NO_PRESETS = "(no presets yet)"
 
@@ -67,13 +71,24 @@ class PresetsPanel:
         name = self.gui_presets.value
         preset = load_preset(self.directory, name, core.hand.fingers, core.hand.n_joints)
         # Everything is checked before anything changes.
+        shown = f"presets/{name}.yaml"
         spec = tab_source(preset.source, session.services.recording_dirs)
-        if preset.synergy not in core.synergy_choices():
-            core.switcher.database.get(preset.synergy)  # unknown: one line
-        if preset.synergy not in (BY_PHASE, "auto"):
-            most = core.switcher.database.get(preset.synergy).max_pcs
-            if preset.pcs > most:
-                raise PresetError(f"presets/{name}.yaml: {preset.synergy} has at most {most} PCs")
+        if spec.kind in ("recording", "video") and not Path(spec.target).is_file():
+            # Opened later, off this thread: missing, it would fail after the synergy changed.
+            raise PresetError(f"{shown}: source {spec}: no such file")
+        try:
+            if preset.synergy not in core.synergy_choices():
+                core.switcher.database.get(preset.synergy)  # unknown: one line
+            if preset.synergy not in (BY_PHASE, AUTO):
+                most = core.switcher.database.get(preset.synergy).max_pcs
+                if preset.pcs > most:
+                    raise PresetError(f"{shown}: {preset.synergy} has at most {most} PCs")
+        except PresetError:
+            raise
+        except FdmsError as err:
+            raise PresetError(f"{shown}: {err}") from None
+        if preset.synergy == AUTO and preset.pcs < 1:
+            raise PresetError(f"{shown}: automatic selection needs pcs of at least 1")
         core.select_synergy(preset.synergy)
         if preset.synergy != BY_PHASE:  # by task phase: each step has its PC count
             core.set_pcs(preset.pcs)
