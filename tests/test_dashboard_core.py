@@ -166,6 +166,10 @@ def test_record_then_replay_with_another_synergy(core: TeleopCore, tmp_path) -> 
     _, _, projected = core.traces.snapshot()
     np.testing.assert_array_equal(projected[:, RING_PINKY], np.tile(locked, (len(projected), 1)))
     core.set_paused(True)
+    # Mid-file, wherever a slow machine let the replay get to (its end has no next
+    # sample); what it emitted before the pause is skipped.
+    core.replay.seek(core.replay.duration / 2)
+    core.replay.drain()
     index = core.replay.index
     core.replay.step(1)
     assert core.control_tick() == 1  # a paused replay can still be stepped

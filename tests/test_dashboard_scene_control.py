@@ -253,13 +253,20 @@ def test_the_simulation_pauses_steps_and_changes_speed_with_its_replay(core) -> 
     stream_until(core, lambda: core.demo_arm.phase == "grasp")
     core.set_sim_paused(True)
     assert core.sim.paused and core.paused and not core.source.playing
-    core.source.drain()
+    # What the glove made before the pause is skipped, a sample in flight too (at
+    # 1000 Hz on a loaded machine the loop is several samples behind).
+    while core.wait_for_sample(1.0) is not None:
+        core.source.drain()
+    glove = core.source
+    following = glove._next % len(glove.motion)  # the glove's next sample
     t = core.sim.snapshot().time
-    index = core.demo_arm._last_index
     core.step_sim()  # one 10 ms slice of physics and the glove's next sample
     assert core.sim.snapshot().time == pytest.approx(t + 0.01)
-    stream_until(core, lambda: core.demo_arm._last_index == index + 1)
-    assert core.control_tick(first=core.wait_for_sample(0.1)) == 0  # nothing more comes
+    stepped = core.wait_for_sample(60.0)  # a hung stream guard only
+    assert stepped is not None and glove.motion_index(stepped[1].t) == following
+    if core.control_tick(first=stepped):  # followed (unless the glove made it invalid)
+        assert core.demo_arm._last_index == following
+    assert core.wait_for_sample(0.1) is None  # nothing more comes
     core.set_sim_speed(0.5)
     assert core.sim.speed == 0.5 and core.source.speed == 0.5  # the replay keeps pace
     with pytest.raises(FdmsError, match="0.25..2"):
