@@ -199,9 +199,13 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
             core.select_synergy(mode)
             core.apply_now()
         wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
+        core.set_sim_paused(True)  # the replay cannot loop back to its start by itself
         knock_object(sim)
+        assert not at_start(sim)
         page.get_by_role("button", name="Reset scene").click()
-        wait_until(lambda: at_start(sim) and core.demo_arm.phase == "reach", "the start", page)
+        wait_until(lambda: at_start(sim), "the handle back on its pedestal", page)
+        core.set_sim_paused(False)
+        wait_until(lambda: core.demo_arm.phase == "reach", "the replay from its start", page)
         assert core.selection == mode
     # The camera presets move this tab's own camera: Top looks down on the hand.
     expand(page, "View")
@@ -224,9 +228,18 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     # A replay starts where its recording began.
     open_tab(page, "Source")
     choose(page, "Source", "synthetic:switch")
-    wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
     open_tab(page, "Recording")
+    wait_until(
+        lambda: core.demo_arm.phase == "lift" and sim.task.detail.get("lifted"),
+        "the handle lifted",
+        page,
+    )
+    # Paused there while this slow browser presses Record (the demonstration loops in
+    # 6.7 s): the recording begins in the lift, with the handle up in the hand.
+    core.set_sim_paused(True)
     page.get_by_role("button", name="Record").click()
+    wait_until(lambda: dashboard.recorder.recording, "the recording", page)  # type: ignore[attr-defined]
+    core.set_sim_paused(False)
     wait_until(lambda: core.demo_arm.phase == "press", "the press", page)
     page.get_by_role("button", name="Stop recording").click()
     page.get_by_text("Recording saved").first.wait_for()
