@@ -199,9 +199,13 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
             core.select_synergy(mode)
             core.apply_now()
         wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
+        core.set_sim_paused(True)  # the replay cannot loop back to its start by itself
         knock_object(sim)
+        assert not at_start(sim)
         page.get_by_role("button", name="Reset scene").click()
-        wait_until(lambda: at_start(sim) and core.demo_arm.phase == "reach", "the start", page)
+        wait_until(lambda: at_start(sim), "the handle back on its pedestal", page)
+        core.set_sim_paused(False)
+        wait_until(lambda: core.demo_arm.phase == "reach", "the replay from its start", page)
         assert core.selection == mode
     # The camera presets move this tab's own camera: Top looks down on the hand.
     expand(page, "View")
@@ -224,9 +228,18 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     # A replay starts where its recording began.
     open_tab(page, "Source")
     choose(page, "Source", "synthetic:switch")
-    wait_until(lambda: core.demo_arm.phase == "lift", "the lift", page)
     open_tab(page, "Recording")
+    wait_until(
+        lambda: core.demo_arm.phase == "lift" and sim.task.detail.get("lifted"),
+        "the handle lifted",
+        page,
+    )
+    # Paused there while this slow browser presses Record (the demonstration loops in
+    # 6.7 s): the recording begins in the lift, with the handle up in the hand.
+    core.set_sim_paused(True)
     page.get_by_role("button", name="Record").click()
+    wait_until(lambda: dashboard.recorder.recording, "the recording", page)  # type: ignore[attr-defined]
+    core.set_sim_paused(False)
     wait_until(lambda: core.demo_arm.phase == "press", "the press", page)
     page.get_by_role("button", name="Stop recording").click()
     page.get_by_text("Recording saved").first.wait_for()
@@ -237,10 +250,18 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     wait_until(lambda: core.demo_arm.phase == "reach", "the next run", page)  # the handle moved
     assert np.linalg.norm(object_position(sim) - recorded_from) > 0.03
     choose(page, "Sessions", session.name)
+    # The physics paused (View → Pause), so the restored start stands still to be seen.
+    core.set_sim_paused(True)
     page.get_by_role("button", name="Replay session").click()
-    wait_until(lambda: core.replay is not None, "the replay", page)
+
+    def replay_installed() -> bool:
+        with core.lock:  # the source and the scene's start are installed together
+            return core.replay is not None
+
+    wait_until(replay_installed, "the replay", page)
     # The handle where it was when Record was pressed, not where the demo had put it.
     assert np.linalg.norm(object_position(sim) - recorded_from) < 0.02
+    core.set_sim_paused(False)
     open_tab(page, "Task")
     page.get_by_text(f"Replaying the session {session.name}").wait_for()
 
