@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.sim.engine import legacy
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.auto import PAPER_PCS, approximate_with_selector
 from synergies.database import SynergyDatabase
@@ -54,14 +55,18 @@ GOAL_FALSE_PER_MIN = 1.0
 GOAL_SUCCESS_POINTS = 10.0
 
 
-def simulate_success(scene: str, demo: Demo, postures: np.ndarray) -> bool:
-    """One trial: the whole task (the demo's arm path, ``postures`` for the hand) from the
-    scene's start keyframe; did the task succeed with the object still held?
+def simulate_success(
+    scene: str, demo: Demo, postures: Sequence[np.ndarray], threads: int = 1
+) -> list[bool]:
+    """Trials of one demo: for each hand posture sequence, the whole task (the demo's
+    arm path, those postures for the hand) from the scene's start keyframe; did the
+    task succeed with the object still held? The trials share the physics of their
+    common first part (``run_demos``).
 
     The only call into the simulation."""
-    from app.sim.posture_sequence import run_demo
+    from app.sim.posture_sequence import run_demos
 
-    return bool(run_demo(scene, demo, postures).success)
+    return [bool(s.success) for s in run_demos(scene, demo, list(postures), threads=threads)]
 
 
 # -- selection ------------------------------------------------------------------------
@@ -165,7 +170,8 @@ def _capped(db: SynergyDatabase, synergy: str, k: int) -> int:
 Job = tuple[str, str, str, int | None, SelectorModel, float]
 
 
-def _trial(job: Job) -> bool:
+def _targets(job: Job) -> np.ndarray:
+    """The hand targets of a trial: the demo approximated as its condition chooses."""
     task, demo_name, condition, pcs, model, blend = job
     from app.evaluation.success import worker_database  # the simulation only when replaying
 
@@ -176,17 +182,26 @@ def _trial(job: Job) -> bool:
                             t=float(demo.t[0]), blend_seconds=blend)  # fmt: skip
     if condition == "automatic selection":
         targets, _ = approximate_with_selector(start, model, demo.t, demo.postures, pcs)
-    elif condition == "scripted task plan":
+        return targets
+    if condition == "scripted task plan":
         schedule = tuple(
             ScheduleEntry(e.start_index, e.synergy, _capped(db, e.synergy, e.pcs))
             for e in plan_schedule(task, pcs)(demo_name)
         )
-        targets = approximate_sequence(db, demo.t, demo.postures, schedule, blend_seconds=blend)
-    else:
-        schedule = (ScheduleEntry(0, "grasp", _capped(db, "grasp", grasp_pcs)),)
-        targets = approximate_sequence(db, demo.t, demo.postures, schedule)
+        return approximate_sequence(db, demo.t, demo.postures, schedule, blend_seconds=blend)
+    schedule = (ScheduleEntry(0, "grasp", _capped(db, "grasp", grasp_pcs)),)
+    return approximate_sequence(db, demo.t, demo.postures, schedule)
+
+
+def _demo_trials(jobs: list[Job], threads: int) -> list[bool]:
+    """The conditions' trials of one demo, together (one ``simulate_success`` call)."""
+    task, demo_name = jobs[0][0], jobs[0][1]
     scene = TaskPlan.builtin(task).scene or task
-    return simulate_success(scene, demo, targets)
+    return simulate_success(scene, load_demo(demo_name), [_targets(j) for j in jobs], threads)
+
+
+def _trial(job: Job) -> bool:
+    return _demo_trials([job], 1)[0]
 
 
 @dataclass(frozen=True)
@@ -224,7 +239,11 @@ def success_results(
     ]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
     outcomes: list[bool] = []
-    if n_workers > 1:
+    if not legacy():
+        from app.evaluation.success import run_grouped
+
+        outcomes = run_grouped(jobs, lambda j: (j[0], j[1]), _demo_trials, n_workers, progress)
+    elif n_workers > 1:
         with ProcessPoolExecutor(max_workers=n_workers) as pool:
             for outcome in pool.map(_trial, jobs, chunksize=2):
                 outcomes.append(outcome)

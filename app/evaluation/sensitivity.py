@@ -21,7 +21,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
+import numpy as np
 
+from app.sim.engine import legacy
 from app.sim.hold import CAUSES
 from synergies.approximation import ScheduleEntry
 from synergies.datasets.demos import Demo
@@ -151,21 +153,39 @@ def table_markdown(cells: list[SensitivityCell]) -> str:
 Job = tuple[str, str, int, str, str]  # task, demo name, key line index, line label, variant
 
 
-def _sensitivity_trial(job: Job) -> str:
+def _postures(job: Job) -> np.ndarray | None:
+    """The hand postures of a job's replay (None: the raw demonstration's)."""
     from app.evaluation.success import worker_database
-    from app.sim.posture_sequence import run_demo
     from synergies.approximation import approximate_sequence
     from synergies.datasets.demos import load_demo
 
-    task, demo_name, line_index, _, variant = job
-    demo = load_demo(demo_name)
+    task, demo_name, line_index, _, _ = job
     line = KEY_LINES[task][line_index]
-    postures = None
-    if line.schedule is not None:
-        postures = approximate_sequence(
-            worker_database(), demo.t, demo.postures, line.schedule(demo)
-        )
-    return run_demo(task, demo, postures, adjust=VARIANTS[variant]).cause
+    if line.schedule is None:
+        return None
+    demo = load_demo(demo_name)
+    return approximate_sequence(worker_database(), demo.t, demo.postures, line.schedule(demo))
+
+
+def _sensitivity_trial(job: Job) -> str:
+    from app.sim.posture_sequence import run_demo
+    from synergies.datasets.demos import load_demo
+
+    task, demo_name, _, _, variant = job
+    return run_demo(task, load_demo(demo_name), _postures(job), adjust=VARIANTS[variant]).cause
+
+
+def _sensitivity_group(jobs: list[Job], threads: int) -> list[str]:
+    """The key lines of one demo in one variant: one tree of rollouts (``run_demos``),
+    where the grasp synergy and grasp -> FDMS share their grasp."""
+    from app.sim.posture_sequence import run_demos
+    from synergies.datasets.demos import load_demo
+
+    task, demo_name, _, _, variant = jobs[0]
+    statuses = run_demos(
+        task, load_demo(demo_name), [_postures(j) for j in jobs], VARIANTS[variant], threads
+    )
+    return [status.cause for status in statuses]
 
 
 def run_sensitivity(
@@ -176,7 +196,7 @@ def run_sensitivity(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[SensitivityCell]:
     """Every key line of ``tasks`` on the first ``n_demos`` eval demos, in each variant."""
-    from app.evaluation.success import _run_pool
+    from app.evaluation.success import _run_pool, run_grouped
 
     jobs: list[Job] = [
         (task, f"{task}-eval-{i}", index, line.label, variant)
@@ -185,7 +205,10 @@ def run_sensitivity(
         for variant in VARIANTS
         for i in range(n_demos)
     ]
-    if workers > 1:
+    if not legacy():
+        causes = run_grouped(jobs, lambda j: (j[0], j[1], j[4]), _sensitivity_group, workers,
+                             progress)  # fmt: skip
+    elif workers > 1:
         causes = _run_pool(jobs, workers, progress, _sensitivity_trial)
     else:
         causes = []

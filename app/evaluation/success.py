@@ -31,11 +31,12 @@ import functools
 import os
 import signal
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
 
+from app.sim.engine import legacy
 from app.sim.hold import CAUSES
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.database import SynergyDatabase
@@ -193,35 +194,50 @@ def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
     return run_demo(scene, demo, approximated).cause
 
 
+def _demo_group(jobs: list[tuple[str, str, tuple[ScheduleEntry, ...]]], threads: int) -> list[str]:
+    """The replays of one demo (and scene) under several schedules, in one tree of
+    rollouts (``run_demos``): schedules with the same first entry step their common
+    first part once. The causes, in job order."""
+    from app.sim.posture_sequence import run_demos
+
+    scene, demo_name, _ = jobs[0]
+    demo = load_demo(demo_name)
+    db = worker_database()
+    postures = [approximate_sequence(db, demo.t, demo.postures, job[2]) for job in jobs]
+    return [status.cause for status in run_demos(scene, demo, postures, threads=threads)]
+
+
 def _ignore_sigint() -> None:
     # Workers leave Ctrl-C to the parent, which ends them (no tracebacks from each).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_pool(
-    jobs: Sequence[tuple[Any, ...]],
+def _pool_map(
+    jobs: Sequence[Any],
     n_workers: int,
     progress: Callable[[int, int], None] | None,
-    trial: Callable[[Any], str] | None = None,
-) -> list[str]:
-    """Causes in job order. On any interruption (KeyboardInterrupt, the SIGTERM the
-    command turns into an exception) pending jobs are cancelled and every worker is
-    terminated and joined before the exception goes on: no orphan processes."""
-    outcomes: list[str | None] = [None] * len(jobs)
+    fn: Callable[[Any], Any],
+    sizes: Sequence[int] | None = None,
+) -> list[Any]:
+    """``fn`` of each job on a process pool, results in job order; progress counts
+    ``sizes[i]`` replays for job i (default 1). On any interruption
+    (KeyboardInterrupt, the SIGTERM the command turns into an exception) pending jobs
+    are cancelled and every worker is terminated and joined before the exception
+    goes on: no orphan processes."""
+    weights = list(sizes) if sizes is not None else [1] * len(jobs)
+    outcomes: list[Any] = [None] * len(jobs)
     pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
     try:
-        futures: dict[Future[str], int] = {
-            pool.submit(trial or _trial, job): i for i, job in enumerate(jobs)
-        }
+        futures: dict[Future[Any], int] = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         pending = set(futures)
         done_count = 0
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 outcomes[futures[future]] = future.result()
-                done_count += 1
+                done_count += weights[futures[future]]
             if progress:
-                progress(done_count, len(jobs))
+                progress(done_count, sum(weights))
     except BaseException:
         processes = list(getattr(pool, "_processes", {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
@@ -231,7 +247,56 @@ def _run_pool(
             process.join()
         raise
     pool.shutdown(wait=True)
-    return [str(o) for o in outcomes]
+    return outcomes
+
+
+def _run_pool(
+    jobs: Sequence[tuple[Any, ...]],
+    n_workers: int,
+    progress: Callable[[int, int], None] | None,
+    trial: Callable[[Any], str] | None = None,
+) -> list[str]:
+    """Causes in job order, one job per pool task (see :func:`_pool_map`)."""
+    return [str(o) for o in _pool_map(jobs, n_workers, progress, trial or _trial)]
+
+
+def _call_group(task: tuple[Callable[[list[Any], int], list[Any]], list[Any], int]) -> list[Any]:
+    run_group, jobs, threads = task
+    return run_group(jobs, threads)
+
+
+def run_grouped(
+    jobs: Sequence[Any],
+    key: Callable[[Any], Hashable],
+    run_group: Callable[[list[Any], int], list[Any]],
+    n_workers: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Any]:
+    """Outcomes in job order, the jobs of one ``key`` run together by
+    ``run_group(jobs, threads)`` (one pool task each; ``threads`` = this worker's
+    share of the cores, for the rollouts)."""
+    groups: dict[Hashable, list[int]] = {}
+    for i, job in enumerate(jobs):
+        groups.setdefault(key(job), []).append(i)
+    members = list(groups.values())
+    threads = max(1, (os.cpu_count() or 1) // max(1, n_workers))
+    tasks = [(run_group, [jobs[i] for i in m], threads) for m in members]
+    if n_workers > 1:
+        results = _pool_map(tasks, n_workers, progress, _call_group, [len(m) for m in members])
+    else:
+        results, done = [], 0
+        for task, m in zip(tasks, members, strict=True):
+            results.append(_call_group(task))
+            done += len(m)
+            if progress:
+                progress(done, len(jobs))
+    outcomes: list[Any] = [None] * len(jobs)
+    for m, got in zip(members, results, strict=True):
+        if len(got) != len(m):
+            raise RuntimeError(f"a group of {len(m)} replays returned {len(got)} outcomes")
+        for i, outcome in zip(m, got, strict=True):
+            outcomes[i] = outcome
+    return outcomes
 
 
 def run_experiment(
@@ -258,7 +323,11 @@ def run_experiment(
             jobs.extend((experiment.scene, name, line.schedule(loaded[name], k)) for name in demos)
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
     outcomes: list[str] = []
-    if n_workers > 1:
+    if not legacy():
+        # The replays of a demo whose schedules begin alike share their first part.
+        outcomes = run_grouped(jobs, lambda job: (job[0], job[1], job[2][0]), _demo_group,
+                               n_workers, progress)  # fmt: skip
+    elif n_workers > 1:
         outcomes = _run_pool(jobs, n_workers, progress)
     else:
         for job in jobs:

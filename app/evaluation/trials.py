@@ -321,7 +321,8 @@ def replay_trial(
         perturb_model(sim.model, pert, sim.model.key(START_KEY).id)
         mujoco.mj_setConst(sim.model, sim.data)
         sim.reset()
-        result = replay_demo(sim, performed, postures)
+        # The rollout engine; no grip probe (a trial records its status).
+        result = replay_demo(sim, performed, postures, probe_at=None)
     return result.status, result.sim_seconds, pert.to_json()
 
 

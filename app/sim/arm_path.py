@@ -2,23 +2,33 @@
 
 A demonstration carries the palm's path as offsets from its start-keyframe position
 (world frame, orientation kept). Every condition of an evaluation replays the same
-arm path, so the joint path is solved once per scene and path and cached.
+arm path, so the joint path is solved once per scene and path: cached in the process,
+and on disk (``app.sim.disk_cache``) so that the next process (a second ``fdms sim``,
+each evaluation worker) solves no IK at all. The disk entry's key covers all the IK
+depends on: the scene's MJCF (with its includes), the palm path's bytes, the source of
+the IK code and the mink and MuJoCo versions; an entry that does not check out is
+solved again, never used.
 """
 
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+from functools import cache, lru_cache
+from importlib import metadata
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from app.sim.model import START_KEY, load_model
+from app.sim import disk_cache
+from app.sim.engine import legacy
+from app.sim.model import START_KEY, hand_arm_path, load_model, mjcf_digest, scene_path
 from hand_assets.ur3e import ARM_JOINTS
 from synergies.errors import FdmsError
 
 # Largest palm position error accepted from the IK along a path (m).
 IK_TOLERANCE = 0.002
+CACHE_VERSION = b"arm-path-1"
 
 
 def arm_joint_path(scene: str, palm_offset: np.ndarray) -> np.ndarray:
@@ -26,12 +36,49 @@ def arm_joint_path(scene: str, palm_offset: np.ndarray) -> np.ndarray:
     offsets = np.ascontiguousarray(palm_offset, dtype=float)
     if offsets.ndim != 2 or offsets.shape[1] != 3 or not np.all(np.isfinite(offsets)):
         raise FdmsError(f"palm offsets must be finite (n, 3), got shape {offsets.shape}")
-    key = hashlib.sha1(offsets.tobytes()).hexdigest()
-    return _solve(scene, key, offsets.tobytes(), len(offsets)).copy()
+    raw = offsets.tobytes()
+    mjcf = mjcf_digest(scene_path(scene))
+    return _solve(scene, mjcf, hashlib.sha1(raw).hexdigest(), raw, len(offsets)).copy()
+
+
+@cache
+def _code_digest() -> str:
+    """What else the path depends on: this module's and the IK's source, mink's and
+    MuJoCo's versions."""
+    digest = hashlib.sha256(CACHE_VERSION)
+    here = Path(__file__).resolve().parent
+    for name in ("arm_path.py", "ik.py"):
+        digest.update((here / name).read_bytes())
+    try:
+        mink = metadata.version("mink")
+    except metadata.PackageNotFoundError:
+        mink = "none"
+    digest.update(f"mink {mink} mujoco {mujoco.__version__}".encode())
+    return digest.hexdigest()
+
+
+def cache_key(scene: str, mjcf: str, raw: bytes, n: int) -> str:
+    """The disk cache key of the path of ``n`` palm offsets ``raw`` in ``scene``."""
+    digest = hashlib.sha256(_code_digest().encode())
+    digest.update(f"{scene}\0{mjcf}\0{mjcf_digest(hand_arm_path())}\0{n}\0".encode())
+    digest.update(raw)
+    return f"armpath{digest.hexdigest()}"
 
 
 @lru_cache(maxsize=64)
-def _solve(scene: str, key: str, raw: bytes, n: int) -> np.ndarray:
+def _solve(scene: str, mjcf: str, key: str, raw: bytes, n: int) -> np.ndarray:
+    if legacy():
+        return _ik_path(scene, raw, n)
+    disk_key = cache_key(scene, mjcf, raw, n)
+    cached = disk_cache.load(disk_key, (n, len(ARM_JOINTS)))
+    if cached is not None:
+        return cached
+    path = _ik_path(scene, raw, n)
+    disk_cache.store(disk_key, path)
+    return path
+
+
+def _ik_path(scene: str, raw: bytes, n: int) -> np.ndarray:
     from app.sim.ik import ArmIK  # mink's import is slow; only paths that move need it
 
     offsets = np.frombuffer(raw, dtype=float).reshape(n, 3)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from app.sim.engine import legacy
 from app.sim.grip import PALM_BODY, HandObjectContacts
 
 LIFT_CLEARANCE = 0.05  # m above the start height, off the support
@@ -105,7 +106,22 @@ class HoldMonitor:
         self.contacts = HandObjectContacts(model, root)
         self._object_geom = self.contacts.object_geom
         self._support_geom = model.geom_bodyid == 0
+        # The same split as sets and a dict of plain ints: a look classifies its dozen
+        # contacts in a Python loop, faster than numpy's fancy indexing at this size.
+        self._object_ids = frozenset(np.flatnonzero(self._object_geom).tolist())
+        self._support_ids = frozenset(np.flatnonzero(self._support_geom).tolist())
+        self._digit_of = {g: d for g, d in enumerate(self.contacts.digit.tolist()) if d >= 0}
+        self._views: tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._digits = 0
+        # The baseline engine (FDMS_REPLAY=loop) classifies contacts as the project
+        # did before, with numpy: bench/evaluate.py measures against it.
+        self._numpy_contacts = legacy()
         self.reset()
+
+    def __getstate__(self) -> dict[str, object]:
+        # The cached views belong to one MjData; a copy (a replay tree's branch) or a
+        # pickle takes the monitor's state without them.
+        return {**self.__dict__, "_views": None}
 
     def reset(self) -> None:
         self._start_z: float | None = None
@@ -125,11 +141,64 @@ class HoldMonitor:
         self.out_of_grip = False
         self._few_digits_since: float | None = None
 
+    def _arrays(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``data``'s xipos, xmat and xpos: views into its buffers, kept for the data
+        they belong to (each attribute read builds a new view)."""
+        if self._views is None or self._views[0] is not data:
+            self._views = (data, data.xipos, data.xmat, data.xpos)
+        return self._views[1], self._views[2], self._views[3]
+
     def _relative(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        palm_rot = data.xmat[self._palm].reshape(3, 3)
-        pos = palm_rot.T @ (data.xipos[self._root] - data.xpos[self._palm])
-        rot = palm_rot.T @ data.xmat[self._root].reshape(3, 3)
+        xipos, xmat, xpos = self._arrays(data)
+        palm_rot = xmat[self._palm].reshape(3, 3)
+        pos = palm_rot.T @ (xipos[self._root] - xpos[self._palm])
+        rot = palm_rot.T @ xmat[self._root].reshape(3, 3)
         return pos, rot
+
+    def _touching(self, data: mujoco.MjData) -> bool:
+        """Does the object touch its support? (Also counts the digits touching it.)"""
+        if not self._numpy_contacts:
+            touching, self._digits = self._touches(data)
+            return touching
+        n = data.ncon
+        if not n:
+            return False
+        g1 = data.contact.geom1[:n]
+        g2 = data.contact.geom2[:n]
+        return bool(
+            (
+                (self._object_geom[g1] & self._support_geom[g2])
+                | (self._object_geom[g2] & self._support_geom[g1])
+            ).any()
+        )
+
+    def _digits_touching(self, data: mujoco.MjData) -> int:
+        """How many digits touch the object (after ``_touching`` on the same data)."""
+        if self._numpy_contacts:
+            return self.contacts.digits_touching(data)
+        return self._digits
+
+    def _touches(self, data: mujoco.MjData) -> tuple[bool, int]:
+        """Does the object touch its support, and how many digits touch the object
+        (``HandObjectContacts.digits_touching``)?"""
+        n = data.ncon
+        if not n:
+            return False, 0
+        objects, support, digit_of = self._object_ids, self._support_ids, self._digit_of
+        touching = False
+        digits = set()
+        for g1, g2 in data.contact.geom[:n].tolist():
+            if g1 in objects:
+                other = g2
+            elif g2 in objects:
+                other = g1
+            else:
+                continue
+            if other in support:
+                touching = True
+            elif other in digit_of:
+                digits.add(digit_of[other])
+        return touching, len(digits)
 
     def mark_grasped(self, data: mujoco.MjData) -> None:
         """The grasp phase ends now: drift is measured from this pose."""
@@ -140,20 +209,10 @@ class HoldMonitor:
         self.manipulated_at = float(data.time)
 
     def update(self, data: mujoco.MjData) -> None:
-        z = float(data.xipos[self._root][2])
+        z = float(self._arrays(data)[0][self._root, 2])
         if self._start_z is None:
             self._start_z = z
-        n = data.ncon
-        touching = False
-        if n:
-            g1 = data.contact.geom1[:n]
-            g2 = data.contact.geom2[:n]
-            touching = bool(
-                (
-                    (self._object_geom[g1] & self._support_geom[g2])
-                    | (self._object_geom[g2] & self._support_geom[g1])
-                ).any()
-            )
+        touching = self._touching(data)
         self.touching_support = touching
         if not touching:
             self.lift_mm = max(self.lift_mm, (z - self._start_z) * 1000.0)
@@ -179,7 +238,7 @@ class HoldMonitor:
             if self.drift_mm > SLIP_MM or self.drift_deg > SLIP_DEG:
                 self.slipped = True
         if self.picked and not self.dropped:
-            if self.contacts.digits_touching(data) >= GRIP_DIGITS:
+            if self._digits_touching(data) >= GRIP_DIGITS:
                 self._few_digits_since = None
             elif self._few_digits_since is None:
                 self._few_digits_since = float(data.time)

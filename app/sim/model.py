@@ -1,12 +1,23 @@
-"""Scene names, their MJCF paths, and model loading."""
+"""Scene names, their MJCF paths, and model loading.
+
+A scene is compiled once per process and handed out as copies (``load_model``): the
+compile costs ~30 ms, a copy ~1 ms, and an evaluation builds a simulation per replay.
+The cache is keyed by the MJCF's content (:func:`mjcf_digest`), so an edited scene is
+compiled again.
+"""
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import re
+import threading
 from pathlib import Path
 
 import mujoco
 
 import hand_assets
+from app.sim.engine import legacy
 from hand_assets.scenes import SCENE_SPECS
 from synergies.errors import UnknownNameError
 
@@ -14,6 +25,9 @@ ASSET_DIR = Path(hand_assets.__file__).resolve().parent
 # Scene name -> what it is for, in the order ``fdms scenes`` lists them.
 SCENES: dict[str, str] = {spec.name: spec.description for spec in SCENE_SPECS}
 START_KEY = "start"
+_INCLUDE = re.compile(rb"<include\s+file\s*=\s*\"([^\"]+)\"")
+_compiled: dict[str, tuple[str, mujoco.MjModel]] = {}
+_compile_lock = threading.Lock()
 
 
 def scene_path(name: str) -> Path:
@@ -26,5 +40,33 @@ def hand_arm_path() -> Path:
     return ASSET_DIR / "hand_arm.xml"
 
 
+def mjcf_digest(path: Path) -> str:
+    """SHA-256 of an MJCF file and every file it ``<include>``s (recursively, each
+    under its name), so any edit to what the compiler reads changes it."""
+    digest = hashlib.sha256()
+    seen: set[Path] = set()
+    pending = [path]
+    while pending:
+        file = pending.pop(0)
+        if file in seen:
+            continue
+        seen.add(file)
+        raw = file.read_bytes()
+        digest.update(f"{file.name}\0{len(raw)}\0".encode())
+        digest.update(raw)
+        pending.extend(file.parent / m.decode() for m in _INCLUDE.findall(raw))
+    return digest.hexdigest()
+
+
 def load_model(name: str) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(scene_path(name)))
+    """A fresh model of scene ``name`` (the caller may change it)."""
+    path = scene_path(name)
+    if legacy():
+        return mujoco.MjModel.from_xml_path(str(path))
+    key = mjcf_digest(path)
+    with _compile_lock:
+        hit = _compiled.get(name)
+        if hit is None or hit[0] != key:
+            hit = (key, mujoco.MjModel.from_xml_path(str(path)))
+            _compiled[name] = hit
+        return copy.copy(hit[1])

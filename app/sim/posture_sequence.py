@@ -9,13 +9,14 @@ whether the task succeeded and, if not, why (``TaskStatus.cause``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from app.sim.engine import replay_engine
 from app.sim.grip import GripForce
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
@@ -58,6 +59,7 @@ def replay_postures(
     manipulation_end: int | None = None,
     probe_at: int | None = None,
     release: ServoRelease | None = None,
+    engine: str | None = None,
 ) -> ReplayResult:
     """Drive ``sim`` (already at its start) through ``postures`` sampled at ``t``.
 
@@ -68,7 +70,61 @@ def replay_postures(
     ``manipulation_end`` where the final hold begins (success needs 1 s of it);
     ``probe_at`` the sample at whose start the grip force is measured; ``release``
     takes the force away from hand servos (``app.sim.perturb``).
+
+    ``engine``: ``rollout`` (the default: ``mujoco.rollout`` steps the whole control
+    sequence in C, the detectors run on the recorded states; ``app.sim.rollout_replay``)
+    or ``loop`` (the step loop); None reads ``FDMS_REPLAY``. Both give the same result.
+    A simulation with observers always replays in the step loop.
     """
+    replay = prepare_replay(
+        sim,
+        t,
+        postures,
+        settle=settle,
+        seconds=seconds,
+        palm_offset=palm_offset,
+        grasp_end=grasp_end,
+        manipulation_end=manipulation_end,
+        probe_at=probe_at,
+        release=release,
+    )
+    if replay_engine(engine) == "rollout" and not sim.observers:
+        from app.sim.rollout_replay import replay_rollout
+
+        return replay_rollout(sim, replay)
+    return step_loop(sim, replay)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A replay, checked and resolved: the targets of each sample and the step at
+    which each sample's targets take over (``change_steps``, from the replay's start),
+    ``total`` steps in all, and the samples where something happens."""
+
+    hand: np.ndarray  # (n, 10), clamped
+    arm: np.ndarray | None  # (n, 6), clamped
+    change_steps: np.ndarray  # (n,) int
+    total: int
+    grasp_end: int | None = None
+    manipulation_end: int | None = None
+    probe_at: int | None = None
+    release: ServoRelease | None = None
+
+
+def prepare_replay(
+    sim: Simulation,
+    t: np.ndarray,
+    postures: np.ndarray,
+    *,
+    settle: float = SETTLE_SECONDS,
+    seconds: float | None = None,
+    palm_offset: np.ndarray | None = None,
+    grasp_end: int | None = None,
+    manipulation_end: int | None = None,
+    probe_at: int | None = None,
+    release: ServoRelease | None = None,
+) -> Replay:
+    """Check and resolve the arguments of :func:`replay_postures`."""
     arm = None
     if palm_offset is not None and np.any(palm_offset):
         from app.sim.arm_path import arm_joint_path
@@ -87,17 +143,37 @@ def replay_postures(
     dt = sim.model.opt.timestep
     end = float(t[-1] - t[0]) + settle if seconds is None else float(seconds)
     total = int(round(end / dt))
-    start_time = sim.data.time
     # Step of each sample's start (relative to t[0]); targets change only there, so
     # physics runs in chunks between them.
     change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
-    done = 0
     hand_targets, arm_targets = sim.checked_targets(postures, arm)
+    return Replay(
+        hand_targets,
+        arm_targets,
+        change_steps,
+        total,
+        grasp_end,
+        manipulation_end,
+        probe_at,
+        release,
+    )
+
+
+def step_loop(sim: Simulation, replay: Replay) -> ReplayResult:
+    """The replay in the step loop: targets set at each sample, physics stepped to
+    the next, the detectors (and observers) after every detector period."""
+    total = replay.total
+    change_steps = replay.change_steps
+    hand_targets, arm_targets = replay.hand, replay.arm
+    grasp_end, manipulation_end = replay.grasp_end, replay.manipulation_end
+    probe_at, release = replay.probe_at, replay.release
+    start_time = sim.data.time
+    done = 0
     grip = None
     for i, begin in enumerate(change_steps):
         if begin >= total:
             break
-        stop = total if i + 1 == len(t) else min(total, int(change_steps[i + 1]))
+        stop = total if i + 1 == len(change_steps) else min(total, int(change_steps[i + 1]))
         if grasp_end is not None and i == grasp_end:
             sim.mark_grasped()
         if manipulation_end is not None and i == manipulation_end:
@@ -179,4 +255,37 @@ def run_demo(
     with Simulation(scene) as sim:
         if adjust is not None:
             adjust(sim.model)
-        return replay_demo(sim, demo, postures).status
+        # No grip probe: only the status is returned.
+        return replay_demo(sim, demo, postures, probe_at=None).status
+
+
+def run_demos(
+    scene: str,
+    demo: Demo,
+    postures: Sequence[np.ndarray | None],
+    adjust: Callable[[mujoco.MjModel], None] | None = None,
+    threads: int = 1,
+) -> list[TaskStatus]:
+    """``run_demo`` for each of several hand posture sequences of one demo (None: its
+    own), in one simulation: the replays share the physics of their common first
+    part (``app.sim.replay_tree``; ``threads`` step its branches). The step loop
+    engine (``FDMS_REPLAY=loop``) replays them one by one."""
+    if replay_engine() == "loop":
+        return [run_demo(scene, demo, p, adjust) for p in postures]
+    from app.sim.replay_tree import replay_tree
+
+    with Simulation(scene) as sim:
+        if adjust is not None:
+            adjust(sim.model)
+        replays = [
+            prepare_replay(
+                sim,
+                demo.t,
+                demo.postures if p is None else p,
+                palm_offset=demo.palm_offset,
+                grasp_end=grasp_end_index(demo.phases),
+                manipulation_end=manipulation_end_index(demo),
+            )
+            for p in postures
+        ]
+        return [r.status for r in replay_tree(sim, replays, threads)]

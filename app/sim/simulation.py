@@ -135,6 +135,21 @@ class Simulation:
         return self._body_names
 
     @property
+    def lock(self) -> threading.RLock:
+        """The lock every access to ``data`` holds (a replay holds it throughout)."""
+        return self._lock
+
+    @property
+    def hand_actuators(self) -> np.ndarray:
+        """Actuator ids of the hand's joints, HAND order."""
+        return self._hand_ctrl
+
+    @property
+    def arm_actuators(self) -> np.ndarray:
+        """Actuator ids of the arm's joints, ARM_JOINTS order."""
+        return self._arm_ctrl
+
+    @property
     def task(self) -> TaskStatus:
         with self._lock:
             return self.detector.status()
