@@ -11,6 +11,15 @@ the same records (``same_records``). The machine may be shared: each backend run
 at the start is printed beside the figures.
 
     python bench/evaluate.py [--task spray] [--pcs 2] [--trials 8] [--workers N] [--no-ray]
+
+``--engines``: the paper's evaluation (``fdms evaluate``) with the step loop that
+replayed it before (``FDMS_REPLAY=loop``: one replay per job, models compiled and arm
+paths solved in every process) and with the rollout path (the default), one after
+the other in this run: replays/s of each, the speed-up in wall and in CPU time (the
+CPU time of the command's process tree; on a shared machine the fairer figure), and
+whether the two ``results.json`` are byte for byte the same. Goal: >= 2x.
+
+    python bench/evaluate.py --engines [--task all] [--demos 10] [--workers N]
 """
 
 from __future__ import annotations
@@ -18,7 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 from app.evaluation.backends import Job, PoolBackend, RayBackend, SerialBackend
@@ -46,16 +60,88 @@ def _same(a: list[TrialRecord], b: list[TrialRecord]) -> bool:
     )
 
 
+GOAL_ENGINES = 2.0
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _evaluate(engine: str, out: Path, args: argparse.Namespace) -> tuple[float, float]:
+    """``fdms evaluate -o out`` with ``engine``: (wall s, CPU s of its process tree)."""
+    command = [sys.executable, "-m", "app.cli", "evaluate", "--task", args.task,
+               "--demos", str(args.demos), "-o", str(out), "--format", "json"]  # fmt: skip
+    if args.workers:
+        command += ["--workers", str(args.workers)]
+    env = {**os.environ, "FDMS_REPLAY": engine}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(command, cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def _replays(results: dict[str, Any]) -> int:
+    return sum(
+        len(line["pcs"]) * line["trials"]
+        for experiment in results["experiments"]
+        for line in experiment["lines"]
+    )
+
+
+def engines(args: argparse.Namespace) -> None:
+    load = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        figures: dict[str, tuple[float, float]] = {}
+        documents: dict[str, bytes] = {}
+        for engine in ("loop", "rollout"):
+            out = Path(tmp) / engine
+            figures[engine] = _evaluate(engine, out, args)
+            documents[engine] = (out / "results.json").read_bytes()
+    replays = _replays(json.loads(documents["loop"]))
+    (loop_wall, loop_cpu), (new_wall, new_cpu) = figures["loop"], figures["rollout"]
+    out: dict[str, object] = {
+        "bench": "evaluate-engines",
+        "task": args.task,
+        "demos": args.demos,
+        "replays": replays,
+        "cores": os.cpu_count(),
+        "workers": args.workers or os.cpu_count(),
+        "loadavg_1min_start": round(load, 2),
+        "loadavg_1min_end": round(os.getloadavg()[0], 2),
+        "loop_seconds": round(loop_wall, 2),
+        "rollout_seconds": round(new_wall, 2),
+        "loop_replays_per_s": round(replays / loop_wall, 3),
+        "rollout_replays_per_s": round(replays / new_wall, 3),
+        "speedup": round(loop_wall / new_wall, 3),
+        "loop_cpu_seconds": round(loop_cpu, 1),
+        "rollout_cpu_seconds": round(new_cpu, 1),
+        "speedup_cpu": round(loop_cpu / new_cpu, 3),
+        "goal_speedup": GOAL_ENGINES,
+        "meets_goal": loop_wall / new_wall >= GOAL_ENGINES,
+        "same_results": documents["loop"] == documents["rollout"],
+    }
+    print(json.dumps(out))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="spray")
+    parser.add_argument("--engines", action="store_true",
+                        help="fdms evaluate with the step loop, then the rollout path")  # fmt: skip
+    parser.add_argument("--demos", type=int, default=10, help="with --engines: demos per task")
+    parser.add_argument("--task", help="default: spray (all with --engines)")
     parser.add_argument("--pcs", default="2", help="comma-separated numbers of PCs")
     parser.add_argument("--trials", type=int, default=6, help="trials per condition")
     parser.add_argument("--repeat", type=int, default=3, help="runs per backend; best counts")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     parser.add_argument("--no-ray", action="store_true", help="leave Ray out")
     args = parser.parse_args()
+    if args.engines:
+        args.task = args.task or "all"
+        engines(args)
+        return
+    args.task = args.task or "spray"
     pcs = tuple(int(k) for k in args.pcs.split(","))
+    args.workers = args.workers or os.cpu_count() or 1
     jobs = plan(SweepSettings(1, args.trials, (args.task,), pcs))
 
     load = os.getloadavg()[0]

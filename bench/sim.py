@@ -1,28 +1,38 @@
 """Simulation speed: steps/s and real-time factor per scene, headless, one core.
 
 Prints ONE JSON line. For each scene, ``hold`` steps raw MuJoCo from the start
-keyframe with the servos holding it; ``demo_loop`` is the full loop (Simulation
-object, per-sample hand and arm targets, task detector with the hold monitor)
-replaying the scene's first eval demonstration as a whole task, reach to hold (its
-arm path's IK is solved before the clock starts and reported as ``ik_seconds``).
-Ratios are against the goal (20x real time) and against the bare hand+arm scene's raw
-step rate, measured just before and after each scene's runs (issue 9 asks each task's
-full replay for >= 0.3x).
+keyframe with the servos holding it. For each task scene, its first eval
+demonstration replayed as a whole task, reach to hold (its arm path's IK is solved
+before the clock starts and reported as ``ik_seconds``), three ways, in turn, each
+``--repeat`` times (the best time counts; load from other processes hits all alike):
 
-    python bench/sim.py [--seconds 2.0]
+* ``replay``: ``replay_demo`` as ``fdms sim`` runs it: the rollout path, the task
+  detector and hold monitor at 100 Hz and the grip probe included (issue 22's figure);
+* ``rollout``: ``mujoco.rollout`` of the very control sequence the replay applies,
+  from the same start state: the physics alone, stepped in C -- the limit;
+* ``loop``: the same replay in the step loop (``engine="loop"``).
+
+``replay_vs_rollout`` is the replay's steps/s over the rollout's (issue 22 asks >= 0.8
+on every task). The older figures stay: the full loop against the goal (20x real time)
+and against the bare hand+arm scene's raw step rate, measured just before and after
+each scene's runs (issue 9 asks >= 0.3x).
+
+    python bench/sim.py [--seconds 2.0] [--repeat 5]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import mujoco
 
 from app.sim.arm_path import arm_joint_path
 from app.sim.model import SCENES, load_model
-from app.sim.posture_sequence import replay_demo
+from app.sim.posture_sequence import prepare_replay, replay_demo
+from app.sim.rollout_replay import get_state, roll, step_plan
 from app.sim.simulation import Simulation
 from synergies.datasets.demos import demo_names, load_demo
 
@@ -30,6 +40,8 @@ GOAL_REALTIME_FACTOR = 20.0
 # Issue 9: a task's full demonstration replay at >= this share of the bare scene's
 # raw step rate.
 GOAL_RATIO_TO_BARE = 0.3
+# Issue 22: the full replay at >= this share of the rollout of its control sequence.
+GOAL_REPLAY_VS_ROLLOUT = 0.8
 
 
 def bench_hold(scene: str, seconds: float) -> dict[str, float]:
@@ -44,23 +56,56 @@ def bench_hold(scene: str, seconds: float) -> dict[str, float]:
     return _figures(steps, steps * model.opt.timestep, wall)
 
 
-def bench_demo_loop(scene: str) -> dict[str, object] | None:
+def _replay(scene: str, demo_name: str, engine: str) -> tuple[float, object]:
+    demo = load_demo(demo_name)
+    with Simulation(scene) as sim:
+        start = time.perf_counter()
+        result = replay_demo(sim, demo, engine=engine)
+        return time.perf_counter() - start, result
+
+
+def _rollout(scene: str, demo_name: str) -> tuple[float, int]:
+    """The replay's control sequence (what it applies at each step), rolled out."""
+    demo = load_demo(demo_name)
+    with Simulation(scene) as sim:
+        replay = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset)
+        plan = step_plan(sim, replay)
+        state, warmstart = get_state(sim.model, sim.data), sim.data.qacc_warmstart.copy()
+        data = mujoco.MjData(sim.model)
+        start = time.perf_counter()
+        roll(sim.model, data, state, warmstart, plan.ctrl)
+        return time.perf_counter() - start, plan.total
+
+
+def bench_demo(scene: str, repeat: int) -> dict[str, object] | None:
     name = f"{scene}-eval-0"
     if name not in demo_names():
         return None
     demo = load_demo(name)
-    sim = Simulation(scene)
     ik_start = time.perf_counter()
     if demo.palm_offset is not None:
-        arm_joint_path(scene, demo.palm_offset)  # cached: the replay reuses it
+        arm_joint_path(scene, demo.palm_offset)  # cached: the replays reuse it
     ik_seconds = time.perf_counter() - ik_start
-    start = time.perf_counter()
-    result = replay_demo(sim, demo)
-    wall = time.perf_counter() - start
-    steps = int(round(result.sim_seconds / sim.model.opt.timestep))
-    figures: dict[str, object] = dict(_figures(steps, result.sim_seconds, wall))
-    figures["success"] = result.status.success
-    figures["cause"] = result.status.cause
+    best = {"replay": float("inf"), "rollout": float("inf"), "loop": float("inf")}
+    results = {}
+    steps = 0
+    for _ in range(repeat):
+        wall, results["replay"] = _replay(scene, name, "rollout")
+        best["replay"] = min(best["replay"], wall)
+        wall, steps = _rollout(scene, name)
+        best["rollout"] = min(best["rollout"], wall)
+        wall, results["loop"] = _replay(scene, name, "loop")
+        best["loop"] = min(best["loop"], wall)
+    sim_seconds = steps * load_model(scene).opt.timestep
+    figures: dict[str, object] = {
+        kind: _figures(steps, sim_seconds, wall) for kind, wall in best.items()
+    }
+    status = results["replay"].status  # type: ignore[attr-defined]
+    figures["replay_vs_rollout"] = round(best["rollout"] / best["replay"], 3)
+    figures["loop_vs_rollout"] = round(best["rollout"] / best["loop"], 3)
+    figures["same_result"] = results["replay"] == results["loop"]
+    figures["success"] = status.success
+    figures["cause"] = status.cause
     figures["ik_seconds"] = round(ik_seconds, 3)
     return figures
 
@@ -77,8 +122,13 @@ def _figures(steps: int, sim_seconds: float, wall: float) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per hold run")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each replay; best counts")
     args = parser.parse_args()
-    report: dict[str, object] = {"goal_realtime_factor": GOAL_REALTIME_FACTOR, "timestep": 0.002}
+    report: dict[str, object] = {
+        "goal_realtime_factor": GOAL_REALTIME_FACTOR,
+        "timestep": 0.002,
+        "loadavg_1min": round(os.getloadavg()[0], 2),
+    }
     scenes: dict[str, dict[str, object]] = {}
     for scene in SCENES:
         # The bare scene's raw rate just before and after each scene's runs: on a
@@ -87,7 +137,7 @@ def main() -> None:
         before = bench_hold("bare", args.seconds)
         scenes[scene] = {
             "hold": bench_hold(scene, args.seconds),
-            "demo_loop": bench_demo_loop(scene),
+            "demo": bench_demo(scene, args.repeat),
         }
         after = bench_hold("bare", args.seconds)
         bare_steps = (before["steps_per_s"] + after["steps_per_s"]) / 2
@@ -95,25 +145,31 @@ def main() -> None:
         entry = scenes[scene]
         entry["bare_steps_per_s_beside"] = round(bare_steps, 1)
         entry["hold"]["ratio_to_bare"] = round(entry["hold"]["realtime_factor"] / baseline, 3)  # type: ignore[index]
-        if entry["demo_loop"] is not None:
-            loop = entry["demo_loop"]
-            loop["ratio_to_bare_raw_steps"] = round(loop["steps_per_s"] / bare_steps, 3)  # type: ignore[index,operator]
-    ratios = [
-        e["demo_loop"]["ratio_to_bare_raw_steps"]  # type: ignore[index]
-        for name, e in scenes.items()
-        if name != "bare" and e["demo_loop"] is not None
-    ]
+        if entry["demo"] is not None:
+            demo = entry["demo"]
+            for kind in ("replay", "loop"):
+                demo[kind]["ratio_to_bare_raw_steps"] = round(
+                    demo[kind]["steps_per_s"] / bare_steps, 3
+                )  # type: ignore[index]
+    tasks = {name: e["demo"] for name, e in scenes.items() if e["demo"] is not None}
+    replay_ratios = [d["replay_vs_rollout"] for d in tasks.values()]  # type: ignore[index]
+    bare_ratios = [d["replay"]["ratio_to_bare_raw_steps"] for d in tasks.values()]  # type: ignore[index]
     task_factors = [
-        min(e["hold"]["realtime_factor"], e["demo_loop"]["realtime_factor"])  # type: ignore[index]
-        for name, e in scenes.items()
-        if name != "bare" and e["demo_loop"] is not None
+        min(scenes[name]["hold"]["realtime_factor"], d["replay"]["realtime_factor"])  # type: ignore[index]
+        for name, d in tasks.items()
     ]
     report["scenes"] = scenes
+    report["goal_replay_vs_rollout"] = GOAL_REPLAY_VS_ROLLOUT
+    report["slowest_replay_vs_rollout"] = min(replay_ratios) if replay_ratios else None  # type: ignore[type-var]
+    report["meets_rollout_goal"] = (
+        bool(replay_ratios) and min(replay_ratios) >= GOAL_REPLAY_VS_ROLLOUT
+    )  # type: ignore[type-var, operator]
+    report["same_results"] = all(d["same_result"] for d in tasks.values())  # type: ignore[index]
     report["slowest_task_realtime_factor"] = min(task_factors) if task_factors else None
     report["meets_goal"] = bool(task_factors) and min(task_factors) >= GOAL_REALTIME_FACTOR
     report["goal_ratio_to_bare"] = GOAL_RATIO_TO_BARE
-    report["slowest_task_replay_ratio_to_bare"] = min(ratios) if ratios else None  # type: ignore[type-var]
-    report["meets_ratio_goal"] = bool(ratios) and min(ratios) >= GOAL_RATIO_TO_BARE  # type: ignore[operator]
+    report["slowest_task_replay_ratio_to_bare"] = min(bare_ratios) if bare_ratios else None  # type: ignore[type-var]
+    report["meets_ratio_goal"] = bool(bare_ratios) and min(bare_ratios) >= GOAL_RATIO_TO_BARE  # type: ignore[operator, type-var]
     print(json.dumps(report))
 
 

@@ -17,6 +17,7 @@ blend, which keeps a replay deterministic.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,6 +75,17 @@ class SynergySwitcher:
         self._switch_t = float(t)
         self._coords = self._active.coords(start, self._pcs)
         self._record(t)
+
+    def fork(self) -> SynergySwitcher:
+        """An independent copy of this switcher's state (database and synergies shared):
+        projecting with one does not change the other."""
+        other = copy.copy(self)
+        other.events = list(self.events)
+        other._lock = self._lock.copy()
+        other._last_target = self._last_target.copy()
+        other._offset = self._offset.copy()
+        other._coords = self._coords.copy()
+        return other
 
     # -- state ---------------------------------------------------------------
     @property

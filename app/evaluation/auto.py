@@ -12,7 +12,8 @@
 * **Task success** in simulation, at the paper's PCs, for three ways of choosing the
   synergy: automatic selection, the hand-scripted task plan (switching at the labelled
   phase starts), and the grasp synergy alone. Every trial goes through
-  :func:`simulate_success`, the one call into the simulation.
+  :func:`simulate_successes`, the one call into the simulation (a demo's trials
+  together).
 * **Goals** next to their targets.
 """
 
@@ -55,13 +56,17 @@ GOAL_FALSE_PER_MIN = 1.0
 GOAL_SUCCESS_POINTS = 10.0
 
 
-def simulate_success(
+def simulate_success(scene: str, demo: Demo, postures: np.ndarray) -> bool:
+    """One trial: the whole task (the demo's arm path, ``postures`` for the hand) from the
+    scene's start keyframe; did the task succeed with the object still held?"""
+    return simulate_successes(scene, demo, [postures])[0]
+
+
+def simulate_successes(
     scene: str, demo: Demo, postures: Sequence[np.ndarray], threads: int = 1
 ) -> list[bool]:
-    """Trials of one demo: for each hand posture sequence, the whole task (the demo's
-    arm path, those postures for the hand) from the scene's start keyframe; did the
-    task succeed with the object still held? The trials share the physics of their
-    common first part (``run_demos``).
+    """``simulate_success`` of each hand posture sequence of one demo, the trials
+    sharing the physics of their common first part (``run_demos``).
 
     The only call into the simulation."""
     from app.sim.posture_sequence import run_demos
@@ -194,10 +199,10 @@ def _targets(job: Job) -> np.ndarray:
 
 
 def _demo_trials(jobs: list[Job], threads: int) -> list[bool]:
-    """The conditions' trials of one demo, together (one ``simulate_success`` call)."""
+    """The conditions' trials of one demo, together (one ``simulate_successes`` call)."""
     task, demo_name = jobs[0][0], jobs[0][1]
     scene = TaskPlan.builtin(task).scene or task
-    return simulate_success(scene, load_demo(demo_name), [_targets(j) for j in jobs], threads)
+    return simulate_successes(scene, load_demo(demo_name), [_targets(j) for j in jobs], threads)
 
 
 def _trial(job: Job) -> bool:

@@ -38,7 +38,7 @@ from typing import Any
 
 from app.sim.engine import legacy
 from app.sim.hold import CAUSES
-from synergies.approximation import ScheduleEntry, approximate_sequence
+from synergies.approximation import ScheduleEntry, approximate_sequence, approximate_sequences
 from synergies.database import SynergyDatabase
 from synergies.datasets.demos import Demo, load_demo
 from synergies.errors import UnknownNameError
@@ -196,14 +196,14 @@ def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
 
 def _demo_group(jobs: list[tuple[str, str, tuple[ScheduleEntry, ...]]], threads: int) -> list[str]:
     """The replays of one demo (and scene) under several schedules, in one tree of
-    rollouts (``run_demos``): schedules with the same first entry step their common
-    first part once. The causes, in job order."""
+    rollouts (``run_demos``): schedules with the same first entry project and step
+    their common first part once. The causes, in job order."""
     from app.sim.posture_sequence import run_demos
 
     scene, demo_name, _ = jobs[0]
     demo = load_demo(demo_name)
-    db = worker_database()
-    postures = [approximate_sequence(db, demo.t, demo.postures, job[2]) for job in jobs]
+    schedules = [job[2] for job in jobs]
+    postures = approximate_sequences(worker_database(), demo.t, demo.postures, schedules)
     return [status.cause for status in run_demos(scene, demo, postures, threads=threads)]
 
 

@@ -5,8 +5,8 @@ Where: ``$FDMS_CACHE_DIR``, else ``$XDG_CACHE_HOME/fdms-teleop``, else
 bounded JSON header (key, dtype, shape, SHA-256 of the payload) and the payload. A
 file is used only if every one of those matches what the caller expects and every
 value is finite; anything else (truncated, corrupt, another key's, another shape,
-unreadable) counts as a miss, and the caller computes the value again and writes it
-over the bad entry. Writes are atomic (a temporary file in the cache directory, then
+unreadable, not a regular file, a link) counts as a miss, and the caller computes the
+value again and writes it over the bad entry. Writes are atomic (a temporary file in the cache directory, then
 ``os.replace``), so a reader never sees half an entry. The directory is bounded:
 past MAX_BYTES the least recently used entries are deleted. A cache that cannot be
 written (read-only home, full disk) only costs the time to compute.
@@ -18,6 +18,7 @@ import contextlib
 import hashlib
 import json
 import os
+import stat
 import struct
 import tempfile
 import time
@@ -55,7 +56,14 @@ def load(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
     path = _entry(key)
     expected = int(np.prod(shape)) * 8
     try:
-        with path.open("rb") as f:
+        # Non-blocking and no links followed: a FIFO or a link to /dev/zero in the cache
+        # is a miss, not a hang or an endless read.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
+        with os.fdopen(fd, "rb") as f:
+            st = os.fstat(f.fileno())
+            largest = len(MAGIC) + 4 + MAX_HEADER + expected
+            if not stat.S_ISREG(st.st_mode) or st.st_size > largest:
+                return None
             head = f.read(len(MAGIC) + 4)
             if len(head) != len(MAGIC) + 4 or head[: len(MAGIC)] != MAGIC:
                 return None

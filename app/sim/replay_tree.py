@@ -25,7 +25,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from app.sim.posture_sequence import Replay, ReplayResult, step_loop
+from app.sim.replay import Replay, ReplayResult, step_loop
 from app.sim.rollout_replay import (
     LOOK,
     STATE,
@@ -57,26 +57,30 @@ def _same_timing(replays: Sequence[Replay]) -> bool:
 
 
 def replay_tree(sim: Simulation, replays: Sequence[Replay], threads: int = 1) -> list[ReplayResult]:
-    """Each replay from ``sim``'s current state, as ``replay_rollout`` would give it;
-    ``sim`` is left at that state. Replays of one timing (the same samples, steps and
-    marks; no probe, no release) share their common physics; others run one by one."""
+    """Each replay from ``sim``'s current state, as ``replay_rollout`` (and the step
+    loop) would give it; ``sim`` is left at that state. Replays of one timing (the
+    same samples, steps and marks; no probe, no release) share their common physics;
+    others run one by one, and with observers in the step loop."""
     if not replays:
         return []
     with sim.lock:
-        start = _Start(sim)
         if sim.observers or not _same_timing(replays):
+            start = _Start(sim)
+            # One by one; observers see every look of the step loop (replay_postures).
+            one = step_loop if sim.observers else replay_rollout
             results = []
             for replay in replays:
                 start.restore(sim)
-                results.append(replay_rollout(sim, replay))
+                results.append(one(sim, replay))
             start.restore(sim)
             return results
-        tree = _Tree(sim, start, replays, max(1, threads))
+        # The tree steps data of its own and copies of the detector: sim stays at the
+        # start unless a replay has to run in the step loop (which restores it).
+        tree = _Tree(sim, replays, max(1, threads))
         try:
             return tree.run()
         finally:
             tree.close()
-            start.restore(sim)
 
 
 @dataclass
@@ -89,10 +93,9 @@ class _Node:
 
 
 class _Tree:
-    def __init__(
-        self, sim: Simulation, start: _Start, replays: Sequence[Replay], threads: int
-    ) -> None:
-        self.sim, self.start, self.replays = sim, start, replays
+    def __init__(self, sim: Simulation, replays: Sequence[Replay], threads: int) -> None:
+        self.sim, self.replays = sim, replays
+        self.start: _Start | None = None  # taken before the step loop first runs
         self.model = sim.model
         plans = [step_plan(sim, r) for r in replays]
         self.plan: StepPlan = plans[0]
@@ -220,6 +223,8 @@ class _Tree:
         self.results[m] = ReplayResult(detector.status(), seconds, dict(self.base_warnings))
 
     def _alone(self, m: int) -> None:
-        """Replay ``m`` in the step loop from the start."""
-        self.start.restore(self.sim)
+        """Replay ``m`` in the step loop from the start (and put sim back there)."""
+        if self.start is None:
+            self.start = _Start(self.sim)
         self.results[m] = step_loop(self.sim, self.replays[m])
+        self.start.restore(self.sim)

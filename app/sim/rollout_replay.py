@@ -3,7 +3,7 @@ control sequence in C, the task detectors run afterwards on the recorded states.
 
 A demonstration replay is open loop (each sample's targets held until the next), so
 its whole per-step control sequence is known before the first step
-(:func:`step_plan`). The result is the step loop's (``posture_sequence.step_loop``),
+(:func:`step_plan`). The result is the step loop's (``app.sim.replay.step_loop``),
 to the bit, because everything the loop does between steps is reproduced:
 
 * **What the detectors see.** The loop steps one detector period (and each ``step()``
@@ -40,7 +40,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from app.sim.posture_sequence import Replay, ReplayResult, step_loop
+from app.sim.replay import Replay, ReplayResult, step_loop
 from app.sim.simulation import DETECT_PERIOD, Simulation
 from app.sim.tasks import TaskDetector
 
