@@ -29,6 +29,10 @@ from types import FrameType
 from app.commands.formatting import HelpFormatter, formatter_for
 from synergies.errors import FdmsError, FdmsRuntimeError
 
+# No command renders through MuJoCo's OpenGL (the dashboard draws in the browser), so
+# `import mujoco` need not load GLFW: ~0.2 s of every start-up. An explicit value wins.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
 
 @dataclass(frozen=True)
 class Command:

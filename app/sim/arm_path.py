@@ -6,15 +6,15 @@ arm path, so the joint path is solved once per scene and path: cached in the pro
 and on disk (``app.sim.disk_cache``) so that the next process (a second ``fdms sim``,
 each evaluation worker) solves no IK at all. The disk entry's key covers all the IK
 depends on: the scene's MJCF (with its includes), the palm path's bytes, the source of
-the IK code and the mink and MuJoCo versions; an entry that does not check out is
+the IK code, the installed mink and MuJoCo's version; an entry that does not check out is
 solved again, never used.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 from functools import cache, lru_cache
-from importlib import metadata
 from pathlib import Path
 
 import mujoco
@@ -43,17 +43,19 @@ def arm_joint_path(scene: str, palm_offset: np.ndarray) -> np.ndarray:
 
 @cache
 def _code_digest() -> str:
-    """What else the path depends on: this module's and the IK's source, mink's and
-    MuJoCo's versions."""
+    """What else the path depends on: this module's and the IK's source, the installed
+    mink (each source file's name, size and mtime: found, not imported, which takes
+    ~0.3 s) and MuJoCo's version."""
     digest = hashlib.sha256(CACHE_VERSION)
     here = Path(__file__).resolve().parent
     for name in ("arm_path.py", "ik.py"):
         digest.update((here / name).read_bytes())
-    try:
-        mink = metadata.version("mink")
-    except metadata.PackageNotFoundError:
-        mink = "none"
-    digest.update(f"mink {mink} mujoco {mujoco.__version__}".encode())
+    spec = importlib.util.find_spec("mink")
+    if spec is not None and spec.origin is not None:
+        for file in sorted(Path(spec.origin).parent.rglob("*.py")):
+            st = file.stat()
+            digest.update(f"{file.name} {st.st_size} {st.st_mtime_ns}\0".encode())
+    digest.update(f"mujoco {mujoco.__version__}".encode())
     return digest.hexdigest()
 
 
