@@ -323,3 +323,42 @@ def test_task_file_round_trip_and_errors(tmp_path: Path) -> None:
     bad.write_text("task: x\nphases: [{name: a, synergy: 'fdms:MMFFZ', pcs: 1}]\n")
     with pytest.raises(InvalidUnitError, match="'Z' at position 5"):
         TaskPlan.load(bad)
+
+
+def test_a_fork_goes_on_alone(db: SynergyDatabase) -> None:
+    switcher = SynergySwitcher(db, "grasp", 2, HAND.flat_posture())
+    fork = switcher.fork()
+    posture = np.asarray(HAND.flat_posture()) + 0.3
+    fork.activate("fdms:MFFFF", 1, fork.last_target, 0.01)
+    fork.project(posture, 0.02)
+    assert switcher.active.name != fork.active.name and len(switcher.events) == 1
+    assert np.array_equal(switcher.project(posture, 0.02).target,
+                          SynergySwitcher(db, "grasp", 2, HAND.flat_posture()).project(
+                              posture, 0.02).target)  # fmt: skip
+
+
+def test_shared_approximations_are_the_single_ones_to_the_bit(db: SynergyDatabase) -> None:
+    from synergies.approximation import (
+        ScheduleEntry,
+        approximate_sequence,
+        approximate_sequences,
+    )
+    from synergies.datasets.demos import load_demo
+
+    demo = load_demo("switch-eval-3")
+    press = dict(demo.phases)["press"]
+    schedules = [
+        (ScheduleEntry(0, "grasp", 2),),
+        (ScheduleEntry(0, "grasp", 2), ScheduleEntry(press, "fdms:MFFFF", 1)),
+        (ScheduleEntry(0, "grasp", 2), ScheduleEntry(press + 7, "fdms:MFFFF", 2)),
+        (ScheduleEntry(0, "grasp", 3), ScheduleEntry(press, "fdms:MFFFF", 1)),
+        (ScheduleEntry(0, "task:toy", 2),),
+        (ScheduleEntry(0, "grasp", 2), ScheduleEntry(len(demo.t) + 5, "fdms:MFFFF", 1)),
+    ]
+    shared = approximate_sequences(db, demo.t, demo.postures, schedules)
+    single = [approximate_sequence(db, demo.t, demo.postures, s) for s in schedules]
+    assert len(shared) == len(schedules)
+    for a, b in zip(shared, single, strict=True):
+        assert np.array_equal(a, b)
+    with pytest.raises(FdmsError, match="start at sample 0"):
+        approximate_sequences(db, demo.t, demo.postures, [(ScheduleEntry(3, "grasp", 2),)])

@@ -18,6 +18,7 @@ import pytest
 from app.evaluation.sensitivity import VARIANTS
 from app.evaluation.success import EXPERIMENTS, run_experiment, worker_database
 from app.evaluation.trials import TrialSeed, find_line, replay_trial, trial_demo
+from app.sim import rollout_replay
 from app.sim.perturb import parse_release
 from app.sim.posture_sequence import (
     ServoRelease,
@@ -161,9 +162,20 @@ def _sim_replay(scene: str, demo_name: str, perturb: str | None, engine: str) ->
     ],
 )
 def test_fdms_sim_s_replays_probe_and_release_the_same(
-    scene: str, demo_name: str, perturb: str | None
+    monkeypatch: pytest.MonkeyPatch, scene: str, demo_name: str, perturb: str | None
 ) -> None:
+    starts: list[float] = []
+    real_roll = rollout_replay.roll
+
+    def roll(model, data, state, warmstart, ctrl):  # type: ignore[no-untyped-def]
+        starts.append(float(state[0]))
+        return real_roll(model, data, state, warmstart, ctrl)
+
+    monkeypatch.setattr(rollout_replay, "roll", roll)
     fast, fast_final, fast_forces = _sim_replay(scene, demo_name, perturb, "rollout")
+    # The probe ends a segment; a release at lift-off rolls a chunk again up to it.
+    assert len(starts) >= 2
+    assert (len(set(starts)) < len(starts)) is (perturb == "release")
     slow, slow_final, slow_forces = _sim_replay(scene, demo_name, perturb, "loop")
     assert fast == slow  # status, simulated time, warnings and the grip probe
     assert fast.grip is not None
