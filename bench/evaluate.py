@@ -14,10 +14,10 @@ at the start is printed beside the figures.
 
 ``--engines``: the paper's evaluation (``fdms evaluate``) with the step loop that
 replayed it before (``FDMS_REPLAY=loop``: one replay per job, models compiled and arm
-paths solved in every process) and with the rollout path (the default), one after
-the other in this run: replays/s of each, the speed-up in wall and in CPU time (the
-CPU time of the command's process tree; on a shared machine the fairer figure), and
-whether the two ``results.json`` are byte for byte the same. Goal: >= 2x.
+paths solved in every process) and with the rollout path (the default), task by task,
+the two in turn: replays/s of each, the speed-up in wall and in CPU time (the CPU time
+of the command's process tree; on a shared machine the fairer figure), and whether
+each task's two ``results.json`` are byte for byte the same. Goal: >= 2x.
 
     python bench/evaluate.py --engines [--task all] [--demos 10] [--workers N]
 """
@@ -64,9 +64,13 @@ GOAL_ENGINES = 2.0
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _evaluate(engine: str, out: Path, args: argparse.Namespace) -> tuple[float, float]:
-    """``fdms evaluate -o out`` with ``engine``: (wall s, CPU s of its process tree)."""
-    command = [sys.executable, "-m", "app.cli", "evaluate", "--task", args.task,
+EVALUATION_TASKS = ("scissors", "switch", "spray", "pen")
+
+
+def _evaluate(engine: str, task: str, out: Path, args: argparse.Namespace) -> tuple[float, float]:
+    """``fdms evaluate --task task -o out`` with ``engine``: (wall s, CPU s of its
+    process tree)."""
+    command = [sys.executable, "-m", "app.cli", "evaluate", "--task", task,
                "--demos", str(args.demos), "-o", str(out), "--format", "json"]  # fmt: skip
     if args.workers:
         command += ["--workers", str(args.workers)]
@@ -89,16 +93,35 @@ def _replays(results: dict[str, Any]) -> int:
 
 
 def engines(args: argparse.Namespace) -> None:
+    """Task by task, the two engines in turn (the first one alternating), so that a
+    load that changes during the run weighs on both alike."""
     load = os.getloadavg()[0]
+    tasks = EVALUATION_TASKS if args.task == "all" else (args.task,)
+    totals = {"loop": [0.0, 0.0], "rollout": [0.0, 0.0]}
+    per_task: dict[str, dict[str, object]] = {}
+    same = True
+    replays = 0
     with tempfile.TemporaryDirectory() as tmp:
-        figures: dict[str, tuple[float, float]] = {}
-        documents: dict[str, bytes] = {}
-        for engine in ("loop", "rollout"):
-            out = Path(tmp) / engine
-            figures[engine] = _evaluate(engine, out, args)
-            documents[engine] = (out / "results.json").read_bytes()
-    replays = _replays(json.loads(documents["loop"]))
-    (loop_wall, loop_cpu), (new_wall, new_cpu) = figures["loop"], figures["rollout"]
+        for n, task in enumerate(tasks):
+            order = ("loop", "rollout") if n % 2 == 0 else ("rollout", "loop")
+            figures: dict[str, tuple[float, float]] = {}
+            documents: dict[str, bytes] = {}
+            for engine in order:
+                out = Path(tmp) / engine / task
+                figures[engine] = _evaluate(engine, task, out, args)
+                documents[engine] = (out / "results.json").read_bytes()
+                totals[engine][0] += figures[engine][0]
+                totals[engine][1] += figures[engine][1]
+            task_replays = _replays(json.loads(documents["loop"]))
+            replays += task_replays
+            same = same and documents["loop"] == documents["rollout"]
+            per_task[task] = {
+                "replays": task_replays,
+                "speedup": round(figures["loop"][0] / figures["rollout"][0], 3),
+                "speedup_cpu": round(figures["loop"][1] / figures["rollout"][1], 3),
+                "same_results": documents["loop"] == documents["rollout"],
+            }
+    (loop_wall, loop_cpu), (new_wall, new_cpu) = totals["loop"], totals["rollout"]
     out: dict[str, object] = {
         "bench": "evaluate-engines",
         "task": args.task,
@@ -118,7 +141,8 @@ def engines(args: argparse.Namespace) -> None:
         "speedup_cpu": round(loop_cpu / new_cpu, 3),
         "goal_speedup": GOAL_ENGINES,
         "meets_goal": loop_wall / new_wall >= GOAL_ENGINES,
-        "same_results": documents["loop"] == documents["rollout"],
+        "same_results": same,
+        "tasks": per_task,
     }
     print(json.dumps(out))
 
