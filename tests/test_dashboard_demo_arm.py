@@ -7,7 +7,7 @@ import pytest
 
 from app.dashboard.demo_arm import DemoArmFollower
 from app.dashboard.panels.task import phase_from_object
-from app.sim.arm_path import arm_joint_path
+from app.sim.arm_path import _solve, arm_joint_path
 from app.sim.simulation import Simulation
 from app.streams.sources.synthetic import SyntheticConfig, SyntheticGlove
 
@@ -52,12 +52,16 @@ def test_the_default_switch_replay_moves_the_arm_through_the_teleop_core() -> No
     )
     try:
         start = sim.snapshot().arm_target.copy()
+        _solve.cache_clear()
         core.set_source("synthetic:switch")
+        # The arm path's IK (a second or more) ran as the source was installed ...
+        assert _solve.cache_info().misses == 1
         made = 0
         while made < 60:  # 0.6 s of the demonstration: the reach has begun
             arrived = core.wait_for_sample(0.05)
             made += core.control_tick(first=arrived)
         assert np.abs(sim.snapshot().arm_target - start).max() > 1e-3
+        assert _solve.cache_info().misses == 1  # ... not in the control loop's ticks
     finally:
         core.close()
 
@@ -92,8 +96,8 @@ def _phases(scenario: str) -> tuple[tuple[str, int], ...]:
 @pytest.mark.parametrize(
     ("detail", "phase"),
     [
-        ({"hold": "resting", "cause": "not_grasped"}, "reach and grasp"),
-        ({"hold": "held", "cause": "not_actuated"}, "lifted: manipulate"),
+        ({"hold": "resting", "cause": "not_grasped"}, "reach / grasp"),
+        ({"hold": "held", "cause": "not_actuated"}, "lift / press"),
         ({"hold": "held", "cause": "ok"}, "hold"),
         ({"hold": "slipped", "cause": "slipped"}, "grip lost (slipped)"),
         ({"hold": "dropped", "cause": "dropped"}, "grip lost (dropped)"),
@@ -102,7 +106,11 @@ def _phases(scenario: str) -> tuple[tuple[str, int], ...]:
 def test_without_a_demonstration_the_phase_is_read_off_the_object(
     detail: dict[str, object], phase: str
 ) -> None:
-    assert phase_from_object(detail) == phase
+    """In the demonstration's words (the same as the Synergy panel's plan steps)."""
+    from app.dashboard.phases import PhaseMap
+    from synergies.tasks import TaskPlan
+
+    assert phase_from_object(detail, PhaseMap.build(TaskPlan.builtin("switch"), "switch")) == phase
 
 
 def test_the_task_panel_of_the_default_dashboard_shows_the_demonstrations_phases_live() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -50,21 +51,6 @@ def test_demos_start_at_their_scene_keyframe(task: str) -> None:
             np.testing.assert_allclose(load_demo(name).postures[0], key_hand, atol=1e-9)
 
 
-@pytest.mark.parametrize("pcs", [1, 2, 3])
-def test_the_scissors_start_is_a_posture_of_the_grasp_synergy(pcs: int) -> None:
-    """The hand is threaded into the loops at a posture every grasp-synergy condition
-    reproduces, so no condition starts by jerking the loops (hand_assets/README.md)."""
-    from synergies.approximation import ScheduleEntry, approximate_sequence
-    from synergies.database import SynergyDatabase
-
-    demo = load_demo("scissors-eval-0")
-    first = approximate_sequence(
-        SynergyDatabase.build_default(), demo.t[:2], demo.postures[:2],
-        (ScheduleEntry(0, "grasp", pcs),),
-    )[0]  # fmt: skip
-    np.testing.assert_allclose(first, demo.postures[0], atol=0.01)
-
-
 def test_demos_are_deterministic_and_vary_between_names() -> None:
     a, b = load_demo("switch-eval-0"), load_demo("switch-eval-0")
     np.testing.assert_array_equal(a.postures, b.postures)
@@ -86,6 +72,36 @@ def test_scissors_broken_variant_holds_index_and_middle() -> None:
     broken = broken_demo("scissors-eval-2")
     held = list(HAND.finger_joint_indices("index") + HAND.finger_joint_indices("middle"))
     assert np.ptp(broken.postures[:, held], axis=0).max() == 0
+
+
+def test_the_scissors_are_reached_from_the_open_hand_above_them() -> None:
+    """Issue 17 point 5: the scissors start on their stand, the hand open 7 cm above
+    them (no contact); the demonstration shapes the hand for the forks, comes down,
+    grasps, lifts, opens and closes them three times and holds."""
+    from hand_assets.scenes import OPEN_HAND, SCISSORS_IN_FORKS
+    from synergies.datasets.demos import SCISSORS_IN_FORKS as DEMO_IN_FORKS
+
+    np.testing.assert_array_equal(DEMO_IN_FORKS, SCISSORS_IN_FORKS[:6])
+    model = load_model("scissors")
+    np.testing.assert_allclose(model.key_ctrl[0][:10], OPEN_HAND)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    tool = {model.body("scissors_thumb_piece").id, model.body("scissors_finger_piece").id}
+    palm = model.body("palm").id
+    hand = {b for b in range(model.nbody) if b == palm or model.body_parentid[b] >= palm}
+    for c in data.contact[: data.ncon]:
+        pair = {int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])}
+        assert not (pair & tool and pair & hand)
+    for name in ("scissors-eval-3", "scissors-train-7"):
+        demo = load_demo(name)
+        assert [p for p, _ in demo.phases] == [
+            "reach", "grasp", "lift", "cycle1", "cycle2", "cycle3", "hold"
+        ]  # fmt: skip
+        grasp = dict(demo.phases)["grasp"]
+        np.testing.assert_allclose(demo.arm_path[grasp], [0.0, 0.0, -0.07])
+        # Shaped for the forks as the hand comes down (the demo's human variability).
+        np.testing.assert_allclose(demo.postures[grasp, :6], SCISSORS_IN_FORKS[:6], atol=0.1)
 
 
 def test_unknown_demo_lists_valid_names() -> None:
@@ -115,7 +131,8 @@ def test_demos_carry_an_arm_path_that_lifts_the_object_and_holds_it(task: str) -
     phases = dict(demo.phases)
     # Still while grasping, up by LIFT_HEIGHT by the manipulation, then still.
     lift, end = phases["lift"], phases["hold"]
-    np.testing.assert_allclose(path[lift:end].max(axis=0)[2], LIFT_HEIGHT)
+    assert np.all(path[phases["grasp"] : lift] == path[lift - 1])
+    np.testing.assert_allclose(path[lift:end, 2].max() - path[lift - 1, 2], LIFT_HEIGHT)
     assert np.all(path[end:] == path[end])
     assert demo.t[-1] - demo.t[end] >= 1.0  # the hold phase lasts a second at least
     assert np.max(np.abs(np.diff(path, axis=0))) < 0.003  # smooth: < 0.3 m/s

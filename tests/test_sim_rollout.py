@@ -11,6 +11,9 @@ every detail (drift, travel, held time) to the last bit.
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 import pytest
@@ -30,6 +33,7 @@ from app.sim.posture_sequence import (
 )
 from app.sim.replay_tree import replay_tree
 from app.sim.rollout_replay import LOOK, step_plan
+from app.sim.scene_start import SceneStart
 from app.sim.simulation import Simulation
 from synergies.approximation import approximate_sequence
 from synergies.datasets.demos import load_demo
@@ -193,7 +197,10 @@ def _unstable(sim: Simulation) -> None:
     sim.model.opt.timestep = 0.05
 
 
-def test_a_replay_that_raises_warnings_is_replayed_by_the_step_loop() -> None:
+def test_a_replay_that_raises_warnings_is_replayed_by_the_step_loop(
+    monkeypatch: pytest.MonkeyPatch, tmp_path
+) -> None:
+    monkeypatch.chdir(tmp_path)
     demo = load_demo("switch-eval-0")
     results = []
     for engine in ("rollout", "loop"):
@@ -202,6 +209,53 @@ def test_a_replay_that_raises_warnings_is_replayed_by_the_step_loop() -> None:
             results.append(replay_demo(sim, demo, seconds=1.5, engine=engine))
     assert results[0].warnings, "the model was meant to warn"
     assert results[0] == results[1]
+    # The warnings are counted, not appended to a log file in the working directory.
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_a_replay_from_a_scene_start_with_targets_in_the_inbox_is_the_same() -> None:
+    # The dashboard's reset(SceneStart) and targets set before the replay (the inbox)
+    # are where both engines start from.
+    demo = load_demo("switch-eval-3")
+    results = []
+    for engine in ("rollout", "loop"):
+        with Simulation("switch") as sim:
+            now = sim.snapshot()
+            switch = sim.model.body("switch").id
+            start = SceneStart(
+                demo.postures[0] * 0.5,
+                now.arm_q + 0.01,
+                {"switch": (now.xpos[switch] + [0.004, 0.0, 0.0], now.xquat[switch])},
+            )
+            sim.reset(start)
+            sim.poses()  # publishing from now on
+            # Set while another thread holds the lock (a physics slice): into the inbox.
+            target = sim.data.ctrl[sim.arm_actuators] + 0.02
+            _while_locked(sim, lambda: sim.set_arm_target(target))  # noqa: B023
+            result = replay_demo(sim, demo, seconds=1.2, engine=engine)
+            assert sim.poses().time == sim.data.time  # the end state is published
+            results.append((result, sim.data.qpos.copy(), sim.data.ctrl.copy()))
+    assert results[0][0] == results[1][0]
+    for a, b in zip(results[0][1:], results[1][1:], strict=True):
+        assert np.array_equal(a, b)
+
+
+def _while_locked(sim: Simulation, call: Callable[[], None]) -> None:
+    held, done = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with sim.lock:
+            held.set()
+            done.wait()
+
+    thread = threading.Thread(target=hold)
+    thread.start()
+    held.wait()
+    try:
+        call()
+    finally:
+        done.set()
+        thread.join()
 
 
 def test_a_tree_of_replays_with_a_warning_or_other_timings_gives_each_its_own(loop) -> None:

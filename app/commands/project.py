@@ -2,7 +2,8 @@
 
 One JSON line per target ``{"t", "target": {joint: rad}, "coords": [...]}`` (plus
 ``"unit"`` and ``"unit_p"`` with ``--synergy auto``: automatic FDMS selection) (or the
-same as JointState datagrams / an LSL outlet with ``--out``), then one summary line
+same as JointState datagrams / an LSL outlet with ``--out``; ``--out foxglove:PORT``
+publishes a recording's channels live for Foxglove instead), then one summary line
 ``{"summary": {"received", "accepted", "dropped": {reason: n}, "latency_ms"}}``.
 Stream lost / recovered is reported on stderr; bad input never stops the pipe.
 """
@@ -15,6 +16,11 @@ import math
 import sys
 import time
 
+from app.commands.common import add_hand_argument, hand_description, load_hand_argument
+from app.recording.live import process_sample
+from app.recording.live_foxglove import SYNTAX as FOXGLOVE_SYNTAX
+from app.recording.live_foxglove import FoxgloveLive, import_sdk, output_address
+from app.recording.live_foxglove import exposure_warning as foxglove_exposure_warning
 from app.streams.base import QueueSource
 from app.streams.calibration import Calibration
 from app.streams.exposure import output_exposure_warning, print_warning, source_exposure_warning
@@ -34,18 +40,22 @@ from app.streams.spec import parse_source_spec
 from synergies.auto import AutoSwitcher
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
-from synergies.hand import HAND
+from synergies.hand import HAND, HandDescription
 from synergies.switching import SynergySwitcher
 from synergies.synergy import Synergy
 
 DESCRIPTION = """\
 Project a glove stream onto a synergy, headless: every sample is calibrated,
 retargeted to the 10 hand joints, (optionally low-pass filtered) and projected onto
-the active synergy's first K PCs, the fixed fingers locked.
+the active synergy's first K PCs, the fixed fingers locked. With --hand FILE the
+retargeted (human) posture is first mapped onto that robot hand's joints by its hand
+file, and the synergy, the targets and their names are that hand's (docs/hands.md).
 
 Output: one JSON line per target {"t", "target": {joint: rad}, "coords": [...]} (with
 --synergy auto also "unit": the active unit, and "unit_p": its posterior) (or the same
-as JointState datagrams / an LSL outlet with --out), then one summary line
+as JointState datagrams / an LSL outlet with --out; --out foxglove:[HOST:]PORT
+publishes a recording's channels live for Foxglove instead, a read-only websocket
+on 127.0.0.1 by default), then one summary line
 {"summary": {"received", "accepted", "dropped": {reason: n}, "latency_ms"}}. Stream
 lost / recovered is reported on stderr; bad input never stops the pipe.
 
@@ -92,8 +102,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out",
         default="jsonl",
-        help=f"where targets go: {OUTPUT_SYNTAX}. An LSL outlet advertises the source's "
-        "rate; ?coords=1 adds the outlet NAME-coords (z1..zK, unit, unit_p)",
+        help=f"where targets go: {OUTPUT_SYNTAX}, {FOXGLOVE_SYNTAX} (every channel of a "
+        "recording, live; needs pip install -e .[foxglove]). An LSL outlet advertises the "
+        "source's rate; ?coords=1 adds the outlet NAME-coords (z1..zK, unit, unit_p)",
     )
     p.add_argument("--seconds", type=float, metavar="T", help=SECONDS_HELP)
     p.add_argument(
@@ -107,21 +118,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="low-pass cutoff on the retargeted posture, Hz: above 0 and below half the "
         "stream's sample rate (default: the map's lowpass_hz, else none)",
     )
+    add_hand_argument(p)
     p.set_defaults(func=run)
 
 
-def load_database(path: str | None) -> SynergyDatabase:
+def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyDatabase:
     if path:
-        return SynergyDatabase.load(path)
-    return SynergyDatabase.build_default()
+        return SynergyDatabase.load(path, hand=hand)
+    return SynergyDatabase.build_default(hand=hand)
 
 
 def _report(text: str) -> None:
     print(f"fdms project: {text}", file=sys.stderr, flush=True)
 
 
-def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: float | None) -> None:
-    """Project samples until ``seconds`` have passed or the source has finished.
+class _Published:
+    """``--out foxglove:``: each step was published with its raw sample and the switches
+    before it (``process_sample``), so there is nothing left to send."""
+
+    def __init__(self, live: FoxgloveLive) -> None:
+        self.live = live
+
+    def send(self, out: object) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self.live.stop()
+
+
+def pump(
+    source: QueueSource,
+    pipeline: Pipeline,
+    sink: TargetSink,
+    seconds: float | None,
+    live: FoxgloveLive | None = None,
+) -> None:
+    """Project samples until ``seconds`` have passed or the source has finished; with
+    ``live``, every step (and every switch) also goes to it.
 
     ``seconds`` is wall-clock time for every source paced by the wall clock (live
     gloves, UDP, LSL, replays); a sender's timestamps never shorten or lengthen a run.
@@ -135,7 +171,11 @@ def pump(source: QueueSource, pipeline: Pipeline, sink: TargetSink, seconds: flo
         wait = 0.05 if deadline is None else min(0.05, max(deadline - time.perf_counter(), 0.0))
         sample = source.read(timeout=wait)
         if sample is not None:
-            out = pipeline.process(sample)
+            out = (
+                pipeline.process(sample)
+                if live is None
+                else process_sample((live,), pipeline, sample)
+            )
             if out is not None:
                 sink.send(out)
             if source.peek_latest() is None:  # the end of a burst: hand the lines on now
@@ -170,14 +210,24 @@ def check_pcs(synergy: Synergy, pcs: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
+    foxglove = output_address(args.out)
+    if foxglove is not None:
+        import_sdk()  # not installed: one line naming the extra, exit 2
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
         raise FdmsError(f"--seconds must be a positive number, got {args.seconds:g}")
     if args.lowpass is not None:
         check_cutoff(args.lowpass, what="--lowpass")
-    db = load_database(args.db)
+    hand = hand_description(load_hand_argument(args))
+    db = load_database(args.db, hand)
     auto: AutoSwitcher | None = None
-    out_spec = parse_output(args.out)  # a bad --out is refused before anything opens
+    # A bad --out is refused before anything opens.
+    out_spec = parse_output(args.out) if foxglove is None else None
     if args.synergy == "auto":
+        if hand is not HAND:
+            raise FdmsError(
+                f"--synergy auto is trained on the paper's hand's demonstrations; not "
+                f"available for hand {hand.name!r}"
+            )
         if args.pcs is not None and not 1 <= args.pcs <= HAND.n_joints:
             raise FdmsError(
                 f"--pcs must be in 1..{HAND.n_joints} with --synergy auto, got {args.pcs}"
@@ -189,11 +239,16 @@ def run(args: argparse.Namespace) -> int:
     else:
         synergy = db.get(args.synergy)
         pcs = coords = check_pcs(synergy, 2 if args.pcs is None else args.pcs)
-        switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=HAND.flat_posture())
+        switcher = SynergySwitcher(db, synergy.name, pcs=pcs, posture=hand.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     print_warning(source_exposure_warning(spec))
     print_warning(output_exposure_warning(args.out))
+    live: FoxgloveLive | None = None
+    if foxglove is not None:
+        print_warning(foxglove_exposure_warning(*foxglove))
+        live = FoxgloveLive(*foxglove)
+        live.start()  # a busy port: exit 1
     source = open_source(spec)
     try:
         # The cutoff against the stream's rate (Nyquist), known once the source is open;
@@ -201,16 +256,24 @@ def run(args: argparse.Namespace) -> int:
         pipeline = Pipeline.for_source(
             source, switcher, calibration, retarget, lowpass_hz=args.lowpass
         )
-        sink = open_sink(out_spec, output_rate_hz(source), coords_channels=coords)
+        sink: TargetSink = (
+            _Published(live)
+            if live is not None or out_spec is None
+            else open_sink(
+                out_spec, output_rate_hz(source), coords_channels=coords, joints=hand.joints
+            )
+        )
     except BaseException:
         source.close()
         raise
     pipeline.auto = auto
     if source.listen_address:
         _report(f"listening on {source.listen_address}")
+    if live is not None:
+        _report(f"foxglove live view on {live.url}")
     interrupted = False
     try:
-        pump(source, pipeline, sink, args.seconds)
+        pump(source, pipeline, sink, args.seconds, live)
     except KeyboardInterrupt:
         interrupted = True
     except BrokenPipeError:

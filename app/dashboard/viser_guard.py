@@ -18,6 +18,8 @@ the scene falls back to viser's public setters):
 - **the share tunnel**: viser registers a ``ShareUrlRequest`` handler that asks a
   public service for a tunnel. We unregister it, and ``request_share_url`` of our
   server subclass refuses anyway.
+- **how many tabs, and what a tab that does not read may cost**: the tab limit, the
+  backlog bound and viser's cross-thread event made thread-safe (``viser_tabs``).
 
 If any of these internals is not where this module expects it (a viser upgrade),
 ``start_guarded_viser`` stops the server and raises ``ViserInternalsChanged``: the
@@ -26,23 +28,28 @@ dashboard does not run unguarded.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hmac
 import http
 import inspect
+import ipaddress
+import re
 import sys
 import threading
 from collections.abc import Callable, Coroutine, Iterator
 from dataclasses import dataclass
 from http.cookies import SimpleCookie
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
+from urllib.parse import parse_qs
 
 import numpy as np
 import viser
 import viser._messages as messages
 import websockets.asyncio.server as ws_server
 
+from app.dashboard.config import DEFAULT_MAX_TABS
+from app.dashboard.viser_tabs import TabLimit, connection_buffers, make_thread_safe
 from synergies.errors import FdmsError
 
 # A part of an upload is 512 KiB; nothing a tab sends legitimately is near this.
@@ -58,16 +65,45 @@ class ViserInternalsChanged(FdmsError):
 
 
 # ---- access: origin, host and token ---------------------------------------------------
-LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+_PORT = re.compile(r"[0-9]{1,5}")
+_LABEL = re.compile(r"[a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?")
 
 
-def _host_name(netloc: str) -> str:
-    """``host`` of ``host:port`` / ``[v6]:port``, lower case."""
-    return (urlsplit(f"//{netloc}").hostname or "").lower()
+def _header_host(header: str) -> str | None:
+    """The name or address of a ``Host`` header without its port; None if malformed."""
+    text = header.strip().lower()
+    if text.startswith("["):  # [v6] or [v6]:port; brackets hold an IPv6 address only
+        inside, bracket, rest = text[1:].partition("]")
+        if not bracket or ":" not in inside:
+            return None
+        if rest and not (rest.startswith(":") and _PORT.fullmatch(rest[1:])):
+            return None
+        return inside
+    if text.count(":") > 1:
+        return text  # a bare IPv6 address: no port can follow it
+    name, colon, port = text.partition(":")
+    if colon and not _PORT.fullmatch(port):
+        return None
+    return name
 
 
-def _is_loopback_name(name: str) -> bool:
-    return name in LOOPBACK_NAMES or name.startswith("127.") or name.endswith(".localhost")
+def is_loopback_host_header(header: str) -> bool:
+    """Whether a ``Host`` header names this machine by what it *is*, not by what it
+    resolves to: a literal loopback address (127.0.0.0/8, ::1, an IPv4-mapped
+    127.x; with or without port and brackets), ``localhost`` or ``*.localhost``
+    (RFC 6761: never looked up in DNS). Nothing by prefix: ``127.attacker.example``,
+    ``127.0.0.1.nip.io`` and ``localhost.attacker.example`` are names whose DNS the
+    attacker controls, so a rebinding page under them must not pass."""
+    name = _header_host(header)
+    if not name:
+        return False
+    try:
+        address = ipaddress.ip_address(name)
+    except ValueError:
+        labels = name.split(".")
+        return labels[-1] == "localhost" and all(_LABEL.fullmatch(x) for x in labels[:-1])
+    mapped = getattr(address, "ipv4_mapped", None)
+    return address.is_loopback or (mapped is not None and mapped.is_loopback)
 
 
 @dataclass(frozen=True)
@@ -91,29 +127,36 @@ class AccessPolicy:
 
     def refusal(self, path: str, headers: Any, port: int) -> str | None:
         """Why this request is refused, or None to let viser serve it."""
-        host = headers.get("Host") or ""
-        name = _host_name(host)
-        if self.loopback and not (_is_loopback_name(name) or name in self._origin_hosts()):
-            return f"host {host!r} is not this machine (see --allow-origin)"
-        origin = headers.get("Origin")
-        if origin is not None:
+        hosts, origins = headers.get_all("Host"), headers.get_all("Origin")
+        if len(hosts) != 1 or len(origins) > 1:
+            return "one Host header, and at most one Origin header, are required"
+        host = hosts[0]
+        if self.loopback and not (
+            is_loopback_host_header(host) or _header_host(host) in self._origin_hosts()
+        ):
+            return f"host {host[:100]!r} is not this machine (see --allow-origin)"
+        if origins:
+            origin = origins[0]
             allowed = {
                 f"http://{host}".lower(),
                 *(o.rstrip("/").lower() for o in self.allowed_origins),
             }
             if origin.rstrip("/").lower() not in allowed:
-                return f"origin {origin!r} is not allowed (see --allow-origin)"
+                return f"origin {origin[:100]!r} is not allowed (see --allow-origin)"
         if self.token is not None and not self._has_token(path, headers, port):
             return "a valid access token is required (open the URL printed at start)"
         return None
 
     def _origin_hosts(self) -> set[str]:
         """Names the operator vouched for with ``--allow-origin`` (a proxy, an alias)."""
-        return {(urlsplit(o).hostname or "").lower() for o in self.allowed_origins}
+        names = {
+            _header_host(o.partition("://")[2].partition("/")[0]) for o in self.allowed_origins
+        }
+        return {n for n in names if n}  # an origin without a host vouches for no Host
 
     def _has_token(self, path: str, headers: Any, port: int) -> bool:
         assert self.token is not None
-        offered = parse_qs(urlsplit(path).query).get("token", [])
+        offered = parse_qs(path.partition("?")[2]).get("token", [])
         cookies: SimpleCookie = SimpleCookie()
         for header in headers.get_all("Cookie"):
             with contextlib.suppress(Exception):
@@ -125,14 +168,15 @@ class AccessPolicy:
 
     def set_cookie(self, path: str, port: int) -> str | None:
         """The ``Set-Cookie`` for a page request that presented the token in its URL."""
-        if self.token is None or not parse_qs(urlsplit(path).query).get("token"):
+        if self.token is None or not parse_qs(path.partition("?")[2]).get("token"):
             return None
         return f"{self.cookie_name(port)}={self.token}; Path=/; HttpOnly; SameSite=Strict"
 
 
 class _HttpGuard:
-    def __init__(self, policy: AccessPolicy) -> None:
+    def __init__(self, policy: AccessPolicy, tabs: TabLimit) -> None:
         self.policy = policy
+        self.tabs = tabs
         self.ready = False  # refuse everything until the whole guard is installed
         self.installed = False
         self.refused = 0
@@ -148,6 +192,9 @@ class _HttpGuard:
             if why is not None:
                 self.refused += 1
                 return connection.respond(http.HTTPStatus.FORBIDDEN, f"refused: {why}\n")
+            too_many = self.tabs.refusal(connection, request)
+            if too_many is not None:
+                return too_many
             response = inner(connection, request)
             cookie = self.policy.set_cookie(request.path, port)
             if response is not None and cookie is not None:
@@ -195,10 +242,17 @@ Gate = Callable[[Any, int, Any], bool]
 
 
 def start_guarded_viser(
-    host: str, port: int, policy: AccessPolicy, gate: Gate, *, verbose: bool = False
+    host: str,
+    port: int,
+    policy: AccessPolicy,
+    gate: Gate,
+    *,
+    verbose: bool = False,
+    max_tabs: int = DEFAULT_MAX_TABS,
 ) -> GuardedViserServer:
-    """Start viser with the access policy, the message gate and no share handler."""
-    http_guard = _HttpGuard(policy)
+    """Start viser with the access policy, the message gate, the tab limit and no
+    share handler."""
+    http_guard = _HttpGuard(policy, TabLimit(max_tabs))
     with _guarded_serve(http_guard):
         server = GuardedViserServer(host=host, port=port, verbose=verbose)
     try:
@@ -208,6 +262,7 @@ def start_guarded_viser(
         raise
     http_guard.ready = True
     server._fdms_http_guard = http_guard  # type: ignore[attr-defined]  # tests read refused
+    server._fdms_tabs = http_guard.tabs  # type: ignore[attr-defined]  # and the tab counts
     return server
 
 
@@ -220,21 +275,45 @@ def _install(server: GuardedViserServer, http_guard: _HttpGuard, gate: Gate) -> 
     websock = getattr(server, "_websock_server", None)
     handlers = getattr(websock, "_incoming_handlers", None)
     connect_callbacks = getattr(websock, "_client_connect_cb", None)
+    disconnect_callbacks = getattr(websock, "_client_disconnect_cb", None)
+    loop = getattr(websock, "_background_event_loop", None)
+    broadcast = getattr(websock, "_broadcast_buffer", None)
     if (
         not isinstance(handlers, dict)
         or not isinstance(connect_callbacks, list)
+        or not isinstance(disconnect_callbacks, list)
+        or not isinstance(getattr(websock, "_live_connections", None), dict)
+        or not isinstance(getattr(broadcast, "message_event", None), asyncio.Event)
+        or not isinstance(loop, asyncio.AbstractEventLoop)
         or not inspect.iscoroutinefunction(getattr(websock, "_handle_incoming_message", None))
     ):
         raise ViserInternalsChanged("viser's websocket server internals changed")
     for share in (messages.ShareUrlRequest, messages.ShareUrlDisconnect):
         handlers.pop(share, None)
     _gate_dispatch(websock, None, gate)
+    tabs = http_guard.tabs
+    make_thread_safe(broadcast.message_event, loop)  # type: ignore[union-attr]
 
     async def gate_connection(connection: Any) -> None:
         # Runs before viser's own connect callbacks, so before the first message.
         _gate_dispatch(connection, connection, gate)
+        found = connection_buffers(websock, connection)
+        if found is None:  # fail closed: a tab whose writes cannot be watched
+            print("fdms: viser's connection internals changed; tab closed", file=sys.stderr)
+            raw = getattr(websock, "_live_connections", {}).get(connection.client_id)
+            if raw is not None:
+                raw.transport.abort()
+            return
+        raw, buffers = found
+        make_thread_safe(buffers[0].message_event, loop)  # type: ignore[arg-type]
+        tabs.watch(connection.client_id, raw, buffers)
+
+    async def forget_connection(connection: Any) -> None:
+        tabs.forget(connection.client_id)
 
     connect_callbacks.insert(0, gate_connection)
+    disconnect_callbacks.insert(0, forget_connection)
+    tabs.start_checks(loop)  # type: ignore[arg-type]
 
 
 def _gate_dispatch(handler: Any, scope: Any, gate: Gate) -> None:
@@ -255,6 +334,11 @@ def _gate_dispatch(handler: Any, scope: Any, gate: Gate) -> None:
 
 
 # ---- small accessors of client and handle internals ----------------------------------------
+def tab_limit(server: viser.ViserServer) -> TabLimit:
+    """The tab limit and backlog watch of a server from ``start_guarded_viser``."""
+    return server._fdms_tabs  # type: ignore[attr-defined,no-any-return]
+
+
 def gui_input_handle(client: viser.ClientHandle, uuid: str) -> Any:
     """The client-scoped GUI input with this uuid, or None."""
     return client.gui._gui_input_handle_from_uuid.get(uuid)

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -243,22 +242,12 @@ def success_results(
         for i in range(n_demos)
     ]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
-    outcomes: list[bool] = []
-    if not legacy():
-        from app.evaluation.success import run_grouped
+    from app.evaluation.success import run_grouped, run_jobs  # the simulation on demand
 
-        outcomes = run_grouped(jobs, lambda j: (j[0], j[1]), _demo_trials, n_workers, progress)
-    elif n_workers > 1:
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            for outcome in pool.map(_trial, jobs, chunksize=2):
-                outcomes.append(outcome)
-                if progress:
-                    progress(len(outcomes), len(jobs))
+    if legacy():
+        outcomes: list[bool] = run_jobs(jobs, n_workers, progress, _trial)
     else:
-        for job in jobs:
-            outcomes.append(_trial(job))
-            if progress:
-                progress(len(outcomes), len(jobs))
+        outcomes = run_grouped(jobs, lambda j: (j[0], j[1]), _demo_trials, n_workers, progress)
     table: dict[str, dict[str, int]] = {task: dict.fromkeys(conditions, 0) for task in tasks}
     for (task, _, condition, _, _, _), ok in zip(jobs, outcomes, strict=True):
         table[task][condition] += int(ok)

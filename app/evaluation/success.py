@@ -158,6 +158,22 @@ class ExperimentResult:
     demos: list[str]
     lines: list[LineResult] = field(default_factory=list)
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentResult:
+        """The inverse of :meth:`to_dict` (a results.json experiment)."""
+        result = cls(str(data["task"]), str(data["scene"]), list(data["demos"]))
+        result.lines = [
+            LineResult(
+                str(line["label"]),
+                list(line["pcs"]),
+                list(line["successes"]),
+                int(line["trials"]),
+                [dict(c) for c in line["causes"]],
+            )
+            for line in data["lines"]
+        ]
+        return result
+
     def to_dict(self) -> dict[str, object]:
         return {
             "task": self.task,
@@ -250,14 +266,28 @@ def _pool_map(
     return outcomes
 
 
-def _run_pool(
-    jobs: Sequence[tuple[Any, ...]],
+def run_jobs(
+    jobs: Sequence[Any],
     n_workers: int,
     progress: Callable[[int, int], None] | None,
-    trial: Callable[[Any], str] | None = None,
-) -> list[str]:
-    """Causes in job order, one job per pool task (see :func:`_pool_map`)."""
-    return [str(o) for o in _pool_map(jobs, n_workers, progress, trial or _trial)]
+    trial: Callable[[Any], Any] | None = None,
+    sizes: Sequence[int] | None = None,
+) -> list[Any]:
+    """``trial`` (default: a success-rate replay) of every job, results in job order:
+    in ``n_workers`` processes (``_pool_map``), or in this one when it is 1. The one
+    job runner of the evaluations; progress counts ``sizes[i]`` replays for job i."""
+    fn = trial or _trial
+    if n_workers > 1:
+        return _pool_map(jobs, n_workers, progress, fn, sizes)
+    weights = list(sizes) if sizes is not None else [1] * len(jobs)
+    outcomes: list[Any] = []
+    done = 0
+    for job, weight in zip(jobs, weights, strict=True):
+        outcomes.append(fn(job))
+        done += weight
+        if progress:
+            progress(done, sum(weights))
+    return outcomes
 
 
 def _call_group(task: tuple[Callable[[list[Any], int], list[Any]], list[Any], int]) -> list[Any]:
@@ -273,23 +303,15 @@ def run_grouped(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Any]:
     """Outcomes in job order, the jobs of one ``key`` run together by
-    ``run_group(jobs, threads)`` (one pool task each; ``threads`` = this worker's
-    share of the cores, for the rollouts)."""
+    ``run_group(jobs, threads)`` (one :func:`run_jobs` task each; ``threads`` = this
+    worker's share of the cores, for the rollouts). The fast path of the evaluations."""
     groups: dict[Hashable, list[int]] = {}
     for i, job in enumerate(jobs):
         groups.setdefault(key(job), []).append(i)
     members = list(groups.values())
     threads = max(1, (os.cpu_count() or 1) // max(1, n_workers))
     tasks = [(run_group, [jobs[i] for i in m], threads) for m in members]
-    if n_workers > 1:
-        results = _pool_map(tasks, n_workers, progress, _call_group, [len(m) for m in members])
-    else:
-        results, done = [], 0
-        for task, m in zip(tasks, members, strict=True):
-            results.append(_call_group(task))
-            done += len(m)
-            if progress:
-                progress(done, len(jobs))
+    results = run_jobs(tasks, n_workers, progress, _call_group, [len(m) for m in members])
     outcomes: list[Any] = [None] * len(jobs)
     for m, got in zip(members, results, strict=True):
         if len(got) != len(m):
@@ -322,18 +344,12 @@ def run_experiment(
             layout.append((line_index, k))
             jobs.extend((experiment.scene, name, line.schedule(loaded[name], k)) for name in demos)
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
-    outcomes: list[str] = []
-    if not legacy():
+    if legacy():
+        outcomes: list[str] = run_jobs(jobs, n_workers, progress)
+    else:
         # The replays of a demo whose schedules begin alike share their first part.
         outcomes = run_grouped(jobs, lambda job: (job[0], job[1], job[2][0]), _demo_group,
                                n_workers, progress)  # fmt: skip
-    elif n_workers > 1:
-        outcomes = _run_pool(jobs, n_workers, progress)
-    else:
-        for job in jobs:
-            outcomes.append(_trial(job))
-            if progress:
-                progress(len(outcomes), len(jobs))
     result = ExperimentResult(task, experiment.scene, demos)
     by_line: dict[int, LineResult] = {}
     for block, (line_index, k) in enumerate(layout):

@@ -38,6 +38,9 @@ PROFILE = ""  # no MCAP profile: plain JSON channels
 LIBRARY = "fdms-teleop"
 
 GLOVE_RAW = "/glove/raw"
+CAMERA_KEYPOINTS = "/camera/keypoints"
+# What a session's input samples are recorded on: a glove's or a camera's.
+INPUT_TOPICS: tuple[str, ...] = (GLOVE_RAW, CAMERA_KEYPOINTS)
 GLOVE_CALIBRATED = "/glove/calibrated"
 HAND_POSTURE = "/hand/posture"
 HAND_TARGET = "/hand/target"
@@ -47,6 +50,7 @@ ARM_POSE = "/arm/pose"
 FRAME_TRANSFORMS = "/tf"
 SCENE = "/scene"
 EVENTS = "/events"
+GRASP_QUALITY = "/grasp/quality"
 
 # Event types on the /events channel; ``detail`` carries the specifics.
 EVENT_TYPES: tuple[str, ...] = (
@@ -110,6 +114,27 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
                 "source": {"type": "string"},
                 "name": _STRING_ARRAY,
                 "position": _NUMBER_ARRAY,
+            },
+            ["t", "name", "position"],
+        ),
+    ),
+    CAMERA_KEYPOINTS: (
+        "fdms.HandKeypoints",
+        _object(
+            "fdms.HandKeypoints",
+            "A camera's hand keypoints as the source delivered them: 21 landmarks in "
+            "MediaPipe's order, metres, camera axes (x right, y down, z away), flattened "
+            "to wrist.x, wrist.y, wrist.z, thumb_cmc.x, ... (null marks a non-finite value).",
+            {
+                "t": {"type": "number", "description": "frame time, seconds"},
+                "received_at": {
+                    "type": "number",
+                    "description": "when the frame was captured: seconds since the Unix epoch",
+                },
+                "kind": {"type": "string", "description": "keypoints"},
+                "name": _STRING_ARRAY,
+                "position": _NUMBER_ARRAY,
+                "confidence": {"type": "number", "description": "detection score, 0..1"},
             },
             ["t", "name", "position"],
         ),
@@ -224,6 +249,33 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
                 },
             },
             ["t", "type"],
+        ),
+    ),
+    GRASP_QUALITY: (
+        "fdms.GraspQuality",
+        _object(
+            "fdms.GraspQuality",
+            "The grasp of the held object (app/sim/grasp.py): Ferrari-Canny L1 epsilon "
+            "of the hand-object contacts (friction cones of 8 edges, torques over the "
+            "object's radius of gyration), force closure, slip margin 1 - |f_t|/(mu f_n) "
+            "(the contacts' smallest, and weighted by normal force), contact count, total "
+            "normal force; t is simulation time.",
+            {
+                "t": {"type": "number"},
+                "epsilon": {"type": "number"},
+                "force_closure": {"type": "boolean"},
+                "slip_margin": {"type": "number"},
+                "slip_margin_weighted": {"type": "number"},
+                "contacts": {"type": "integer"},
+                "digits": {"type": "integer"},
+                "grip_force_n": {"type": "number"},
+                "weight_share": {
+                    "type": "number",
+                    "description": "the hand's net force on the object against gravity "
+                    "over its weight (1: the grip carries it)",
+                },
+            },
+            ["t", "epsilon", "force_closure", "slip_margin", "contacts", "grip_force_n"],
         ),
     ),
 }

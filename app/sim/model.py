@@ -30,6 +30,18 @@ _compiled: dict[str, tuple[str, mujoco.MjModel]] = {}
 _compile_lock = threading.Lock()
 
 
+def _no_log_file() -> None:
+    # MuJoCo appends every warning to MUJOCO_LOG.TXT in the working directory (a
+    # checkout, when tests or benches run there). Replays count warnings in
+    # data.warning (``Simulation.warnings``); the console line stays.
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    config.set()
+
+
+_no_log_file()
+
+
 def scene_path(name: str) -> Path:
     if name not in SCENES:
         raise UnknownNameError("scene", name, SCENES)

@@ -64,6 +64,7 @@ def replay_tree(sim: Simulation, replays: Sequence[Replay], threads: int = 1) ->
     if not replays:
         return []
     with sim.lock:
+        sim._apply_pending()  # the inbox is older than the replays (as in replay_rollout)
         if sim.observers or not _same_timing(replays):
             start = _Start(sim)
             # One by one; observers see every look of the step loop (replay_postures).

@@ -196,7 +196,12 @@ class _Start:
 def replay_rollout(sim: Simulation, replay: Replay) -> ReplayResult:
     """``step_loop(sim, replay)``'s result, the physics stepped by ``mujoco.rollout``."""
     with sim.lock:
-        return _Walk(sim, replay).run()
+        # The inbox first (targets or marks set before the replay are older than it),
+        # as the step loop's first step_to does; the end state published, as step does.
+        sim._apply_pending()
+        result = _Walk(sim, replay).run()
+        sim._publish()
+        return result
 
 
 class _Walk:

@@ -4,6 +4,13 @@ Thread safety: every access to ``data`` goes through one lock, so the dashboard,
 the stream pipeline and the physics thread can share a ``Simulation``. The physics
 thread is a normal (non-daemon) thread joined by ``stop()``: a daemon thread still
 inside ``mj_step`` at interpreter exit crashes the process.
+
+The dashboard's live loop must never wait for that lock: a physics thread that is
+behind real time steps back to back, releasing the lock only between slices, and a
+waiting thread rarely wins it (0.2-0.7 s waits with eight tabs, bench/load.py). So
+targets (and the grasp mark) are put in an inbox, applied at once when the lock is
+free and otherwise by the next step; and ``poses`` / ``task`` return what the last
+step published when a step is running.
 """
 
 from __future__ import annotations
@@ -19,13 +26,16 @@ import numpy as np
 
 from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
+from app.sim.scene_start import SceneStart, free_bodies, free_joint
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
+from hand_assets.handfile import check_scene_for_hand
 from hand_assets.ur3e import ARM_JOINTS
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 
 if TYPE_CHECKING:
     from app.sim.ik import ArmIK, IKResult
+    from hand_assets.handfile import LoadedHand
 
 # In real-time mode physics advances in slices of this much simulated time, then the
 # thread sleeps until the wall clock catches up.
@@ -34,6 +44,8 @@ REALTIME_SLICE = 0.01
 # after the last step of every ``step()`` call, not after every 2 ms step: they cost
 # as much as the physics, and a drop, slip or press lasts far longer than 10 ms.
 DETECT_PERIOD = 0.01
+# The real-time loop's speeds (the dashboard's x0.25..x2); 1 is real time.
+MIN_SPEED, MAX_SPEED = 0.25, 2.0
 
 
 @dataclass(frozen=True)
@@ -48,6 +60,7 @@ class SimState:
     contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
     task: TaskStatus
     realtime_factor: float | None
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 @dataclass(frozen=True)
@@ -63,18 +76,44 @@ class SimPoses:
     xpos: np.ndarray  # (nbody, 3)
     xquat: np.ndarray  # (nbody, 4) w x y z
     task: TaskStatus
+    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 class Simulation:
-    def __init__(self, scene: str) -> None:
+    """One scene. ``hand`` (a loaded hand file) puts another hand in: its bare scene
+    only (the task scenes are built around the paper's hand), with or without an arm;
+    the paper's own hand file is the paper's hand, in every scene."""
+
+    def __init__(self, scene: str, hand: LoadedHand | None = None) -> None:
         self.scene = scene
-        self.model = load_model(scene)
+        self.hand_file = hand
+        self.hand = HAND if hand is None else hand.description
+        if hand is None or hand.is_paper:
+            self.model = load_model(scene)
+            actuators: tuple[str, ...] = tuple(f"act_{n}" for n in HAND.joints)
+        else:
+            check_scene_for_hand(scene, hand)
+            self.model = hand.bare_model()
+            actuators = hand.actuators
         self.data = mujoco.MjData(self.model)
         self._lock = threading.RLock()
-        self._hand_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in HAND.joints])
-        self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in ARM_JOINTS])
-        self._hand_qadr = np.array([self.model.joint(n).qposadr[0] for n in HAND.joints])
-        self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in ARM_JOINTS])
+        # Targets and the grasp mark set while the physics holds the lock; never
+        # held across anything but an assignment.
+        self._inbox_lock = threading.Lock()
+        self._pending_hand: np.ndarray | None = None
+        self._pending_arm: np.ndarray | None = None
+        self._pending_grasp_mark = False
+        self._pending_manipulated_mark = False
+        self._published: SimPoses | None = None  # after each step, once poses() is used
+        self._hand_ctrl = np.array([self.model.actuator(a).id for a in actuators], dtype=int)
+        self._hand_qadr = np.array(
+            [self.model.joint(n).qposadr[0] for n in self.hand.joints], dtype=int
+        )
+        # A hand on a fixed mount has no arm: the arm's arrays are then empty.
+        self.has_arm = all(_has_actuator(self.model, f"act_{n}") for n in ARM_JOINTS)
+        arm = ARM_JOINTS if self.has_arm else ()
+        self._arm_ctrl = np.array([self.model.actuator(f"act_{n}").id for n in arm], dtype=int)
+        self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in arm], dtype=int)
         self._arm_lo = self.model.actuator_ctrlrange[self._arm_ctrl, 0].copy()
         self._arm_hi = self.model.actuator_ctrlrange[self._arm_ctrl, 1].copy()
         self.detector: TaskDetector = make_detector(scene, self.model)
@@ -82,6 +121,11 @@ class Simulation:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._realtime_factor: float | None = None
+        # The real-time loop's pace: paused, speed, and a flag to re-anchor its clock
+        # (after a reset the simulated time starts over; see _loop).
+        self._paused = False
+        self._speed = 1.0
+        self._repace = threading.Event()
         self._ik: ArmIK | None = None
         # Called with the data wherever the task detectors look (every DETECT_PERIOD and
         # after each step() call's last step), after them: per-step analyses that are
@@ -90,24 +134,99 @@ class Simulation:
         self.reset()
 
     # -- state -----------------------------------------------------------------
-    def reset(self) -> None:
-        """Back to the scene's start keyframe, servo targets at the keyframe pose."""
+    def reset(self, start: SceneStart | None = None) -> None:
+        """Back to the scene's start keyframe, servo targets at the keyframe pose; with
+        ``start``, then its joint angles (targets too) and free bodies' poses."""
         with self._lock:
-            key = self.model.key(START_KEY).id
-            mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            with self._inbox_lock:  # targets set before the reset are older than it
+                self._pending_hand = self._pending_arm = None
+                self._pending_grasp_mark = self._pending_manipulated_mark = False
+            try:
+                key = self.model.key(START_KEY).id
+            except KeyError:  # a user's hand MJCF: its qpos0, the hand at its flat posture
+                mujoco.mj_resetData(self.model, self.data)
+                flat = self.hand.flat_posture()
+                self.data.qpos[self._hand_qadr] = flat
+                self.data.ctrl[self._hand_ctrl] = flat
+            else:
+                mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            if start is not None:
+                self._apply_start(start)
             mujoco.mj_forward(self.model, self.data)
             self.detector.reset()
             self.detector.update(self.data)
+            self._publish()
+        # The keyframe's time is 0: the real-time loop must not race to catch up with
+        # the simulated time it had before.
+        self._repace.set()
+
+    def _apply_start(self, start: SceneStart) -> None:
+        d = self.data
+        if start.hand_q is not None and len(start.hand_q) == self.hand.n_joints:
+            d.qpos[self._hand_qadr] = start.hand_q
+            d.ctrl[self._hand_ctrl] = self.hand.clamp(start.hand_q)
+        if start.arm_q is not None and len(start.arm_q) == len(self._arm_qadr):
+            d.qpos[self._arm_qadr] = start.arm_q
+            d.ctrl[self._arm_ctrl] = np.clip(start.arm_q, self._arm_lo, self._arm_hi)
+        for body, (pos, quat) in start.bodies.items():
+            joint = free_joint(self.model, body)
+            if joint is not None:
+                adr = int(self.model.jnt_qposadr[joint])
+                d.qpos[adr : adr + 3] = pos
+                d.qpos[adr + 3 : adr + 7] = np.asarray(quat) / np.linalg.norm(quat)
+        d.qvel[:] = 0.0
+
+    @property
+    def free_bodies(self) -> tuple[str, ...]:
+        """The bodies with a free joint (the task objects a scene start places)."""
+        return free_bodies(self.model)
 
     def mark_grasped(self) -> None:
-        """The grasp phase ends now: the held object's drift counts from here."""
-        with self._lock:
+        """The grasp phase ends now: the held object's drift counts from here (or from
+        the end of the physics slice running now)."""
+        with self._inbox_lock:
+            self._pending_grasp_mark = True
+        self._apply_if_free()
+
+    # -- the inbox ---------------------------------------------------------------
+    def _apply_if_free(self) -> None:
+        """Apply the inbox now if no step is running; otherwise the next step does."""
+        if self._lock.acquire(blocking=False):
+            try:
+                self._apply_pending()
+            finally:
+                self._lock.release()
+
+    def _apply_pending(self) -> None:
+        """Move the inbox into ``data`` (the caller holds ``_lock``)."""
+        with self._inbox_lock:
+            hand, arm = self._pending_hand, self._pending_arm
+            mark, manipulated = self._pending_grasp_mark, self._pending_manipulated_mark
+            self._pending_hand = self._pending_arm = None
+            self._pending_grasp_mark = self._pending_manipulated_mark = False
+        if hand is not None:
+            self.data.ctrl[self._hand_ctrl] = hand
+        if arm is not None:
+            self.data.ctrl[self._arm_ctrl] = arm
+        if mark:  # a grasp marked before the manipulation's end comes first
             self.detector.mark_grasped(self.data)
+        if manipulated:
+            self.detector.mark_manipulated(self.data)
+        if mark or manipulated:
+            self._publish()
+
+    def _publish(self) -> None:
+        """Keep the poses of this state for readers that must not wait (the caller
+        holds ``_lock``); only once someone reads them."""
+        if self._published is not None:
+            self._published = self._read_poses()
 
     def mark_manipulated(self) -> None:
-        """The manipulation ends now: the final hold counts from here."""
-        with self._lock:
-            self.detector.mark_manipulated(self.data)
+        """The manipulation ends now: the final hold counts from here (or from the end
+        of the physics slice running now)."""
+        with self._inbox_lock:
+            self._pending_manipulated_mark = True
+        self._apply_if_free()
 
     def release_hand(self, joints: Sequence[int]) -> None:
         """Take the force away from these hand servos (HAND indices): their force range
@@ -151,8 +270,17 @@ class Simulation:
 
     @property
     def task(self) -> TaskStatus:
-        with self._lock:
+        """The task status now, or, while a physics slice runs, after the last one."""
+        published = self._published
+        if published is not None and not self._lock.acquire(blocking=False):
+            return published.task
+        if published is None:
+            self._lock.acquire()
+        try:
+            self._apply_pending()
             return self.detector.status()
+        finally:
+            self._lock.release()
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (instability, contact overflow, ...)."""
@@ -165,6 +293,7 @@ class Simulation:
 
     def snapshot(self) -> SimState:
         with self._lock:
+            self._apply_pending()
             d = self.data
             pairs = []
             for c in d.contact[: d.ncon]:
@@ -182,45 +311,66 @@ class Simulation:
                 contacts=tuple(dict.fromkeys(pairs)),
                 task=self.detector.status(),
                 realtime_factor=self._realtime_factor,
+                hand_joints=self.hand.joints,
             )
 
     def poses(self) -> SimPoses:
         """The light per-frame read for a 3D view: ~5 us, against ~140 us for
         ``snapshot`` with a dozen contacts (it builds one Python object per contact).
 
-        Same lock, so the poses, arm angles and task status are of one physics step;
-        the arrays are copies the caller may keep.
+        The poses, arm angles and task status are of one physics step; the arrays are
+        copies the caller may keep. While a physics slice runs this does not wait for
+        it: it returns the state after the previous slice (published by ``step``
+        from the first call on).
         """
-        with self._lock:
-            d = self.data
-            return SimPoses(
-                time=float(d.time),
-                # Fancy indexing already copies.
-                hand_q=d.qpos[self._hand_qadr],
-                arm_q=d.qpos[self._arm_qadr],
-                xpos=d.xpos.copy(),
-                xquat=d.xquat.copy(),
-                task=self.detector.status(),
-            )
+        published = self._published
+        if published is not None and not self._lock.acquire(blocking=False):
+            return published
+        if published is None:
+            self._lock.acquire()
+        try:
+            self._apply_pending()
+            self._published = poses = self._read_poses()
+            return poses
+        finally:
+            self._lock.release()
+
+    def _read_poses(self) -> SimPoses:
+        d = self.data
+        return SimPoses(
+            time=float(d.time),
+            # Fancy indexing already copies.
+            hand_q=d.qpos[self._hand_qadr],
+            arm_q=d.qpos[self._arm_qadr],
+            xpos=d.xpos.copy(),
+            xquat=d.xquat.copy(),
+            task=self.detector.status(),
+            hand_joints=self.hand.joints,
+        )
 
     # -- targets ---------------------------------------------------------------
     def set_hand_target(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
-        if q.shape != (HAND.n_joints,) or not np.all(np.isfinite(q)):
-            raise FdmsError(
-                f"hand target must be {HAND.n_joints} finite angles, got shape {q.shape}"
-            )
-        with self._lock:
-            self.data.ctrl[self._hand_ctrl] = HAND.clamp(q)
+        n = self.hand.n_joints
+        if q.shape != (n,) or not np.all(np.isfinite(q)):
+            raise FdmsError(f"hand target must be {n} finite angles, got shape {q.shape}")
+        clamped = self.hand.clamp(q)
+        with self._inbox_lock:
+            self._pending_hand = clamped
+        self._apply_if_free()
 
     def set_arm_target(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
+        if not self.has_arm:
+            raise FdmsError(f"hand {self.hand.name!r} is on a fixed mount: there is no arm")
         if q.shape != (len(ARM_JOINTS),) or not np.all(np.isfinite(q)):
             raise FdmsError(
                 f"arm target must be {len(ARM_JOINTS)} finite angles, got shape {q.shape}"
             )
-        with self._lock:
-            self.data.ctrl[self._arm_ctrl] = np.clip(q, self._arm_lo, self._arm_hi)
+        clipped = np.clip(q, self._arm_lo, self._arm_hi)
+        with self._inbox_lock:
+            self._pending_arm = clipped
+        self._apply_if_free()
 
     def checked_targets(
         self, hand: np.ndarray, arm: np.ndarray | None = None
@@ -228,20 +378,22 @@ class Simulation:
         """A whole replay's targets (n, 10) and (n, 6), checked and clamped once, for
         :meth:`step_to`."""
         hand = np.asarray(hand, dtype=float)
-        if hand.ndim != 2 or hand.shape[1] != HAND.n_joints or not np.all(np.isfinite(hand)):
-            raise FdmsError(f"hand targets must be (n, {HAND.n_joints}) finite angles")
+        n = self.hand.n_joints
+        if hand.ndim != 2 or hand.shape[1] != n or not np.all(np.isfinite(hand)):
+            raise FdmsError(f"hand targets must be (n, {n}) finite angles")
         if arm is not None:
             arm = np.asarray(arm, dtype=float)
             if arm.shape != (len(hand), len(ARM_JOINTS)) or not np.all(np.isfinite(arm)):
                 raise FdmsError(f"arm targets must be ({len(hand)}, {len(ARM_JOINTS)}) finite")
             arm = np.clip(arm, self._arm_lo, self._arm_hi)
-        return HAND.clamp(hand), arm
+        return self.hand.clamp(hand), arm
 
     def step_to(self, hand: np.ndarray, arm: np.ndarray | None, n: int) -> None:
         """Set targets from :meth:`checked_targets` and step ``n`` times, in one lock:
         a replay's 100 Hz path, where checking each sample again would cost as much as
         the detectors."""
         with self._lock:
+            self._apply_pending()  # older than these targets
             self.data.ctrl[self._hand_ctrl] = hand
             if arm is not None:
                 self.data.ctrl[self._arm_ctrl] = arm
@@ -257,6 +409,7 @@ class Simulation:
         if self._ik is None:
             self._ik = ArmIK()
         with self._lock:
+            self._apply_pending()
             start = self.data.ctrl[self._arm_ctrl].copy()
         result = self._ik.solve(start, pos, quat_wxyz)
         self.set_arm_target(result.arm_q)
@@ -265,6 +418,7 @@ class Simulation:
     # -- stepping --------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         with self._lock:
+            self._apply_pending()
             every = max(1, int(round(DETECT_PERIOD / self.model.opt.timestep)))
             # MuJoCo steps each detector period in one call; the detectors look after
             # each period and after the last step.
@@ -276,6 +430,7 @@ class Simulation:
                 self.detector.update(self.data)
                 for observe in self.observers:
                     observe(self.data)
+            self._publish()
 
     def run_for(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
@@ -299,18 +454,56 @@ class Simulation:
             self._thread.join(timeout)
             self._thread = None
 
+    # -- pace of the real-time loop ---------------------------------------------
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    def set_paused(self, paused: bool) -> None:
+        """Hold the physics where it is (the real-time loop stops stepping)."""
+        self._paused = bool(paused)
+        self._repace.set()
+
+    def set_speed(self, speed: float) -> None:
+        """Simulated seconds per wall second of the real-time loop, MIN..MAX_SPEED."""
+        value = float(speed)
+        if not MIN_SPEED <= value <= MAX_SPEED:
+            raise FdmsError(f"simulation speed {speed!r}: must be {MIN_SPEED:g}..{MAX_SPEED:g}")
+        self._speed = value
+        self._repace.set()
+
+    def step_slice(self) -> None:
+        """While paused: advance one slice of the real-time loop (10 ms)."""
+        if not self._paused:
+            raise FdmsError("pause the simulation first to step it")
+        self.step(self._slice_steps())
+
+    def _slice_steps(self) -> int:
+        return max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+
     def _loop(self, realtime: bool) -> None:
-        steps = max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
+        steps = self._slice_steps()
         wall0 = time.perf_counter()
         sim0 = self.data.time
         while not self._stop.is_set():
+            if self._repace.is_set():  # paused, resumed, a new speed or a reset
+                self._repace.clear()
+                wall0, sim0 = time.perf_counter(), self.data.time
+            if self._paused:
+                self._realtime_factor = 0.0
+                self._stop.wait(REALTIME_SLICE * 5)
+                continue
             self.step(steps)
             wall = time.perf_counter() - wall0
             simulated = self.data.time - sim0
             if wall > 0:
                 self._realtime_factor = simulated / wall
             if realtime:
-                ahead = simulated - wall
+                ahead = simulated / self._speed - wall
                 if ahead > 0:
                     self._stop.wait(ahead)
 
@@ -319,3 +512,11 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _has_actuator(model: mujoco.MjModel, name: str) -> bool:
+    try:
+        model.actuator(name)
+    except KeyError:
+        return False
+    return True

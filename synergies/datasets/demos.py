@@ -15,15 +15,17 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
 - switch: reach the handle (7 cm), grasp it with all fingers (the thumb waits off the
   head), lift it 8 cm off its pedestal, press the head button with the thumb while the
   others hold, hold. Phases ``reach``, ``grasp``, ``lift``, ``press``, ``hold``.
-- scissors: thumb and index/middle start in the loops; ring and little fingers close on
-  the handle bar, lift, open and close three times (index/middle open to 0.2-0.28 rad,
-  the thumb MCP a little; each close flexes index/middle 0.15 rad past the grasp), hold.
-  Phases ``grasp``, ``lift``, ``cycle1``..``cycle3``, ``hold``.
+- scissors: reach (the open hand shapes for the forks and comes down 7 cm onto the
+  scissors on their stand), grasp (ring and little fingers close on the handle bar),
+  lift 8 cm, open and close three times (index/middle MCP extend to 0.15-0.25 rad and
+  flex 0.15 rad past the grasp), hold. Phases ``reach``, ``grasp``, ``lift``,
+  ``cycle1``..``cycle3``, ``hold``.
 - spray: reach, the middle, ring and little fingers close on the neck and the index
   curls in front of the trigger (off it), lift, pull (the index curls tighter onto the
   trigger and back), hold. Phases ``reach``, ``grasp``, ``lift``, ``pull``, ``hold``.
-- pen: reach, the four fingers close on the barrel, lift, the thumb prepares (turns a
-  little further into opposition) and clicks the knock on the clip root, hold. Phases
+- pen: reach, the fingers close round the barrel (the little finger squeezes it), lift,
+  the thumb prepares (turns a little further into opposition) and clicks the knock on
+  its post (flexing and turning further), hold. Phases
   ``reach``, ``grasp``, ``lift``, ``click`` (prepare and click), ``hold``.
 
 ``broken_demo(name)`` returns the same demonstration with the manipulating digits held
@@ -51,7 +53,7 @@ TASKS: tuple[str, ...] = ("switch", "scissors", "spray", "pen")
 
 # Start keyframes of the scenes (hand_assets/scenes.py), in HAND order.
 SWITCH_START = np.array([0.5, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
-SCISSORS_START = np.array([0.781, 0.319, 0.555, 0.592, 0.612, 0.625, 0.689, 0.723, 0.744, 0.786])
+SCISSORS_START = np.array([0.3, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])  # open hand
 SPRAY_START = np.array([0.05, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
 SPRAY_INDEX_REST = np.array([0.5, 1.0])  # index MCP, PIP curled ~17 mm off the trigger
 PEN_START = np.array([0.4, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
@@ -66,25 +68,48 @@ LIFT_HEIGHT = 0.08
 SWITCH_GRASP = np.array([0.5, 0.1, 1.3, 1.2, 1.3, 1.2, 1.3, 1.2, 1.1, 1.0])
 SWITCH_PRESS_MCP = (0.75, 0.9)
 
-# Scissors cycles: thumb MCP opens by this much (it rests in its loop), index/middle
-# open to these angles (further does not open the hinge further, the loop slides).
-SCISSORS_OPEN_THUMB = (0.1, 0.2)
-SCISSORS_OPEN_FINGERS = (0.2, 0.28)
-# Each close flexes index/middle this much past their grasp posture (the loop slides
-# on the phalanges, so a close back to the grasp posture can stop short).
-SCISSORS_CLOSE_SQUEEZE = 0.15
-# Ring and little finger MCP, PIP on the handle bar.
+# Scissors (hand_assets/scissors.py): the open hand comes down 7 cm onto them, shaped as
+# the forks take thumb, index and middle (hand_assets/scenes.py SCISSORS_IN_FORKS); the
+# ring and little fingers curl along (the handle bar rises proximal of their knuckles,
+# 28 mm clear at MCP 0.5). Why a whole-hand shaping and grasp: thumb, index and middle
+# shaping alone look like the cycles, ring and little closing alone like FDMS FFFMM, and
+# the selector fitted on such demos switches late (median 230 ms on the eval demos of
+# all tasks, against 150 ms; synergies/selection_fit.py).
+SCISSORS_REACH = (0.0, 0.0, -0.07)
+SCISSORS_IN_FORKS = np.array([1.2, 0.3, 0.75, 0.3, 0.75, 0.3])
+SCISSORS_RING_LITTLE_SHAPED = np.array([0.55, 0.5, 0.55, 0.5])
+# Ring and little finger MCP, PIP on the handle bar; thumb MCP and index and middle PIP
+# settle this much further in their forks as the hand closes.
 SCISSORS_HANDLE_GRIP = np.array([1.45, 1.35, 1.25, 1.2])
+SCISSORS_GRASP_SETTLE = np.array([0.05, 0.1, 0.1])
+# Cycles: index/middle MCP open (extend) to these angles, turning the finger fork with
+# them about the pin; each close flexes them this much past the grasp; the thumb MCP
+# moves a little in its fork.
+SCISSORS_OPEN_FINGERS = (0.15, 0.25)
+SCISSORS_CLOSE_SQUEEZE = 0.15
+SCISSORS_OPEN_THUMB = (0.0, 0.06)
 
 # Spray: middle (MCP, PIP) and ring, little fingers close on the neck.
 SPRAY_GRASP_MIDDLE = np.array([1.43, 1.26])
 SPRAY_GRASP_FINGERS = np.array([1.42, 1.19, 1.17, 0.88])
-# Pen: the four fingers' MCP, PIP round the barrel. The little finger stops on the
-# barrel at ~1.1 rad, so it closes to 1.3 (a squeeze under 0.3 rad: the loosened-grip
-# control must let go); the thumb prepares to this opposition and clicks with its MCP.
-PEN_GRASP_FINGERS = np.array([1.4, 1.4, 1.4, 1.4, 1.4, 1.4, 1.3, 1.3])
+# Pen: the four fingers' MCP, PIP round the barrel. Only the little finger closes past
+# the barrel (it stops on it at ~1.05-1.15 / 1.1-1.2 rad) and squeezes it against the palm stop:
+# a finger's servo gives its full ±0.1 N·m 0.02 rad past contact, ~4 N, and each
+# finger that touches adds that (hand_assets/pen.py). The index, middle and ring curl
+# round the barrel short of it; all stay under 0.3 rad past contact, so the
+# loosened-grip control lets go. The grip holds still for PEN_GRASP_SETTLE before the
+# lift: the finger servos close the PIPs at ~0.7 rad/s (force limit over damping), and
+# a lift that starts earlier slides the barrel down the fist.
+PEN_GRASP_FINGERS = np.array([1.3, 1.3, 1.35, 1.3, 1.35, 1.3, 1.3, 1.2])
+PEN_GRASP_SETTLE = 1.3  # s
+# The thumb prepares to this opposition, then clicks: its MCP flexes and it turns
+# PEN_CLICK_TURN further into opposition, which brings the proximal phalanx lying across
+# the pen's top down onto the knock (MCP flexion alone moves it ~2 mm per 0.1 rad
+# there). The knock reaches 90 % at MCP 0.74-0.77; the targets stay close past it, so
+# the thumb (4-9 N on the knock) does not push the pen down the fist with its full force.
 PEN_CLICK_ROT = 0.6
-PEN_CLICK_MCP = (0.88, 0.97)
+PEN_CLICK_TURN = 0.15
+PEN_CLICK_MCP = (0.80, 0.84)
 
 _THUMB = HAND.finger_joint_indices("thumb")
 _INDEX = HAND.finger_joint_indices("index")
@@ -261,32 +286,41 @@ def _switch_script(rng: np.random.Generator) -> list[Keyframe]:
 
 
 def _scissors_script(rng: np.random.Generator) -> list[Keyframe]:
-    # Thumb and index/middle start in the loops; ring and little fingers close on
-    # the handle bar, the arm lifts, index/middle (and a little the thumb) cycle.
-    held = SCISSORS_START.copy()
+    # The open hand above the scissors shapes for the forks and comes down (thumb,
+    # index and middle drop into the forks, the handle bar rises into the palm); ring
+    # and little fingers close on the bar (their servos turn them at most ~1.2 rad/s)
+    # as the others settle in their forks; the arm lifts; index/middle open and close
+    # the scissors three times; hold.
+    shaped = np.concatenate([SCISSORS_IN_FORKS, SCISSORS_RING_LITTLE_SHAPED])
+    shaped += rng.normal(0.0, 0.02, 10)
+    held = shaped.copy()
     held[6:] = SCISSORS_HANDLE_GRIP + rng.normal(0.0, 0.03, 4)
-    lifted = np.array([0.0, 0.0, LIFT_HEIGHT])
+    held[[_THUMB[1], _INDEX[1], _INDEX_MIDDLE[3]]] += SCISSORS_GRASP_SETTLE
+    reach = np.asarray(SCISSORS_REACH)
+    lifted = reach + np.array([0.0, 0.0, LIFT_HEIGHT])
     script: list[Keyframe] = [
-        ("grasp", _jitter(rng, 0.2), SCISSORS_START),
-        (None, _jitter(rng, 0.8), held),
-        (None, _jitter(rng, 0.3), held),
+        ("reach", _jitter(rng, 0.2), SCISSORS_START),
+        (None, _jitter(rng, 0.6), shaped),
+        (None, _jitter(rng, 0.9), shaped, reach),
+        ("grasp", _jitter(rng, 0.2), shaped),
+        (None, _jitter(rng, 0.9), held),
+        (None, _jitter(rng, 0.4), held),
         ("lift", _jitter(rng, 1.0), held, lifted),
         (None, _jitter(rng, 0.3), held),
     ]
     for cycle in range(3):
         opened = held.copy()
         opened[_THUMB[1]] = held[_THUMB[1]] - float(rng.uniform(*SCISSORS_OPEN_THUMB))
-        for i in _INDEX_MIDDLE:
+        for i in _INDEX_MIDDLE[::2]:
             opened[i] = float(rng.uniform(*SCISSORS_OPEN_FINGERS))
-        opened[_THUMB[0]] += float(rng.normal(0.0, 0.03))
         closed = held.copy()
-        closed[:6] += rng.normal(0.0, 0.03, 6)
-        closed[_THUMB[1]] += 0.05
-        closed[list(_INDEX_MIDDLE)] += SCISSORS_CLOSE_SQUEEZE
-        script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), opened))
-        script.append((None, _jitter(rng, 0.12), opened))
-        script.append((None, _jitter(rng, 0.5), closed))
-        script.append((None, _jitter(rng, 0.12), closed))
+        closed[:6] += rng.normal(0.0, 0.02, 6)
+        for i in _INDEX_MIDDLE[::2]:
+            closed[i] += SCISSORS_CLOSE_SQUEEZE
+        script.append((f"cycle{cycle + 1}", _jitter(rng, 0.5), HAND.clamp(opened)))
+        script.append((None, _jitter(rng, 0.12), HAND.clamp(opened)))
+        script.append((None, _jitter(rng, 0.5), HAND.clamp(closed)))
+        script.append((None, _jitter(rng, 0.12), HAND.clamp(closed)))
     script.append(("hold", 1.2, held))
     return script
 
@@ -319,8 +353,8 @@ def _spray_script(rng: np.random.Generator) -> list[Keyframe]:
 def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
     # The paper's pen-knocking phases: grasp, (lift,) prepare the thumb's posture,
     # click downward on the top. The thumb waits extended beside the top while the
-    # fist closes, then turns a little further into opposition and flexes far down
-    # onto the knock on the clip root (hand_assets/pen.py).
+    # fist closes, then turns a little further into opposition and flexes down onto
+    # the knock on its post (hand_assets/pen.py).
     grasp = PEN_START.copy()
     grasp[2:] = PEN_GRASP_FINGERS + rng.normal(0.0, 0.03, 8)
     grasp[_THUMB[0]] = float(rng.normal(0.5, 0.02))
@@ -330,13 +364,14 @@ def _pen_script(rng: np.random.Generator) -> list[Keyframe]:
     prepare[_THUMB[1]] = 0.05
     click = prepare.copy()
     click[_THUMB[1]] = float(rng.uniform(*PEN_CLICK_MCP))
+    click[_THUMB[0]] += PEN_CLICK_TURN
     reach = np.asarray(SWITCH_REACH)
     lifted = reach + np.array([0.0, 0.0, LIFT_HEIGHT])
     return [
         ("reach", _jitter(rng, 0.2), PEN_START),
         (None, _jitter(rng, 0.8), PEN_START, reach),
         ("grasp", _jitter(rng, 0.8), grasp),
-        (None, _jitter(rng, 0.4), grasp),
+        (None, _jitter(rng, PEN_GRASP_SETTLE), grasp),
         ("lift", _jitter(rng, 1.0), grasp, lifted),
         (None, _jitter(rng, 0.3), grasp),
         ("click", _jitter(rng, 0.3), prepare),

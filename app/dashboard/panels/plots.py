@@ -12,13 +12,20 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from app.dashboard.panels.synergy import FINGER_LABELS
+from app.dashboard.panels.synergy import finger_label
 from app.dashboard.tab import ClientSession
 from app.dashboard.traces import rms_error
-from synergies.hand import HAND
 
 BAR_HALF_WIDTH = 0.35
 _EMPTY = (np.zeros(2), np.zeros(2))
+# The legends name the lines only: uPlot's live values ("--" off the plot, raw floats
+# such as 38.090259 on it) are formatted in the browser, where we cannot round them.
+LEGEND = uplot.Legend(live=False)
+PERCENT_TICKS = uplot.Axis(
+    label="share of variance",
+    splits=(0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+    values=("0%", "20%", "40%", "60%", "80%", "100%"),
+)
 
 
 def contribution_bars(ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -40,6 +47,19 @@ def contribution_series(ratios: np.ndarray, cumulative: np.ndarray) -> tuple[np.
     return x, bars, cum, np.full_like(x, 0.8), np.full_like(x, 0.9)
 
 
+def contribution_text(cumulative: np.ndarray, pcs: int) -> str:
+    """The figures the bars show, rounded: what k PCs explain, and the 80 / 90 % marks."""
+    if not len(cumulative):
+        return "No PCs: every finger is fixed."
+    k = min(max(pcs, 1), len(cumulative))
+    marks = []
+    for level in (0.8, 0.9):
+        reached = np.flatnonzero(np.asarray(cumulative) >= level - 1e-9)
+        if len(reached):
+            marks.append(f"{level:.0%} at {reached[0] + 1} PCs")
+    return f"{k} PCs explain {cumulative[k - 1]:.0%} of the variance; " + ", ".join(marks)
+
+
 class PlotsPanel:
     def __init__(self, session: ClientSession) -> None:
         self.session = session
@@ -47,6 +67,9 @@ class PlotsPanel:
         self._drawn_version = -1
         self._structure_version = -1
         self._ticks = 0
+        self._hand = hand = session.core.hand
+        self._by_label = {finger_label(f): f for f in hand.fingers}
+        labels = list(self._by_label)
         with gui.add_folder("Plots"):
             self.gui_contribution = gui.add_uplot(
                 data=(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)),
@@ -60,13 +83,17 @@ class PlotsPanel:
                     uplot.Series(label="90%", stroke="#c0392b", dash=(4, 4), width=1),
                 ),
                 title="Contribution ratio",
-                scales={"x": uplot.Scale(time=False), "y": uplot.Scale(range=(0.0, 1.0))},
+                # A little headroom above 100 %: the top tick is not clipped.
+                scales={"x": uplot.Scale(time=False), "y": uplot.Scale(range=(0.0, 1.05))},
+                axes=(uplot.Axis(label="principal component"), PERCENT_TICKS),
+                legend=LEGEND,
                 aspect=2.0,
             )
+            self.gui_contribution_text = gui.add_markdown("")
             # A view choice: every tab picks its own finger (the gate checks the value).
             self.gui_finger = session.view_control(
                 gui.add_dropdown(
-                    "Trace finger", [FINGER_LABELS[f] for f in HAND.fingers], initial_value="Index"
+                    "Trace finger", labels, initial_value=labels[1 if len(labels) > 1 else 0]
                 )
             )
             self.gui_traces = gui.add_uplot(
@@ -80,6 +107,8 @@ class PlotsPanel:
                 ),
                 title="Joint angles (rad)",
                 scales={"x": uplot.Scale(time=False)},
+                axes=(uplot.Axis(label="seconds before now (s)"), uplot.Axis(label="angle (rad)")),
+                legend=LEGEND,
                 aspect=2.0,
             )
             self.gui_error = gui.add_uplot(
@@ -90,6 +119,8 @@ class PlotsPanel:
                 ),
                 title="Approximation error",
                 scales={"x": uplot.Scale(time=False)},
+                axes=(uplot.Axis(label="seconds before now (s)"), uplot.Axis(label="RMS (rad)")),
+                legend=LEGEND,
                 aspect=3.0,
             )
 
@@ -104,11 +135,15 @@ class PlotsPanel:
         self.refresh()
 
     def _finger(self) -> str:
-        labels = {v: k for k, v in FINGER_LABELS.items()}
-        return labels[self.gui_finger.value]
+        return self._by_label[self.gui_finger.value]
+
+    def _joints(self) -> tuple[int, ...]:
+        """The traced joints: the finger's last two (its flexion joints; on the paper's
+        hand, MCP and PIP)."""
+        return self._hand.finger_joint_indices(self._finger())[-2:]
 
     def _relabel(self) -> None:
-        joints = [HAND.joints[i] for i in HAND.finger_joint_indices(self._finger())]
+        joints = [self._hand.joints[i] for i in self._joints()]
         series = list(self.gui_traces.series)
         for k, joint in enumerate(joints):
             series[1 + 2 * k] = {**series[1 + 2 * k], "label": f"{joint} input"}
@@ -120,6 +155,7 @@ class PlotsPanel:
         if core.structure_version != self._structure_version:
             view = core.synergy_view()
             self.gui_contribution.data = contribution_series(view.contribution, view.cumulative)
+            self.gui_contribution_text.content = contribution_text(view.cumulative, view.pcs)
             self._structure_version = core.structure_version
         self._draw_traces()
 
@@ -141,7 +177,7 @@ class PlotsPanel:
             self.gui_error.data = _EMPTY
             return
         t = t - t[-1]  # seconds before now
-        joints = HAND.finger_joint_indices(self._finger())
+        joints = self._joints()
         series = []
         for j in joints:
             series += [raw[:, j], projected[:, j]]

@@ -1,5 +1,7 @@
 """Source panel: sliders, the synthetic glove, a recording or a live glove; play/pause;
-live rate, dropped-sample counters, latency and the stream-lost flag.
+live rate, dropped-sample counters, latency and the stream-lost flag. With a camera (or
+a video) source: its last frame, small, with the hand's landmarks drawn, and the
+detection score, at most 10 frames a second (the source's ``preview``).
 
 Opening a source goes through ``app.streams.registry.open_source``; a kind that is not
 available (not landed, no device) is refused there with a one-line message, which this
@@ -10,10 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import viser
 
 from app.dashboard.core import SourceView
-from app.dashboard.tab import ClientSession, set_content
+from app.dashboard.tab import ClientSession, set_content, set_visible
 from app.streams.spec import SCENARIOS
 
 # Live inputs offered with their usual defaults; "Custom" takes any spec.
@@ -22,6 +25,7 @@ LIVE_EXAMPLES: tuple[str, ...] = (
     "lsl:CyberGlove",
     "serial:/dev/ttyUSB0",
     "cyberglove-wifi:49500",
+    "camera:0",
 )
 
 
@@ -48,10 +52,14 @@ def stats_text(view: SourceView) -> str:
     for reason, n in view.pipeline_drops.items():
         drops[reason] = drops.get(reason, 0) + n
     dropped = sum(drops.values())
-    reasons = ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v) or "none"
-    state = (
-        "⏸ paused" if view.paused else ("**⚠ STREAM LOST, holding**" if stats.lost else "● live")
+    synthetic = view.spec.startswith("synthetic")
+    reasons = ", ".join(
+        # The synthetic glove sends invalid bytes on purpose, as a real one can.
+        f"{k} {v}{' (injected by the simulated glove)' if synthetic and k == 'invalid_byte' else ''}"
+        for k, v in sorted(drops.items())
+        if v
     )
+    state = stream_state(view)
     latency = view.latency_ms.get("p50")
     latency_text = (
         f"latency p50 {latency:.2f} ms · p99 {view.latency_ms.get('p99') or 0:.2f} ms"
@@ -60,9 +68,22 @@ def stats_text(view: SourceView) -> str:
     )
     return (
         f"{state} · {stats.rate_hz:.0f} Hz  \n"
-        f"received {stats.received} · dropped {dropped} ({reasons})  \n"
+        f"received {stats.received} · dropped {dropped} ({reasons or 'none'})  \n"
         f"{latency_text}"
     )
+
+
+def stream_state(view: SourceView) -> str:
+    """``● live`` only while samples arrive; else why none do."""
+    stats = view.stats
+    assert stats is not None
+    if view.paused:
+        return "⏸ paused"
+    if stats.status == "replay ended":
+        return "■ replay ended (Play starts it again)"
+    if stats.lost:
+        return "**⚠ STREAM LOST, holding**"
+    return "● live" if stats.rate_hz > 0 else "○ waiting for samples"
 
 
 class SourcePanel:
@@ -81,6 +102,12 @@ class SourcePanel:
             self.gui_open = gui.add_button("Open custom source", icon=viser.Icon.PLUG)
             self.gui_play = gui.add_button_group("Stream", ("▶ Play", "⏸ Pause"))
             self.gui_stats = gui.add_markdown("")
+            # A camera's frame: made once, shown while the source has a preview.
+            self.gui_camera = gui.add_image(
+                np.zeros((18, 24, 3), dtype=np.uint8), label="Camera", visible=False
+            )
+            self.gui_camera_text = gui.add_markdown("", visible=False)
+            self._camera_shown: object = None
             self.gui_ghost = gui.add_checkbox(
                 "Ghost hand", initial_value=True, hint="translucent hand at the unprojected input"
             )
@@ -127,10 +154,30 @@ class SourcePanel:
         view = self.session.services.source_view or self.session.core.source_view
         text = f"Opening **{opening}**…" if opening else stats_text(view())
         set_content(self.gui_stats, text)
+        self._refresh_camera()
+
+    def _refresh_camera(self) -> None:
+        """The camera's latest preview, sent only when it is a new one (<= 10 fps)."""
+        preview = getattr(self.session.core.source, "preview", None)
+        shown = preview is not None
+        set_visible(self.gui_camera, shown)
+        set_visible(self.gui_camera_text, shown)
+        if preview is None or preview is self._camera_shown:
+            return
+        self._camera_shown = preview
+        self.gui_camera.image = preview.image
+        score = (
+            f"hand found, score **{preview.confidence:.2f}**"
+            if preview.confidence is not None
+            else "**no hand in view**, holding"
+        )
+        extra = f" · {preview.hands} hands, following one" if preview.hands > 1 else ""
+        set_content(self.gui_camera_text, f"Camera: {score}{extra}")
 
     def set_enabled(self, enabled: bool) -> None:
         streaming = self.session.core.source_spec.is_stream
         self.gui_source.disabled = not enabled
+        self.gui_source.hint = None if enabled else "view only: take control to change the source"
         self.gui_custom.disabled = not enabled
         self.gui_open.disabled = not enabled
         # viser button groups cannot be disabled: a viewer does not get them at all.
