@@ -27,9 +27,21 @@ in that frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+
+if TYPE_CHECKING:
+    from scipy.spatial import ConvexHull
+
+
+def _qhull() -> tuple[type[ConvexHull], type[Exception]]:
+    # scipy.spatial takes ~0.3 s to import, and every `fdms sim` imports this module
+    # (its --analysis option): only a hull computed needs it.
+    from scipy.spatial import ConvexHull, QhullError
+
+    return ConvexHull, QhullError
+
 
 DEFAULT_EDGES = 8
 # A normal force below this (N) is a touch, not a push: its slip margin is undefined.
@@ -143,6 +155,7 @@ def wrench_space_quality(wrenches: np.ndarray, tol: float = CLOSURE_TOL) -> Wren
     wrenches = np.asarray(wrenches, dtype=float).reshape(-1, WRENCH_DIM)
     if len(wrenches) <= WRENCH_DIM or not np.all(np.isfinite(wrenches)):
         return WrenchSpaceQuality.none()
+    ConvexHull, QhullError = _qhull()  # noqa: N806
     try:
         hull = ConvexHull(wrenches)
     except (QhullError, ValueError):
@@ -193,6 +206,7 @@ def epsilon(
     if np.linalg.matrix_rank(wrenches - wrenches.mean(axis=0)) < WRENCH_DIM:
         return none  # flat in 6-D: no ball fits
     chosen = list(dict.fromkeys(np.argmax(wrenches @ _directions(hint).T, axis=0).tolist()))
+    ConvexHull, QhullError = _qhull()  # noqa: N806
     while True:
         try:
             if len(chosen) <= WRENCH_DIM:
