@@ -17,9 +17,11 @@ replayed it before (``FDMS_REPLAY=loop``: one replay per job, models compiled an
 paths solved in every process) and with the rollout path (the default), task by task,
 the two in turn: replays/s of each, the speed-up in wall and in CPU time (the CPU time
 of the command's process tree; on a shared machine the fairer figure), and whether
-each task's two ``results.json`` are byte for byte the same. Goal: >= 2x.
+each task's two ``results.json`` are byte for byte the same. Goal: >= 2x. ``--whole``
+runs the whole ``fdms evaluate`` (all tasks, one command and one ``results.json`` per
+engine, the step loop first) instead of task by task.
 
-    python bench/evaluate.py --engines [--task all] [--demos 10] [--workers N]
+    python bench/evaluate.py --engines [--whole] [--task all] [--demos 10] [--workers N]
 """
 
 from __future__ import annotations
@@ -97,6 +99,8 @@ def engines(args: argparse.Namespace) -> None:
     load that changes during the run weighs on both alike."""
     load = os.getloadavg()[0]
     tasks = EVALUATION_TASKS if args.task == "all" else (args.task,)
+    if args.whole:
+        tasks = ("all",)  # one `fdms evaluate --task all` per engine
     totals = {"loop": [0.0, 0.0], "rollout": [0.0, 0.0]}
     per_task: dict[str, dict[str, object]] = {}
     same = True
@@ -117,14 +121,21 @@ def engines(args: argparse.Namespace) -> None:
             same = same and documents["loop"] == documents["rollout"]
             per_task[task] = {
                 "replays": task_replays,
+                "order": list(order),
+                "loop_seconds": round(figures["loop"][0], 2),
+                "rollout_seconds": round(figures["rollout"][0], 2),
                 "speedup": round(figures["loop"][0] / figures["rollout"][0], 3),
                 "speedup_cpu": round(figures["loop"][1] / figures["rollout"][1], 3),
                 "same_results": documents["loop"] == documents["rollout"],
+                "same_results_parsed": json.loads(documents["loop"])
+                == json.loads(documents["rollout"]),
+                "results_bytes": len(documents["loop"]),
             }
     (loop_wall, loop_cpu), (new_wall, new_cpu) = totals["loop"], totals["rollout"]
     out: dict[str, object] = {
         "bench": "evaluate-engines",
         "task": args.task,
+        "whole": bool(args.whole),
         "demos": args.demos,
         "replays": replays,
         "cores": os.cpu_count(),
@@ -151,6 +162,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--engines", action="store_true",
                         help="fdms evaluate with the step loop, then the rollout path")  # fmt: skip
+    parser.add_argument("--whole", action="store_true",
+                        help="with --engines: the whole fdms evaluate per engine, not task by task")  # fmt: skip
     parser.add_argument("--demos", type=int, default=10, help="with --engines: demos per task")
     parser.add_argument("--task", help="default: spray (all with --engines)")
     parser.add_argument("--pcs", default="2", help="comma-separated numbers of PCs")

@@ -13,7 +13,8 @@ before the clock starts and reported as ``ik_seconds``), three ways, in turn, ea
 * ``loop``: the same replay in the step loop (``engine="loop"``).
 
 ``replay_vs_rollout`` is the replay's steps/s over the rollout's (issue 22 asks >= 0.8
-on every task). The older figures stay: the full loop against the goal (20x real time)
+on every task); ``replay_vs_rollout_cpu`` the same in CPU time of the process (on a
+machine shared with other runs the fairer figure: waits for a core do not count). The older figures stay: the full loop against the goal (20x real time)
 and against the bare hand+arm scene's raw step rate, measured just before and after
 each scene's runs (issue 9 asks >= 0.3x).
 
@@ -56,15 +57,16 @@ def bench_hold(scene: str, seconds: float) -> dict[str, float]:
     return _figures(steps, steps * model.opt.timestep, wall)
 
 
-def _replay(scene: str, demo_name: str, engine: str) -> tuple[float, object]:
+def _replay(scene: str, demo_name: str, engine: str) -> tuple[float, float, object]:
+    """(wall s, CPU s of this process, result)."""
     demo = load_demo(demo_name)
     with Simulation(scene) as sim:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = replay_demo(sim, demo, engine=engine)
-        return time.perf_counter() - start, result
+        return time.perf_counter() - start, time.process_time() - cpu, result
 
 
-def _rollout(scene: str, demo_name: str) -> tuple[float, int]:
+def _rollout(scene: str, demo_name: str) -> tuple[float, float, int]:
     """The replay's control sequence (what it applies at each step), rolled out."""
     demo = load_demo(demo_name)
     with Simulation(scene) as sim:
@@ -72,9 +74,9 @@ def _rollout(scene: str, demo_name: str) -> tuple[float, int]:
         plan = step_plan(sim, replay)
         state, warmstart = get_state(sim.model, sim.data), sim.data.qacc_warmstart.copy()
         data = mujoco.MjData(sim.model)
-        start = time.perf_counter()
-        roll(sim.model, data, state, warmstart, plan.ctrl)
-        return time.perf_counter() - start, plan.total
+        start, cpu = time.perf_counter(), time.process_time()
+        roll(sim.model, data, state, warmstart, plan.ctrl)  # in this thread (nthread 0)
+        return time.perf_counter() - start, time.process_time() - cpu, plan.total
 
 
 def bench_demo(scene: str, repeat: int) -> dict[str, object] | None:
@@ -86,16 +88,19 @@ def bench_demo(scene: str, repeat: int) -> dict[str, object] | None:
     if demo.palm_offset is not None:
         arm_joint_path(scene, demo.palm_offset)  # cached: the replays reuse it
     ik_seconds = time.perf_counter() - ik_start
-    best = {"replay": float("inf"), "rollout": float("inf"), "loop": float("inf")}
+    kinds = ("replay", "rollout", "loop")
+    best = dict.fromkeys(kinds, float("inf"))
+    best_cpu = dict.fromkeys(kinds, float("inf"))
     results = {}
     steps = 0
     for _ in range(repeat):
-        wall, results["replay"] = _replay(scene, name, "rollout")
-        best["replay"] = min(best["replay"], wall)
-        wall, steps = _rollout(scene, name)
+        wall, cpu, results["replay"] = _replay(scene, name, "rollout")
+        best["replay"], best_cpu["replay"] = min(best["replay"], wall), min(best_cpu["replay"], cpu)
+        wall, cpu, steps = _rollout(scene, name)
         best["rollout"] = min(best["rollout"], wall)
-        wall, results["loop"] = _replay(scene, name, "loop")
-        best["loop"] = min(best["loop"], wall)
+        best_cpu["rollout"] = min(best_cpu["rollout"], cpu)
+        wall, cpu, results["loop"] = _replay(scene, name, "loop")
+        best["loop"], best_cpu["loop"] = min(best["loop"], wall), min(best_cpu["loop"], cpu)
     sim_seconds = steps * load_model(scene).opt.timestep
     figures: dict[str, object] = {
         kind: _figures(steps, sim_seconds, wall) for kind, wall in best.items()
@@ -103,6 +108,10 @@ def bench_demo(scene: str, repeat: int) -> dict[str, object] | None:
     status = results["replay"].status  # type: ignore[attr-defined]
     figures["replay_vs_rollout"] = round(best["rollout"] / best["replay"], 3)
     figures["loop_vs_rollout"] = round(best["rollout"] / best["loop"], 3)
+    # CPU time of this process: what a machine shared with other runs does not blur
+    # (a wait for a core is not counted); the same best-of-N.
+    figures["replay_vs_rollout_cpu"] = round(best_cpu["rollout"] / best_cpu["replay"], 3)
+    figures["loop_vs_rollout_cpu"] = round(best_cpu["rollout"] / best_cpu["loop"], 3)
     figures["same_result"] = results["replay"] == results["loop"]
     figures["success"] = status.success
     figures["cause"] = status.cause
@@ -153,6 +162,7 @@ def main() -> None:
                 )  # type: ignore[index]
     tasks = {name: e["demo"] for name, e in scenes.items() if e["demo"] is not None}
     replay_ratios = [d["replay_vs_rollout"] for d in tasks.values()]  # type: ignore[index]
+    cpu_ratios = [d["replay_vs_rollout_cpu"] for d in tasks.values()]  # type: ignore[index]
     bare_ratios = [d["replay"]["ratio_to_bare_raw_steps"] for d in tasks.values()]  # type: ignore[index]
     task_factors = [
         min(scenes[name]["hold"]["realtime_factor"], d["replay"]["realtime_factor"])  # type: ignore[index]
@@ -164,6 +174,11 @@ def main() -> None:
     report["meets_rollout_goal"] = (
         bool(replay_ratios) and min(replay_ratios) >= GOAL_REPLAY_VS_ROLLOUT
     )  # type: ignore[type-var, operator]
+    report["slowest_replay_vs_rollout_cpu"] = min(cpu_ratios) if cpu_ratios else None  # type: ignore[type-var]
+    report["meets_rollout_goal_cpu"] = (
+        bool(cpu_ratios) and min(cpu_ratios) >= GOAL_REPLAY_VS_ROLLOUT
+    )  # type: ignore[type-var, operator]
+    report["loadavg_1min_end"] = round(os.getloadavg()[0], 2)
     report["same_results"] = all(d["same_result"] for d in tasks.values())  # type: ignore[index]
     report["slowest_task_realtime_factor"] = min(task_factors) if task_factors else None
     report["meets_goal"] = bool(task_factors) and min(task_factors) >= GOAL_REALTIME_FACTOR
