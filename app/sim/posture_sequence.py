@@ -70,6 +70,11 @@ def replay_postures(
         probe_at=probe_at,
         release=release,
     )
+    return run_replay(sim, replay, engine)
+
+
+def run_replay(sim: Simulation, replay: Replay, engine: str | None = None) -> ReplayResult:
+    """``replay`` on ``sim`` by ``engine`` (see :func:`replay_postures`)."""
     if replay_engine(engine) == "rollout" and not sim.observers:
         return replay_rollout(sim, replay)
     return step_loop(sim, replay)
@@ -105,13 +110,13 @@ def mid_hold_index(demo: Demo) -> int | None:
     return None if end is None else (end + len(demo.t)) // 2
 
 
-def replay_demo(
+def prepare_demo(
     sim: Simulation, demo: Demo, postures: np.ndarray | None = None, **kwargs: Any
-) -> ReplayResult:
-    """Replay a demonstration: its arm path, and its (or the given) hand postures; the
-    grasp's end, the manipulation's end and the mid-hold grip probe from its phases."""
-    kwargs.setdefault("probe_at", mid_hold_index(demo))
-    return replay_postures(
+) -> Replay:
+    """A demonstration's replay, resolved: its arm path, its (or the given) hand
+    postures, the grasp's and the manipulation's end from its phases; ``kwargs`` as
+    :func:`prepare_replay` takes them."""
+    return prepare_replay(
         sim,
         demo.t,
         demo.postures if postures is None else postures,
@@ -120,6 +125,20 @@ def replay_demo(
         manipulation_end=manipulation_end_index(demo),
         **kwargs,
     )
+
+
+def replay_demo(
+    sim: Simulation,
+    demo: Demo,
+    postures: np.ndarray | None = None,
+    *,
+    engine: str | None = None,
+    **kwargs: Any,
+) -> ReplayResult:
+    """Replay a demonstration (:func:`prepare_demo`), with the mid-hold grip probe
+    unless ``probe_at`` says otherwise."""
+    kwargs.setdefault("probe_at", mid_hold_index(demo))
+    return run_replay(sim, prepare_demo(sim, demo, postures, **kwargs), engine)
 
 
 def run_demo(
@@ -154,15 +173,5 @@ def run_demos(
     with Simulation(scene) as sim:
         if adjust is not None:
             adjust(sim.model)
-        replays = [
-            prepare_replay(
-                sim,
-                demo.t,
-                demo.postures if p is None else p,
-                palm_offset=demo.palm_offset,
-                grasp_end=grasp_end_index(demo.phases),
-                manipulation_end=manipulation_end_index(demo),
-            )
-            for p in postures
-        ]
+        replays = [prepare_demo(sim, demo, p) for p in postures]
         return [r.status for r in replay_tree(sim, replays, threads)]
