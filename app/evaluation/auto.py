@@ -12,7 +12,8 @@
 * **Task success** in simulation, at the paper's PCs, for three ways of choosing the
   synergy: automatic selection, the hand-scripted task plan (switching at the labelled
   phase starts), and the grasp synergy alone. Every trial goes through
-  :func:`simulate_success`, the one call into the simulation.
+  :func:`simulate_successes`, the one call into the simulation (a demo's trials
+  together).
 * **Goals** next to their targets.
 """
 
@@ -20,11 +21,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from app.sim.engine import legacy
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.auto import PAPER_PCS, approximate_with_selector
 from synergies.database import SynergyDatabase
@@ -56,12 +57,20 @@ GOAL_SUCCESS_POINTS = 10.0
 
 def simulate_success(scene: str, demo: Demo, postures: np.ndarray) -> bool:
     """One trial: the whole task (the demo's arm path, ``postures`` for the hand) from the
-    scene's start keyframe; did the task succeed with the object still held?
+    scene's start keyframe; did the task succeed with the object still held?"""
+    return simulate_successes(scene, demo, [postures])[0]
+
+
+def simulate_successes(
+    scene: str, demo: Demo, postures: Sequence[np.ndarray], threads: int = 1
+) -> list[bool]:
+    """``simulate_success`` of each hand posture sequence of one demo, the trials
+    sharing the physics of their common first part (``run_demos``).
 
     The only call into the simulation."""
-    from app.sim.posture_sequence import run_demo
+    from app.sim.posture_sequence import run_demos
 
-    return bool(run_demo(scene, demo, postures).success)
+    return [bool(s.success) for s in run_demos(scene, demo, list(postures), threads=threads)]
 
 
 # -- selection ------------------------------------------------------------------------
@@ -165,7 +174,8 @@ def _capped(db: SynergyDatabase, synergy: str, k: int) -> int:
 Job = tuple[str, str, str, int | None, SelectorModel, float]
 
 
-def _trial(job: Job) -> bool:
+def _targets(job: Job) -> np.ndarray:
+    """The hand targets of a trial: the demo approximated as its condition chooses."""
     task, demo_name, condition, pcs, model, blend = job
     from app.evaluation.success import worker_database  # the simulation only when replaying
 
@@ -176,17 +186,26 @@ def _trial(job: Job) -> bool:
                             t=float(demo.t[0]), blend_seconds=blend)  # fmt: skip
     if condition == "automatic selection":
         targets, _ = approximate_with_selector(start, model, demo.t, demo.postures, pcs)
-    elif condition == "scripted task plan":
+        return targets
+    if condition == "scripted task plan":
         schedule = tuple(
             ScheduleEntry(e.start_index, e.synergy, _capped(db, e.synergy, e.pcs))
             for e in plan_schedule(task, pcs)(demo_name)
         )
-        targets = approximate_sequence(db, demo.t, demo.postures, schedule, blend_seconds=blend)
-    else:
-        schedule = (ScheduleEntry(0, "grasp", _capped(db, "grasp", grasp_pcs)),)
-        targets = approximate_sequence(db, demo.t, demo.postures, schedule)
+        return approximate_sequence(db, demo.t, demo.postures, schedule, blend_seconds=blend)
+    schedule = (ScheduleEntry(0, "grasp", _capped(db, "grasp", grasp_pcs)),)
+    return approximate_sequence(db, demo.t, demo.postures, schedule)
+
+
+def _demo_trials(jobs: list[Job], threads: int) -> list[bool]:
+    """The conditions' trials of one demo, together (one ``simulate_successes`` call)."""
+    task, demo_name = jobs[0][0], jobs[0][1]
     scene = TaskPlan.builtin(task).scene or task
-    return simulate_success(scene, demo, targets)
+    return simulate_successes(scene, load_demo(demo_name), [_targets(j) for j in jobs], threads)
+
+
+def _trial(job: Job) -> bool:
+    return _demo_trials([job], 1)[0]
 
 
 @dataclass(frozen=True)
@@ -223,18 +242,12 @@ def success_results(
         for i in range(n_demos)
     ]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
-    outcomes: list[bool] = []
-    if n_workers > 1:
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            for outcome in pool.map(_trial, jobs, chunksize=2):
-                outcomes.append(outcome)
-                if progress:
-                    progress(len(outcomes), len(jobs))
+    from app.evaluation.success import run_grouped, run_jobs  # the simulation on demand
+
+    if legacy():
+        outcomes: list[bool] = run_jobs(jobs, n_workers, progress, _trial)
     else:
-        for job in jobs:
-            outcomes.append(_trial(job))
-            if progress:
-                progress(len(outcomes), len(jobs))
+        outcomes = run_grouped(jobs, lambda j: (j[0], j[1]), _demo_trials, n_workers, progress)
     table: dict[str, dict[str, int]] = {task: dict.fromkeys(conditions, 0) for task in tasks}
     for (task, _, condition, _, _, _), ok in zip(jobs, outcomes, strict=True):
         table[task][condition] += int(ok)

@@ -31,13 +31,14 @@ import functools
 import os
 import signal
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
 
+from app.sim.engine import legacy
 from app.sim.hold import CAUSES
-from synergies.approximation import ScheduleEntry, approximate_sequence
+from synergies.approximation import ScheduleEntry, approximate_sequence, approximate_sequences
 from synergies.database import SynergyDatabase
 from synergies.datasets.demos import Demo, load_demo
 from synergies.errors import UnknownNameError
@@ -209,35 +210,50 @@ def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
     return run_demo(scene, demo, approximated).cause
 
 
+def _demo_group(jobs: list[tuple[str, str, tuple[ScheduleEntry, ...]]], threads: int) -> list[str]:
+    """The replays of one demo (and scene) under several schedules, in one tree of
+    rollouts (``run_demos``): schedules with the same first entry project and step
+    their common first part once. The causes, in job order."""
+    from app.sim.posture_sequence import run_demos
+
+    scene, demo_name, _ = jobs[0]
+    demo = load_demo(demo_name)
+    schedules = [job[2] for job in jobs]
+    postures = approximate_sequences(worker_database(), demo.t, demo.postures, schedules)
+    return [status.cause for status in run_demos(scene, demo, postures, threads=threads)]
+
+
 def _ignore_sigint() -> None:
     # Workers leave Ctrl-C to the parent, which ends them (no tracebacks from each).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_pool(
-    jobs: Sequence[tuple[Any, ...]],
+def _pool_map(
+    jobs: Sequence[Any],
     n_workers: int,
     progress: Callable[[int, int], None] | None,
-    trial: Callable[[Any], str] | None = None,
-) -> list[str]:
-    """Causes in job order. On any interruption (KeyboardInterrupt, the SIGTERM the
-    command turns into an exception) pending jobs are cancelled and every worker is
-    terminated and joined before the exception goes on: no orphan processes."""
-    outcomes: list[str | None] = [None] * len(jobs)
+    fn: Callable[[Any], Any],
+    sizes: Sequence[int] | None = None,
+) -> list[Any]:
+    """``fn`` of each job on a process pool, results in job order; progress counts
+    ``sizes[i]`` replays for job i (default 1). On any interruption
+    (KeyboardInterrupt, the SIGTERM the command turns into an exception) pending jobs
+    are cancelled and every worker is terminated and joined before the exception
+    goes on: no orphan processes."""
+    weights = list(sizes) if sizes is not None else [1] * len(jobs)
+    outcomes: list[Any] = [None] * len(jobs)
     pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
     try:
-        futures: dict[Future[str], int] = {
-            pool.submit(trial or _trial, job): i for i, job in enumerate(jobs)
-        }
+        futures: dict[Future[Any], int] = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         pending = set(futures)
         done_count = 0
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 outcomes[futures[future]] = future.result()
-                done_count += 1
+                done_count += weights[futures[future]]
             if progress:
-                progress(done_count, len(jobs))
+                progress(done_count, sum(weights))
     except BaseException:
         processes = list(getattr(pool, "_processes", {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
@@ -247,24 +263,61 @@ def _run_pool(
             process.join()
         raise
     pool.shutdown(wait=True)
-    return [str(o) for o in outcomes]
+    return outcomes
 
 
 def run_jobs(
-    jobs: Sequence[tuple[Any, ...]],
+    jobs: Sequence[Any],
     n_workers: int,
     progress: Callable[[int, int], None] | None,
-    trial: Callable[[Any], str] | None = None,
-) -> list[str]:
+    trial: Callable[[Any], Any] | None = None,
+    sizes: Sequence[int] | None = None,
+) -> list[Any]:
     """``trial`` (default: a success-rate replay) of every job, results in job order:
-    in ``n_workers`` processes (``_run_pool``), or in this one when it is 1."""
+    in ``n_workers`` processes (``_pool_map``), or in this one when it is 1. The one
+    job runner of the evaluations; progress counts ``sizes[i]`` replays for job i."""
+    fn = trial or _trial
     if n_workers > 1:
-        return _run_pool(jobs, n_workers, progress, trial)
-    outcomes: list[str] = []
-    for job in jobs:
-        outcomes.append((trial or _trial)(job))
+        return _pool_map(jobs, n_workers, progress, fn, sizes)
+    weights = list(sizes) if sizes is not None else [1] * len(jobs)
+    outcomes: list[Any] = []
+    done = 0
+    for job, weight in zip(jobs, weights, strict=True):
+        outcomes.append(fn(job))
+        done += weight
         if progress:
-            progress(len(outcomes), len(jobs))
+            progress(done, sum(weights))
+    return outcomes
+
+
+def _call_group(task: tuple[Callable[[list[Any], int], list[Any]], list[Any], int]) -> list[Any]:
+    run_group, jobs, threads = task
+    return run_group(jobs, threads)
+
+
+def run_grouped(
+    jobs: Sequence[Any],
+    key: Callable[[Any], Hashable],
+    run_group: Callable[[list[Any], int], list[Any]],
+    n_workers: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Any]:
+    """Outcomes in job order, the jobs of one ``key`` run together by
+    ``run_group(jobs, threads)`` (one :func:`run_jobs` task each; ``threads`` = this
+    worker's share of the cores, for the rollouts). The fast path of the evaluations."""
+    groups: dict[Hashable, list[int]] = {}
+    for i, job in enumerate(jobs):
+        groups.setdefault(key(job), []).append(i)
+    members = list(groups.values())
+    threads = max(1, (os.cpu_count() or 1) // max(1, n_workers))
+    tasks = [(run_group, [jobs[i] for i in m], threads) for m in members]
+    results = run_jobs(tasks, n_workers, progress, _call_group, [len(m) for m in members])
+    outcomes: list[Any] = [None] * len(jobs)
+    for m, got in zip(members, results, strict=True):
+        if len(got) != len(m):
+            raise RuntimeError(f"a group of {len(m)} replays returned {len(got)} outcomes")
+        for i, outcome in zip(m, got, strict=True):
+            outcomes[i] = outcome
     return outcomes
 
 
@@ -291,7 +344,12 @@ def run_experiment(
             layout.append((line_index, k))
             jobs.extend((experiment.scene, name, line.schedule(loaded[name], k)) for name in demos)
     n_workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
-    outcomes = run_jobs(jobs, n_workers, progress)
+    if legacy():
+        outcomes: list[str] = run_jobs(jobs, n_workers, progress)
+    else:
+        # The replays of a demo whose schedules begin alike share their first part.
+        outcomes = run_grouped(jobs, lambda job: (job[0], job[1], job[2][0]), _demo_group,
+                               n_workers, progress)  # fmt: skip
     result = ExperimentResult(task, experiment.scene, demos)
     by_line: dict[int, LineResult] = {}
     for block, (line_index, k) in enumerate(layout):

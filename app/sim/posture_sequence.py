@@ -9,43 +9,24 @@ whether the task succeeded and, if not, why (``TaskStatus.cause``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from app.sim.grip import GripForce
+from app.sim.engine import replay_engine
+from app.sim.replay import SETTLE_SECONDS as SETTLE_SECONDS
+from app.sim.replay import Replay as Replay
+from app.sim.replay import ReplayResult as ReplayResult
+from app.sim.replay import ServoRelease as ServoRelease
+from app.sim.replay import prepare_replay as prepare_replay
+from app.sim.replay import step_loop as step_loop
+from app.sim.replay_tree import replay_tree
+from app.sim.rollout_replay import replay_rollout
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
 from synergies.datasets.demos import Demo, manipulate_span
-from synergies.errors import FdmsError
-from synergies.hand import HAND
-
-# After the last posture, physics runs this much longer so a final press or close
-# has time to take effect.
-SETTLE_SECONDS = 0.3
-
-
-@dataclass(frozen=True)
-class ReplayResult:
-    status: TaskStatus
-    sim_seconds: float
-    warnings: dict[str, int]
-    # Hand–object normal force at the sample ``probe_at`` (mid-hold for a demo).
-    grip: GripForce | None = None
-    # Simulation time at which ``release`` took the servos' force away (None: never).
-    released_at: float | None = None
-
-
-@dataclass(frozen=True)
-class ServoRelease:
-    """From sample ``start`` on (None: from the first sample at which the object is
-    lifted), these hand servos (HAND indices) have no force."""
-
-    start: int | None
-    joints: tuple[int, ...]
 
 
 def replay_postures(
@@ -60,6 +41,7 @@ def replay_postures(
     manipulation_end: int | None = None,
     probe_at: int | None = None,
     release: ServoRelease | None = None,
+    engine: str | None = None,
 ) -> ReplayResult:
     """Drive ``sim`` (already at its start) through ``postures`` sampled at ``t``.
 
@@ -70,59 +52,32 @@ def replay_postures(
     ``manipulation_end`` where the final hold begins (success needs 1 s of it);
     ``probe_at`` the sample at whose start the grip force is measured; ``release``
     takes the force away from hand servos (``app.sim.perturb``).
-    """
-    arm = None
-    if palm_offset is not None and np.any(palm_offset):
-        from app.sim.arm_path import arm_joint_path
 
-        arm = arm_joint_path(sim.scene, palm_offset)
-        if len(arm) != len(t):
-            raise FdmsError(f"palm path has {len(arm)} samples for {len(t)} postures")
-    t = np.asarray(t, dtype=float)
-    postures = np.asarray(postures, dtype=float)
-    if postures.ndim != 2 or postures.shape[1] != HAND.n_joints or len(t) != len(postures):
-        raise FdmsError(
-            f"postures must be (n, {HAND.n_joints}) with n times; got {postures.shape} and {t.shape}"
-        )
-    if len(t) == 0 or np.any(np.diff(t) <= 0):
-        raise FdmsError("posture times must be non-empty and increasing")
-    dt = sim.model.opt.timestep
-    end = float(t[-1] - t[0]) + settle if seconds is None else float(seconds)
-    total = int(round(end / dt))
-    start_time = sim.data.time
-    # Step of each sample's start (relative to t[0]); targets change only there, so
-    # physics runs in chunks between them.
-    change_steps = np.ceil((t - t[0]) / dt - 1e-9).astype(int)
-    done = 0
-    hand_targets, arm_targets = sim.checked_targets(postures, arm)
-    grip = released_at = None
-    for i, begin in enumerate(change_steps):
-        if begin >= total:
-            break
-        stop = total if i + 1 == len(t) else min(total, int(change_steps[i + 1]))
-        if grasp_end is not None and i == grasp_end:
-            sim.mark_grasped()
-        if manipulation_end is not None and i == manipulation_end:
-            sim.mark_manipulated()
-        if release is not None and (
-            i == release.start if release.start is not None else sim.object_lifted()
-        ):
-            sim.release_hand(release.joints)
-            released_at = float(sim.data.time)
-            release = None
-        if probe_at is not None and i == probe_at:
-            grip = sim.grip_force()
-        sim.step_to(
-            hand_targets[i],
-            None if arm_targets is None else arm_targets[i],
-            stop - max(begin, done),
-        )
-        done = stop
-    if done < total:
-        sim.step(total - done)
-    return ReplayResult(
-        sim.task, float(sim.data.time - start_time), sim.warnings(), grip, released_at
+    ``engine``: ``rollout`` (the default: ``mujoco.rollout`` steps the whole control
+    sequence in C, the detectors run on the recorded states; ``app.sim.rollout_replay``)
+    or ``loop`` (the step loop); None reads ``FDMS_REPLAY``. Both give the same result.
+    A simulation with observers always replays in the step loop.
+    """
+    replay = prepare_replay(
+        sim,
+        t,
+        postures,
+        settle=settle,
+        seconds=seconds,
+        palm_offset=palm_offset,
+        grasp_end=grasp_end,
+        manipulation_end=manipulation_end,
+        probe_at=probe_at,
+        release=release,
     )
+    return run_replay(sim, replay, engine)
+
+
+def run_replay(sim: Simulation, replay: Replay, engine: str | None = None) -> ReplayResult:
+    """``replay`` on ``sim`` by ``engine`` (see :func:`replay_postures`)."""
+    if replay_engine(engine) == "rollout" and not sim.observers:
+        return replay_rollout(sim, replay)
+    return step_loop(sim, replay)
 
 
 def phase_start(phases: tuple[tuple[str, int], ...], name: str) -> int | None:
@@ -155,13 +110,13 @@ def mid_hold_index(demo: Demo) -> int | None:
     return None if end is None else (end + len(demo.t)) // 2
 
 
-def replay_demo(
+def prepare_demo(
     sim: Simulation, demo: Demo, postures: np.ndarray | None = None, **kwargs: Any
-) -> ReplayResult:
-    """Replay a demonstration: its arm path, and its (or the given) hand postures; the
-    grasp's end, the manipulation's end and the mid-hold grip probe from its phases."""
-    kwargs.setdefault("probe_at", mid_hold_index(demo))
-    return replay_postures(
+) -> Replay:
+    """A demonstration's replay, resolved: its arm path, its (or the given) hand
+    postures, the grasp's and the manipulation's end from its phases; ``kwargs`` as
+    :func:`prepare_replay` takes them."""
+    return prepare_replay(
         sim,
         demo.t,
         demo.postures if postures is None else postures,
@@ -170,6 +125,20 @@ def replay_demo(
         manipulation_end=manipulation_end_index(demo),
         **kwargs,
     )
+
+
+def replay_demo(
+    sim: Simulation,
+    demo: Demo,
+    postures: np.ndarray | None = None,
+    *,
+    engine: str | None = None,
+    **kwargs: Any,
+) -> ReplayResult:
+    """Replay a demonstration (:func:`prepare_demo`), with the mid-hold grip probe
+    unless ``probe_at`` says otherwise."""
+    kwargs.setdefault("probe_at", mid_hold_index(demo))
+    return run_replay(sim, prepare_demo(sim, demo, postures, **kwargs), engine)
 
 
 def run_demo(
@@ -184,4 +153,25 @@ def run_demo(
     with Simulation(scene) as sim:
         if adjust is not None:
             adjust(sim.model)
-        return replay_demo(sim, demo, postures).status
+        # No grip probe: only the status is returned.
+        return replay_demo(sim, demo, postures, probe_at=None).status
+
+
+def run_demos(
+    scene: str,
+    demo: Demo,
+    postures: Sequence[np.ndarray | None],
+    adjust: Callable[[mujoco.MjModel], None] | None = None,
+    threads: int = 1,
+) -> list[TaskStatus]:
+    """``run_demo`` for each of several hand posture sequences of one demo (None: its
+    own), in one simulation: the replays share the physics of their common first
+    part (``app.sim.replay_tree``; ``threads`` step its branches). The step loop
+    engine (``FDMS_REPLAY=loop``) replays them one by one."""
+    if replay_engine() == "loop":
+        return [run_demo(scene, demo, p, adjust) for p in postures]
+    with Simulation(scene) as sim:
+        if adjust is not None:
+            adjust(sim.model)
+        replays = [prepare_demo(sim, demo, p) for p in postures]
+        return [r.status for r in replay_tree(sim, replays, threads)]
