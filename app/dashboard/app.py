@@ -45,6 +45,7 @@ from app.dashboard.panels.view import ViewPanel
 from app.dashboard.scene import BodySceneSync
 from app.dashboard.server import access_policy, is_loopback_host, new_token, start_viser
 from app.dashboard.setup import LoadedInputs, load_inputs
+from app.dashboard.shared import SharedViews
 from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices, without_panel
 from app.dashboard.uploads import UploadReceiver
 from app.recording.feed import Feeds
@@ -84,7 +85,8 @@ class Dashboard:
         self.sessions: dict[int, ClientSession] = {}
         self._sessions_lock = threading.Lock()
         self._departed: set[int] = set()  # disconnected before their session was built
-        self._source_view_cache: tuple[float, SourceView] | None = None
+        # What every tab shows alike, computed once per panel tick for all tabs.
+        self.shared = SharedViews(1.0 / config.panel_hz)
         self._stop = threading.Event()
         self._threads: dict[str, LoopThread] = {}  # the control and view loops
         self._deferred_refresh = threading.Event()
@@ -243,6 +245,7 @@ class Dashboard:
             refresh_all=self.refresh_all,
             opener=self.opener,
             source_view=self._shared_source_view,
+            shared=self.shared,
             max_file_bytes=self.config.max_upload_mb * 1024**2,
             more_recording_dirs=self.config.allow_recordings_from,
             grasp=self.grasp,
@@ -282,11 +285,7 @@ class Dashboard:
     def _shared_source_view(self) -> SourceView:
         """``core.source_view()``, computed once per panel tick however many tabs ask."""
         assert self.core is not None
-        now = time.perf_counter()
-        cached = self._source_view_cache
-        if cached is None or now - cached[0] > 0.5 / self.config.panel_hz:
-            cached = self._source_view_cache = (now, self.core.source_view())
-        return cached[1]
+        return self.shared.get("source_view", self.core.source_view)
 
     def _session_of(self, client_id: int) -> ClientSession | None:
         with self._sessions_lock:
@@ -374,6 +373,7 @@ class Dashboard:
                     self._send_scene()
                 if panel_due:
                     self._refresh_deferred()
+                    self.shared.new_tick()
                     tabs = viser_guard.tab_limit(self.server)
                     for session in self._all_sessions():
                         if not tabs.behind(session.client_id):  # it would not see them

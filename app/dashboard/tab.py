@@ -32,6 +32,7 @@ from app.dashboard import viser_guard
 from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.opener import tab_source
+from app.dashboard.shared import NOT_SHARED, SharedViews
 from synergies.errors import FdmsError, FdmsRuntimeError
 
 if TYPE_CHECKING:
@@ -115,6 +116,7 @@ class TabServices:
     refresh_all: Callable[[], None]  # redraw every tab
     opener: SourceOpener | None = None  # opens sources off the GUI thread; None: inline
     source_view: Callable[[], SourceView] | None = None  # one view per tick for all tabs
+    shared: SharedViews = NOT_SHARED  # what all tabs show alike, once per panel tick
     max_file_bytes: int = 512 * 1024**2  # the largest download or upload
     grasp: GraspMonitor | None = None  # the live grasp analysis; None: no held object
     more_recording_dirs: tuple[Path, ...] = ()  # fdms serve --allow-recordings-from

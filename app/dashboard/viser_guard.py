@@ -19,7 +19,8 @@ the scene falls back to viser's public setters):
   public service for a tunnel. We unregister it, and ``request_share_url`` of our
   server subclass refuses anyway.
 - **how many tabs, and what a tab that does not read may cost**: the tab limit, the
-  backlog bound and viser's cross-thread event made thread-safe (``viser_tabs``).
+  backlog bound and viser's cross-thread event made thread-safe (``viser_tabs``); and
+  each scene pose serialized once for all tabs (``viser_share``; speed only).
 
 If any of these internals is not where this module expects it (a viser upgrade),
 ``start_guarded_viser`` stops the server and raises ``ViserInternalsChanged``: the
@@ -49,6 +50,7 @@ import viser._messages as messages
 import websockets.asyncio.server as ws_server
 
 from app.dashboard.config import DEFAULT_MAX_TABS
+from app.dashboard.viser_share import share_serialization
 from app.dashboard.viser_tabs import TabLimit, connection_buffers, make_thread_safe
 from synergies.errors import FdmsError
 
@@ -293,6 +295,7 @@ def _install(server: GuardedViserServer, http_guard: _HttpGuard, gate: Gate) -> 
     _gate_dispatch(websock, None, gate)
     tabs = http_guard.tabs
     make_thread_safe(broadcast.message_event, loop)  # type: ignore[union-attr]
+    server._fdms_shared = share_serialization(broadcast)  # type: ignore[attr-defined]  # speed only
 
     async def gate_connection(connection: Any) -> None:
         # Runs before viser's own connect callbacks, so before the first message.

@@ -24,6 +24,7 @@ class CoordinatesPanel:
             self.gui_hint = gui.add_markdown("")
             self.gui_reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
         self.gui_sliders: list[viser.GuiSliderHandle] = []
+        self._limits: list[float] = []  # each slider's range, +-limit
         self._structure_version = -1
         self._enabled = False
 
@@ -39,6 +40,7 @@ class CoordinatesPanel:
         for handle in self.gui_sliders:
             handle.remove()
         self.gui_sliders = []
+        self._limits = []
         view = core.synergy_view()
         coords = core.slider_coords
         with self.gui_folder:
@@ -57,6 +59,7 @@ class CoordinatesPanel:
                 )
                 self._bind(i, handle)
                 self.gui_sliders.append(handle)
+                self._limits.append(limit)
         self._structure_version = core.structure_version
 
     def _bind(self, index: int, handle: viser.GuiSliderHandle) -> None:
@@ -88,9 +91,11 @@ class CoordinatesPanel:
         self._mirror()
 
     def _mirror(self) -> None:
-        coords = self.session.core.slider_coords
-        for handle, value in zip(self.gui_sliders, coords, strict=False):
-            handle.value = float(np.clip(value, handle.min, handle.max))
+        coords = np.asarray(self.session.core.slider_coords, dtype=float).tolist()
+        # Every slider of every tab, ten times a second: plain floats and the limits
+        # kept at build, not np.clip on a scalar (~10x slower) and two prop reads.
+        for handle, value, limit in zip(self.gui_sliders, coords, self._limits, strict=False):
+            handle.value = min(max(value, -limit), limit)
 
     def set_enabled(self, enabled: bool) -> None:
         self._enabled = enabled

@@ -30,6 +30,14 @@ def status_text(view: GraspView) -> str:
     )
 
 
+def _drawn(view: GraspView) -> tuple[str, tuple[np.ndarray, ...]]:
+    """The status line and the plot's data (time as seconds before now)."""
+    if len(view.t) < 2:
+        return status_text(view), _EMPTY
+    t = view.t - view.t[-1]
+    return status_text(view), (t, view.epsilon, view.slip_margin, view.slip_margin_weighted)
+
+
 class GraspPanel:
     def __init__(self, session: ClientSession) -> None:
         self.session = session
@@ -72,12 +80,10 @@ class GraspPanel:
         if view.version == self._drawn:
             return
         self._drawn = view.version
-        set_content(self.gui_status, status_text(view))
-        if len(view.t) < 2:
-            self.gui_plot.data = _EMPTY
-            return
-        t = view.t - view.t[-1]  # seconds before now
-        self.gui_plot.data = (t, view.epsilon, view.slip_margin, view.slip_margin_weighted)
+        # The same in every tab: made once per analysis for all of them.
+        text, data = self.session.services.shared.get("grasp", lambda: _drawn(view), view.version)
+        set_content(self.gui_status, text)
+        self.gui_plot.data = data
 
     def set_enabled(self, enabled: bool) -> None:
         pass  # a view: nothing to control

@@ -14,7 +14,7 @@ import viser.uplot as uplot
 
 from app.dashboard.panels.synergy import finger_label
 from app.dashboard.tab import ClientSession
-from app.dashboard.traces import rms_error
+from app.dashboard.traces import TraceBuffer, rms_error
 
 BAR_HALF_WIDTH = 0.35
 _EMPTY = (np.zeros(2), np.zeros(2))
@@ -58,6 +58,15 @@ def contribution_text(cumulative: np.ndarray, pcs: int) -> str:
         if len(reached):
             marks.append(f"{level:.0%} at {reached[0] + 1} PCs")
     return f"{k} PCs explain {cumulative[k - 1]:.0%} of the variance; " + ", ".join(marks)
+
+
+def _history(traces: TraceBuffer) -> tuple[np.ndarray, ...] | None:
+    """``(seconds before now, raw, projected, RMS error)`` of the traces; None below two
+    samples."""
+    t, raw, projected = traces.snapshot()
+    if len(t) < 2:
+        return None
+    return t - t[-1], raw, projected, rms_error(raw, projected)
 
 
 class PlotsPanel:
@@ -168,21 +177,23 @@ class PlotsPanel:
 
     def _draw_traces(self) -> None:
         traces = self.session.core.traces
-        if traces.version == self._drawn_version:
+        version = traces.version
+        if version == self._drawn_version:
             return
-        self._drawn_version = traces.version
-        t, raw, projected = traces.snapshot()
-        if len(t) < 2:
+        self._drawn_version = version
+        # The history is the same for every tab (only the traced finger is each tab's
+        # own): copied and reduced once per version for all of them.
+        history = self.session.services.shared.get("traces", lambda: _history(traces), version)
+        if history is None:
             self.gui_traces.data = (np.zeros(2), *(np.zeros(2) for _ in range(4)))
             self.gui_error.data = _EMPTY
             return
-        t = t - t[-1]  # seconds before now
-        joints = self._joints()
+        t, raw, projected, error = history
         series = []
-        for j in joints:
+        for j in self._joints():
             series += [raw[:, j], projected[:, j]]
         self.gui_traces.data = (t, *series)
-        self.gui_error.data = (t, rms_error(raw, projected))
+        self.gui_error.data = (t, error)
 
     def set_enabled(self, enabled: bool) -> None:
         pass  # plots are views; every tab may choose its own finger

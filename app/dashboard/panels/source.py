@@ -145,16 +145,24 @@ class SourcePanel:
             self.gui_source.options = options
         self.gui_source.value = current
         self.gui_ghost.value = self.session.services.ghost_visible()
-        self.refresh_live()
+        self._show_stats(fresh=True)  # after an action: the line as it is now
+        self._refresh_camera()
 
     def refresh_live(self) -> None:
+        self._show_stats()
+        self._refresh_camera()
+
+    def _show_stats(self, fresh: bool = False) -> None:
+        # The same line in every tab: made once per panel tick for all of them.
+        shared = self.session.services.shared
+        set_content(self.gui_stats, shared.get("source", self._stats_text, fresh=fresh))
+
+    def _stats_text(self) -> str:
         opener = self.session.services.opener
         opening = opener.opening if opener is not None else None
         # One view per panel tick for all tabs: its latency percentiles sort 10k samples.
         view = self.session.services.source_view or self.session.core.source_view
-        text = f"Opening **{opening}**…" if opening else stats_text(view())
-        set_content(self.gui_stats, text)
-        self._refresh_camera()
+        return f"Opening **{opening}**…" if opening else stats_text(view())
 
     def _refresh_camera(self) -> None:
         """The camera's latest preview, sent only when it is a new one (<= 10 fps)."""

@@ -72,14 +72,21 @@ class TaskPanel:
             arm.home()  # the arm the replay does not drive
 
     def refresh(self) -> None:
-        self.refresh_live()
+        self._show(fresh=True)  # after an action: the text as it is now
 
     def refresh_live(self) -> None:
+        self._show()
+
+    def _show(self, fresh: bool = False) -> None:
+        # The same text in every tab: made once per panel tick for all of them.
+        shared = self.session.services.shared
+        set_content(self.gui_status, shared.get("task", self._status_text, fresh=fresh))
+
+    def _status_text(self) -> str:
         task = self.sim.task
         core = self.session.core
         if task.name == "none":
-            set_content(self.gui_status, f"Scene **{self.sim.scene}**: no task to detect.")
-            return
+            return f"Scene **{self.sim.scene}**: no task to detect."
         mark = "**" if task.success else ""
         lines = [
             playing_text(core, self.sim.scene),
@@ -100,7 +107,7 @@ class TaskPanel:
                 f"{detail['object_drift_mm']:.0f} mm / {detail['object_drift_deg']:.0f}° "
                 f"· outcome so far: `{task.cause}`"
             )
-        set_content(self.gui_status, "  \n".join(lines))
+        return "  \n".join(lines)
 
     def set_enabled(self, enabled: bool) -> None:
         self.gui_reset.disabled = not enabled
