@@ -24,13 +24,20 @@ from test_browser_dashboard import GUARD_MS, browser_context, open_tab, wait_unt
 from app.dashboard.app import Dashboard
 
 pytestmark = pytest.mark.browser
-pytest_plugins = ("grasp_fixtures",)  # dashboard: the switch demonstration playing
+pytest_plugins = ("grasp_fixtures",)  # switch_playing: the switch demonstration playing
 
 
 @pytest.fixture(scope="module")
-def page(dashboard: Dashboard, browser_context: object) -> Iterator[object]:  # noqa: F811
+def dashboard(switch_playing: Dashboard) -> Dashboard:
+    """The browser context's dashboard: this module's (a module fixture wins over the
+    ``dashboard`` of ``dashboard_fixtures``, a global plugin)."""
+    return switch_playing
+
+
+@pytest.fixture(scope="module")
+def page(switch_playing: Dashboard, browser_context: object) -> Iterator[object]:  # noqa: F811
     tab = browser_context.new_page()  # type: ignore[attr-defined]
-    tab.goto(f"http://127.0.0.1:{dashboard.server.get_port()}")  # type: ignore[union-attr]
+    tab.goto(f"http://127.0.0.1:{switch_playing.server.get_port()}")  # type: ignore[union-attr]
     tab.get_by_text("You control the hand").wait_for()
     open_tab(tab, "Task")  # the Grasp panel is one of the Task tab's
     yield tab
@@ -63,8 +70,8 @@ def settled(measure: Callable[[], int], page: object) -> int:
     raise AssertionError("the canvas did not settle")
 
 
-def test_grasp_panel_and_contact_arrows(dashboard: Dashboard, page: object) -> None:
-    monitor = dashboard.grasp
+def test_grasp_panel_and_contact_arrows(switch_playing: Dashboard, page: object) -> None:
+    monitor = switch_playing.grasp
     assert monitor is not None
     page.get_by_text("Grasp quality").first.wait_for()  # type: ignore[attr-defined]
 

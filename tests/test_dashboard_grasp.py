@@ -20,23 +20,23 @@ from app.mcapfile.metadata import SessionInfo
 from app.mcapfile.scan import read_mcap
 from app.mcapfile.schemas import GRASP_QUALITY
 
-pytest_plugins = ("grasp_fixtures",)  # dashboard: the switch demonstration playing
+pytest_plugins = ("grasp_fixtures",)  # switch_playing: the switch demonstration playing
 
 
 def wait(seconds: float) -> None:
     threading.Event().wait(seconds)
 
 
-def test_nobody_watching_means_no_analysis(dashboard: Dashboard) -> None:
-    monitor = dashboard.grasp
+def test_nobody_watching_means_no_analysis(switch_playing: Dashboard) -> None:
+    monitor = switch_playing.grasp
     assert monitor is not None
     wait(2 * WATCH_S)
     assert monitor.samples == 0
     assert monitor.view().latest is None  # this read starts it
 
 
-def test_a_reader_turns_it_on_at_most_30_a_second(dashboard: Dashboard) -> None:
-    monitor = dashboard.grasp
+def test_a_reader_turns_it_on_at_most_30_a_second(switch_playing: Dashboard) -> None:
+    monitor = switch_playing.grasp
     assert monitor is not None
     monitor.view()
     wait_until(lambda: monitor.view().latest is not None)
@@ -56,8 +56,8 @@ def test_a_reader_turns_it_on_at_most_30_a_second(dashboard: Dashboard) -> None:
     assert monitor.samples - idle <= 1
 
 
-def test_arrows_of_a_grasp(dashboard: Dashboard) -> None:
-    monitor = dashboard.grasp
+def test_arrows_of_a_grasp(switch_playing: Dashboard) -> None:
+    monitor = switch_playing.grasp
     assert monitor is not None
 
     def grasp() -> bool:
@@ -78,16 +78,16 @@ def test_arrows_of_a_grasp(dashboard: Dashboard) -> None:
 
 
 def test_recording_turns_it_on_and_writes_grasp_quality(
-    dashboard: Dashboard, tmp_path: Path
+    switch_playing: Dashboard, tmp_path: Path
 ) -> None:
-    monitor = dashboard.grasp
+    monitor = switch_playing.grasp
     assert monitor is not None
     wait(WATCH_S + 0.5)  # nobody reads any more
     path = tmp_path / "session.mcap"
-    dashboard.recorder.start(path, SessionInfo(scene="switch", source="synthetic:switch"))
+    switch_playing.recorder.start(path, SessionInfo(scene="switch", source="synthetic:switch"))
     before = monitor.samples
     wait_until(lambda: monitor.samples >= before + 20)
-    dashboard.recorder.stop()
+    switch_playing.recorder.stop()
     payloads = [json.loads(m.data) for m in read_mcap(path).messages if m.topic == GRASP_QUALITY]
     assert len(payloads) >= 20
     assert {"t", "epsilon", "force_closure", "slip_margin", "contacts"} <= set(payloads[0])
