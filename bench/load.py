@@ -7,7 +7,8 @@ its CPU, RSS, threads and open descriptors are this process's; the websocket cli
 run in a child process (``bench/load_clients.py``), so they are not. In one run:
 
 1. **1 client** for ``--seconds``: scene messages per second it receives, glove rate,
-   server CPU, sample-to-target latency (p50/p99).
+   server CPU (and per thread: viser's event loop writes every tab's frames, the view
+   loop refreshes every tab's panels), sample-to-target latency (p50/p99).
 2. **8 clients** for ``--seconds``: the same; ratios against phase 1.
 3. **80 connect/disconnect cycles** (each waits until the tab is built): threads,
    descriptors and RSS after the cycles against just before them.
@@ -33,7 +34,10 @@ held back to back; targets now go to an inbox and poses are published, and the s
 and panels moved to a view loop of their own. And the replayed demonstration's arm
 path was solved by IK in the control loop at its first sample, importing mink and jax
 after the freeze: ~100k more objects for every full collection (gen-1 collections
-~90 ms); it is solved when the source is installed now, before the freeze.
+~90 ms); it is solved when the source is installed now, before the freeze. What each
+more tab cost was mostly the same work again: viser serialized every scene pose once
+per tab, and every tab's panels made the same texts and plots; each is done once for
+all tabs now (``app/dashboard/viser_share.py``, ``app/dashboard/shared.py``).
 
 Goals (in the same run): sample-to-target p99 <= 20 ms and max <= 100 ms with 1 and
 with 8 clients; 8-client per-client scene rate >= 0.8x the 1-client rate; 8-client
@@ -52,6 +56,7 @@ import os
 import platform
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -94,6 +99,26 @@ def process_figures() -> dict[str, Any]:
     }
 
 
+def thread_cpu_s(app: Dashboard) -> dict[str, float]:
+    """CPU seconds of each of this process's threads so far, by thread name (pool
+    threads together): where a phase's CPU went, e.g. viser's event loop per tab."""
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    viser_thread = getattr(getattr(app.server, "_websock_server", None), "_server_thread", None)
+    if viser_thread is not None:
+        names[viser_thread.native_id] = "viser-event-loop"  # writes every tab's frames
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[str, float] = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            stat = Path(f"/proc/self/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the thread ended
+        name = names.get(int(tid), "other")
+        name = "pool" if name.startswith("ThreadPoolExecutor") else name
+        out[name] = out.get(name, 0.0) + (int(stat[11]) + int(stat[12])) / tick
+    return out
+
+
 def _spawn(*args: str) -> subprocess.Popen[str]:
     """A child of ``bench/load_clients.py``: the clients, the cycles or the OS probe."""
     return subprocess.Popen(
@@ -123,11 +148,12 @@ def phase(
     probe.take()
     GC_TIMER.take()
     received0 = app.core.source.stats().received if app.core.source else 0
-    wall0, cpu0 = time.perf_counter(), time.process_time()
+    wall0, cpu0, threads0 = time.perf_counter(), time.process_time(), thread_cpu_s(app)
     out, _ = worker_process.communicate()
     wall_end = time.perf_counter()
     wall = wall_end - wall0
     cpu = time.process_time() - cpu0
+    threads = {k: 100 * (v - threads0.get(k, 0.0)) / wall for k, v in thread_cpu_s(app).items()}
     received = (app.core.source.stats().received if app.core.source else 0) - received0
     latency = _latency(app.core.pipeline.latency)
     attributing.frozen = True
@@ -152,6 +178,9 @@ def phase(
         ),
         "glove_hz": round(received / wall, 1),
         "server_cpu_percent": round(100 * cpu / wall, 1),
+        "server_cpu_percent_by_thread": {
+            k: round(v, 1) for k, v in sorted(threads.items(), key=lambda x: -x[1]) if v >= 0.5
+        },
         "latency_ms": latency,
         "slow_samples": attributing.report(probes),
         "where_the_p99_goes": _verdict(("window", window)),
