@@ -21,6 +21,11 @@ def _put_sigint_back(where: str) -> None:
     if signal.getsignal(signal.SIGINT) is not _SESSION_SIGINT:
         warnings.warn(f"the SIGINT handler changed {where}; restored", stacklevel=2)
         signal.signal(signal.SIGINT, _SESSION_SIGINT)
+    # A blocked signal is inherited across fork and exec like an ignored one (a C
+    # library that blocks signals in the calling thread would do it).
+    if signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()):
+        warnings.warn(f"SIGINT was blocked {where}; unblocked", stacklevel=2)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 @pytest.fixture(autouse=True)
@@ -29,3 +34,11 @@ def _restore_sigint(request: pytest.FixtureRequest) -> Iterator[None]:
     _put_sigint_back(f"before {request.node.nodeid}")
     yield
     _put_sigint_back(f"in {request.node.nodeid}")
+
+
+def as_from_a_terminal() -> None:
+    """``preexec_fn`` for a child whose Ctrl-C a test sends: SIGINT at its default
+    disposition and unblocked, as a shell starts a foreground command, whatever the
+    pytest process inherited or a library did to it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})

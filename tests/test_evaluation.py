@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import as_from_a_terminal
 
 from app.cli import main
 from app.commands.evaluate import EVALUATION_TASKS
@@ -151,6 +152,7 @@ def test_evaluate_stops_on_a_signal_and_leaves_no_worker_behind(
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=as_from_a_terminal,
     )
     assert process.stderr is not None
     # Wait for the first progress line: the pool is up and replaying.

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import as_from_a_terminal
 from glove_loop import WAIT, wait_for
 
 from app.streams.base import StreamUnavailableError
@@ -172,6 +173,7 @@ def test_fdms_project_on_udp_survives_garbage_dropout_and_ctrl_c(tmp_path):
         stdout=out_file,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=as_from_a_terminal,
     )
     err_lines: list[str] = []
     reader = threading.Thread(target=lambda: err_lines.extend(proc.stderr), daemon=True)
