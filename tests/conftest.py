@@ -20,7 +20,9 @@ _SESSION_SIGINT = signal.getsignal(signal.SIGINT)
 def _put_sigint_back(where: str) -> None:
     if signal.getsignal(signal.SIGINT) is not _SESSION_SIGINT:
         warnings.warn(f"the SIGINT handler changed {where}; restored", stacklevel=2)
-        signal.signal(signal.SIGINT, _SESSION_SIGINT)
+    # Set again even when Python's view is unchanged: a C library's own sigaction
+    # (SIG_IGN) is not what signal.getsignal reports, and children inherit it.
+    signal.signal(signal.SIGINT, _SESSION_SIGINT)
     # A blocked signal is inherited across fork and exec like an ignored one (a C
     # library that blocks signals in the calling thread would do it).
     if signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()):
