@@ -39,11 +39,9 @@ from app.mcapfile.schemas import (
 from app.streams.base import QueueSource, Sample
 from app.streams.calibration import Calibration
 from app.streams.keypoint_stage import KeypointSettings
+from app.streams.playback_clock import MAX_SPEED, MIN_SPEED, PlaybackClock, checked_speed
 from app.streams.retarget import RetargetMap
 from app.streams.spec import SourceSpec, option_bool, option_float
-from synergies.errors import FdmsError
-
-MIN_SPEED, MAX_SPEED = 0.25, 4.0
 
 
 @dataclass(frozen=True)
@@ -144,12 +142,11 @@ class ReplaySource(QueueSource):
         self._postures = _aligned(self.recording, HAND_POSTURE, raw.log_time)
         self._coords = _aligned(self.recording, SYNERGY_COORDS, raw.log_time)
         self._control = threading.Condition()
-        self._speed = self._check_speed(speed)
+        self._clock = PlaybackClock(
+            end=self.duration, speed=checked_speed(speed, "replay speed"), playing=playing
+        )
         self.loop = loop
-        self._playing = playing
         self._next = 0  # index of the next sample to emit
-        self._anchor_pos = 0.0  # timeline position at _anchor_wall
-        self._anchor_wall = time.perf_counter()
         self._t_offset = 0.0
         self._last_t: float | None = None
         self._last_index = -1
@@ -168,13 +165,7 @@ class ReplaySource(QueueSource):
     @property
     def position(self) -> float:
         with self._control:
-            return self._position_locked()
-
-    def _position_locked(self) -> float:
-        if not self._playing:
-            return self._anchor_pos
-        elapsed = (time.perf_counter() - self._anchor_wall) * self._speed
-        return min(self._anchor_pos + elapsed, self.duration)
+            return self._clock.position()
 
     @property
     def index(self) -> int:
@@ -183,38 +174,31 @@ class ReplaySource(QueueSource):
 
     @property
     def playing(self) -> bool:
-        return self._playing
+        return self._clock.playing
 
     @property
     def speed(self) -> float:
-        return self._speed
+        return self._clock.speed
 
     @speed.setter
     def speed(self, value: float) -> None:
+        value = checked_speed(value, "replay speed")
         with self._control:
-            self._anchor_pos, self._anchor_wall = self._position_locked(), time.perf_counter()
-            self._speed = self._check_speed(value)
+            self._clock.set_speed(value)
             self._control.notify_all()
-
-    @staticmethod
-    def _check_speed(value: float) -> float:
-        value = float(value)
-        if not MIN_SPEED <= value <= MAX_SPEED:
-            raise FdmsError(f"replay speed {value} out of range {MIN_SPEED}..{MAX_SPEED}")
-        return value
 
     def play(self) -> None:
         with self._control:
-            if not self._playing:
+            if not self._clock.playing:
                 if self._next >= self.n_samples:  # at the end: play again from the start
                     self._seek_locked(0.0)
                 self._finish(False)  # playing again: the stream goes on
-                self._anchor_wall, self._playing = time.perf_counter(), True
+                self._clock.play()
                 self._control.notify_all()
 
     def pause(self) -> None:
         with self._control:
-            self._anchor_pos, self._playing = self._position_locked(), False
+            self._clock.pause()
             self._control.notify_all()
 
     def seek(self, seconds: float) -> None:
@@ -227,16 +211,15 @@ class ReplaySource(QueueSource):
         pos = min(max(float(seconds), 0.0), self.duration)
         self._next = int(np.searchsorted(self._offsets, pos, side="left"))
         self._last_index = self._next - 1  # so step(1) emits the sample at the new position
-        self._anchor_pos, self._anchor_wall = pos, time.perf_counter()
+        self._clock.move_to(pos)
 
     def step(self, n: int = 1) -> None:
         """Pause and emit the sample ``n`` after (or, negative, before) the current one."""
         with self._control:
-            self._playing = False
             target = min(max(self._last_index + n, 0), self.n_samples - 1)
             self._next = target
             self._emit_index(target)
-            self._anchor_pos = float(self._offsets[target])
+            self._clock.pause(at=float(self._offsets[target]))
             self._control.notify_all()
 
     # -- ghost hand ----------------------------------------------------------------------
@@ -284,10 +267,10 @@ class ReplaySource(QueueSource):
     def _run(self) -> None:
         while not self._stop.is_set():
             with self._control:
-                if not self._playing:
+                if not self._clock.playing:
                     self._control.wait(0.1)
                     continue
-                pos = self._position_locked()
+                pos = self._clock.position()
                 while self._next < self.n_samples and self._offsets[self._next] <= pos:
                     self._emit_index(self._next)
                     self._next += 1
@@ -295,17 +278,17 @@ class ReplaySource(QueueSource):
                     if self.loop:
                         self._seek_locked(0.0)
                         continue
-                    self._anchor_pos, self._playing = self.duration, False
+                    self._clock.pause(at=self.duration)
                     self._set_status("replay ended")
                     self._finish()  # end of stream: consumers may stop (see .finished)
                     continue
-                due = (self._offsets[self._next] - pos) / self._speed
+                due = self._clock.wall_seconds(self._offsets[self._next] - pos)
                 self._control.wait(min(max(due, 0.0), 0.05))
 
     @property
     def lost(self) -> bool:
         """A paused or finished replay is not a lost stream."""
-        return self._playing and super().lost
+        return self.playing and super().lost
 
     def _on_close(self) -> None:
         with self._control:

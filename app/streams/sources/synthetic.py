@@ -38,6 +38,7 @@ from app.streams.base import QueueSource, Sample
 from app.streams.calibration import FIST_POSTURE, Calibration
 from app.streams.cyberglove.protocol import counts_from_normalised
 from app.streams.drops import DropReason
+from app.streams.playback_clock import PlaybackClock, checked_speed
 from app.streams.sources.motions import (
     RETURN_FRAMES,
     scenario_arm_path,
@@ -57,7 +58,6 @@ from synergies.glove import glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
 
 BATCH = 256
-MIN_SPEED, MAX_SPEED = 0.25, 4.0
 POSES: tuple[str, ...] = ("flat", "fist")  # what the ``pose`` option can hold
 
 # Where flexion leaks: each abduction / arch sensor picks up the MCP flexion of the
@@ -133,62 +133,43 @@ class SyntheticGlove(QueueSource):
             self.hold(pose_posture(config.pose))
         what = f"holding {config.pose}" if config.pose else config.scenario
         self._set_status(f"synthetic CyberGlove, {config.sensors} sensors, {what}")
-        # The real-time timeline: the stream position (in samples) runs from _anchor
-        # at _anchor_wall at speed x rate while playing; _next is the next sample made.
+        # The real-time timeline, in samples; _next is the next sample made.
         self._control = threading.Condition()
-        self._playing = True
-        self._speed = 1.0
-        self._anchor = 0.0
-        self._anchor_wall = time.perf_counter()
+        self._clock = PlaybackClock(per_second=config.rate_hz)
         self._next = 0
 
     # -- timeline (real time only) -------------------------------------------------------
-    def _position_locked(self) -> float:
-        if not self._playing:
-            return self._anchor
-        elapsed = time.perf_counter() - self._anchor_wall
-        return self._anchor + elapsed * self._speed * self.config.rate_hz
-
-    def _reanchor_locked(self) -> None:
-        self._anchor, self._anchor_wall = self._position_locked(), time.perf_counter()
-
     @property
     def playing(self) -> bool:
-        return self._playing
+        return self._clock.playing
 
     @property
     def speed(self) -> float:
-        return self._speed
+        return self._clock.speed
 
     @speed.setter
     def speed(self, value: float) -> None:
-        value = float(value)
-        if not MIN_SPEED <= value <= MAX_SPEED:
-            raise SourceSpecError(f"synthetic glove speed {value} out of {MIN_SPEED}..{MAX_SPEED}")
+        value = checked_speed(value, "synthetic glove speed", SourceSpecError)
         with self._control:
-            self._reanchor_locked()
-            self._speed = value
+            self._clock.set_speed(value)
             self._control.notify_all()
 
     def pause(self) -> None:
         with self._control:
-            self._reanchor_locked()
-            self._playing = False
+            self._clock.pause()
             self._control.notify_all()
 
     def play(self) -> None:
         with self._control:
-            if not self._playing:
+            if not self._clock.playing:
                 # Go on from the next sample, not from where the wall clock got to.
-                self._anchor, self._anchor_wall = float(self._next), time.perf_counter()
-                self._playing = True
+                self._clock.play(at=float(self._next))
                 self._control.notify_all()
 
     def step(self, n: int = 1) -> None:
         """Pause and emit the next ``n`` samples (forward only: the glove has no past)."""
         with self._control:
-            self._playing = False
-            self._anchor = float(self._next + max(int(n), 0)) - 1.0 + 1e-9
+            self._clock.pause(at=float(self._next + max(int(n), 0)) - 1.0 + 1e-9)
             self._control.notify_all()
 
     def restart(self) -> None:
@@ -196,18 +177,17 @@ class SyntheticGlove(QueueSource):
         with self._control:
             n = len(self.motion)
             self._next = -(-self._next // n) * n
-            self._anchor, self._anchor_wall = float(self._next), time.perf_counter()
+            self._clock.move_to(float(self._next))
             self._control.notify_all()
 
     def _due_index(self) -> int | None:
         """Wait until the next sample is due; its index, or None once closed."""
         with self._control:
             while not self._stop.is_set():
-                position = self._position_locked()
+                position = self._clock.position()
                 if position >= self._next:
                     return self._next
-                rate = self._speed * self.config.rate_hz
-                wait = (self._next - position) / rate if self._playing else 0.1
+                wait = self._clock.wall_seconds(self._next - position) if self.playing else 0.1
                 self._control.wait(min(wait, 0.1))
             return None
 
@@ -218,7 +198,7 @@ class SyntheticGlove(QueueSource):
     @property
     def lost(self) -> bool:
         """A paused glove is not a lost stream."""
-        return self._playing and super().lost
+        return self.playing and super().lost
 
     def clean_readings(self, postures: np.ndarray) -> np.ndarray:
         """Noise-free readings (n, s) this glove gives for hand postures (n, 10)."""
@@ -289,7 +269,7 @@ class SyntheticGlove(QueueSource):
         cfg = self.config
         period = 1.0 / cfg.rate_hz
         with self._control:
-            self._anchor_wall = time.perf_counter()
+            self._clock.start_now()
         while not self._stop.is_set():
             if cfg.realtime:
                 due = self._due_index()

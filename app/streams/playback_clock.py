@@ -1,0 +1,77 @@
+"""The timeline of a stream played in real time: where it is, how fast it runs, paused or not.
+
+Both played-back sources -- the synthetic glove and a recording's replay -- keep one.
+The position runs ``speed × per_second`` units per wall-clock second while playing
+(samples for the synthetic glove, seconds for a recording) and stops at ``end``.
+It is re-anchored (position and wall time taken together) whenever the speed or the
+playing state changes, so a change never makes it jump.
+
+The clock has no lock of its own: each source changes it together with its own sample
+index under the source's Condition, and must hold that Condition when it calls here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from synergies.errors import FdmsError
+
+MIN_SPEED, MAX_SPEED = 0.25, 4.0
+
+
+def checked_speed(value: float, what: str, error: type[FdmsError] = FdmsError) -> float:
+    """``value`` as a float if it is a playback speed, else ``error`` naming ``what``."""
+    value = float(value)
+    if not MIN_SPEED <= value <= MAX_SPEED:
+        raise error(f"{what} {value} out of range {MIN_SPEED}..{MAX_SPEED}")
+    return value
+
+
+class PlaybackClock:
+    def __init__(
+        self,
+        *,
+        per_second: float = 1.0,
+        end: float = math.inf,
+        speed: float = 1.0,
+        playing: bool = True,
+    ) -> None:
+        self.per_second = per_second
+        self.end = end
+        self.speed = speed
+        self.playing = playing
+        self._anchor = 0.0  # the position at _anchor_wall
+        self._anchor_wall = time.perf_counter()
+
+    def position(self) -> float:
+        if not self.playing:
+            return self._anchor
+        elapsed = (time.perf_counter() - self._anchor_wall) * self.speed * self.per_second
+        return min(self._anchor + elapsed, self.end)
+
+    def move_to(self, position: float) -> None:
+        """Go on from ``position`` now, playing or not as before."""
+        self._anchor, self._anchor_wall = position, time.perf_counter()
+
+    def set_speed(self, speed: float) -> None:
+        self.move_to(self.position())
+        self.speed = speed
+
+    def pause(self, at: float | None = None) -> None:
+        """Stop where the clock is (or at ``at``)."""
+        self._anchor = self.position() if at is None else at
+        self.playing = False
+
+    def play(self, at: float | None = None) -> None:
+        """Run on from where the clock stopped (or from ``at``)."""
+        self.move_to(self._anchor if at is None else at)
+        self.playing = True
+
+    def start_now(self) -> None:
+        """Let the time until now not count (the reader of the clock starts now)."""
+        self.move_to(self._anchor)
+
+    def wall_seconds(self, span: float) -> float:
+        """Wall seconds the clock takes to run ``span`` at its speed."""
+        return span / (self.speed * self.per_second)
