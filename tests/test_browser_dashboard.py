@@ -16,6 +16,7 @@ from typing import TypeVar
 
 import numpy as np
 import pytest
+from core_fixtures import RING_PINKY
 
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
@@ -31,7 +32,7 @@ GUARD_MS = 120_000
 ARTIFACTS = Path(os.environ.get("FDMS_ARTIFACTS", Path(tempfile.gettempdir()) / "fdms-artifacts"))
 README_SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "dashboard.png"
 
-RING_PINKY = [HAND.joint_index(j) for j in ("ring_mcp", "ring_pip", "pinky_mcp", "pinky_pip")]
+
 MANIPULATED = [i for i in range(HAND.n_joints) if i not in RING_PINKY]
 
 

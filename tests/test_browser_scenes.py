@@ -15,17 +15,14 @@ nothing asserts on speed.
 
 from __future__ import annotations
 
-import os
 import re
-import signal
-import subprocess
-import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fdms_cli import fdms_serve
 from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_until
 
 from app.dashboard.auto import AUTO
@@ -36,7 +33,6 @@ from app.dashboard.recorded_scene import recorded_scene
 from app.mcapfile.reader import load_recording
 
 pytestmark = pytest.mark.browser
-ROOT = Path(__file__).resolve().parents[1]
 MANIPULATION = {"switch": "press", "scissors": "cycle", "spray": "pull", "pen": "click"}
 PALM = re.compile(r"Palm at x (-?[\d.]+) · y (-?[\d.]+) · z (-?[\d.]+) m")
 
@@ -83,23 +79,8 @@ def palm(page: object) -> np.ndarray:
 
 @pytest.mark.parametrize("scene", list(MANIPULATION))
 def test_each_scene_plays_its_own_demonstration(browser: object, scene: str, tmp_path) -> None:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
-    log = tmp_path / "stderr.txt"
-    with log.open("w") as stderr:
-        server = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--scene", scene, "--port", "0"],
-            cwd=tmp_path,
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
-    try:
-        assert server.stdout is not None
-        line = ""
-        while not line.startswith("fdms dashboard: "):  # after viser's banner
-            line = server.stdout.readline()
-            assert line, log.read_text()
+    serve = fdms_serve("--scene", scene, "--port", "0", cwd=tmp_path, log=tmp_path / "err.txt")
+    with serve as line:
         assert f"source synthetic:{scene}" in line  # the scene's own demonstration
         url = line.split()[2]
         page = new_page(browser)
@@ -118,9 +99,6 @@ def test_each_scene_plays_its_own_demonstration(browser: object, scene: str, tmp
         manipulation = MANIPULATION[scene]
         page.get_by_text(re.compile(rf"Phase: {manipulation}[\s\S]*Object: held")).first.wait_for()
         page.close()
-    finally:
-        server.send_signal(signal.SIGTERM)
-        assert server.wait() == 0, log.read_text()
 
 
 @pytest.fixture(scope="module")

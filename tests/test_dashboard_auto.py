@@ -6,24 +6,17 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import pytest
+from core_fixtures import teleop_core
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import TeleopCore
-from app.sim.simulation import Simulation
-from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
-from synergies.tasks import TaskPlan
 
 
 @pytest.fixture()
 def core() -> Iterator[TeleopCore]:
-    sim = Simulation("bare")
-    teleop = TeleopCore(
-        SynergyDatabase.build_default(), sim, TaskPlan.builtin("switch"),
-        start_posture=sim.snapshot().hand_q,
-    )  # fmt: skip
-    yield teleop
-    teleop.close()
+    with teleop_core("bare") as teleop:
+        yield teleop
 
 
 def stream_until(core: TeleopCore, done) -> None:

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from core_fixtures import RING_PINKY, teleop_core
 
 from app.dashboard.core import BY_PHASE, TeleopCore
 from app.sim.simulation import Simulation
@@ -14,9 +15,6 @@ from app.streams.base import StreamUnavailableError
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
 from synergies.hand import HAND
-from synergies.tasks import TaskPlan
-
-RING_PINKY = [HAND.joint_index(j) for j in ("ring_mcp", "ring_pip", "pinky_mcp", "pinky_pip")]
 
 
 @pytest.fixture(scope="module")
@@ -26,12 +24,8 @@ def database() -> SynergyDatabase:
 
 @pytest.fixture()
 def core(database: SynergyDatabase) -> Iterator[TeleopCore]:
-    sim = Simulation("bare")
-    teleop = TeleopCore(
-        database, sim, TaskPlan.builtin("switch"), start_posture=sim.snapshot().hand_q
-    )
-    yield teleop
-    teleop.close()
+    with teleop_core("bare", database) as teleop:
+        yield teleop
 
 
 def stream_until(core: TeleopCore, n_targets: int) -> int:

@@ -11,16 +11,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
-import subprocess
-import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from dashboard_fixtures import wait_until
-from fdms_cli import run_fdms
+from fdms_cli import fdms_serve, run_fdms
 from raw_tab import RawTab
 from test_dashboard_rebinding import page_status, upgrade_status
 
@@ -183,26 +180,10 @@ def test_fdms_serve_process_scope_and_host_check(places: dict[str, Path], tmp_pa
     directory replay, a path outside is refused, and a rebinding Host gets 403."""
     work = tmp_path / "work"
     shutil.copytree(places["recordings"], work / "recordings", symlinks=True)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
-    argv = ["serve", "--scene", "bare", "--source", "sliders", "--port", "0"]
+    argv = ["--scene", "bare", "--source", "sliders", "--port", "0"]
     argv += ["--allow-recordings-from", str(places["extra"])]
-    log = tmp_path / "stderr.txt"
-    with log.open("w") as stderr:
-        server = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", *argv],
-            cwd=work,
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
     outside = os.path.relpath(places["outside"] / "secret.mcap", work)
-    try:
-        assert server.stdout is not None
-        line = ""
-        while not line.startswith("fdms dashboard: "):  # after viser's banner
-            line = server.stdout.readline()
-            assert line, log.read_text()
+    with fdms_serve(*argv, cwd=work, log=tmp_path / "stderr.txt") as line:
         port = int(line.split("http://127.0.0.1:", 1)[1].split()[0])
         assert page_status(port, f"127.attacker.example:{port}", None) == 403
         assert (
@@ -228,6 +209,3 @@ def test_fdms_serve_process_scope_and_host_check(places: dict[str, Path], tmp_pa
             for spec in ("recording:recordings/link-out.mcap", f"recording:{outside}"):
                 start = _open_custom(tab, spec)
                 tab.notification("outside the recordings directory", start)
-    finally:
-        server.send_signal(signal.SIGTERM)
-        assert server.wait() == 0

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from core_fixtures import RING_PINKY, teleop_core
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE, TeleopCore
@@ -21,10 +22,9 @@ from app.sim.simulation import Simulation
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
 from synergies.hand import HAND
-from synergies.tasks import TaskPlan
 
 DEMO = "synthetic:switch?rate=1000"
-RING_PINKY = [HAND.joint_index(j) for j in ("ring_mcp", "ring_pip", "pinky_mcp", "pinky_pip")]
+
 GUARD_TICKS = 5_000  # a hung stream only
 
 
@@ -35,12 +35,8 @@ def database() -> SynergyDatabase:
 
 @pytest.fixture()
 def core(database: SynergyDatabase) -> Iterator[TeleopCore]:
-    sim = Simulation("switch")
-    teleop = TeleopCore(
-        database, sim, TaskPlan.builtin("switch"), start_posture=sim.snapshot().hand_q
-    )
-    yield teleop
-    teleop.close()
+    with teleop_core("switch", database) as teleop:
+        yield teleop
 
 
 def stream_until(core: TeleopCore, done: Callable[[], bool]) -> None:
