@@ -51,7 +51,7 @@ from app.dashboard import app as dashboard_app  # noqa: E402
 from app.dashboard.app import Dashboard  # noqa: E402
 from app.dashboard.config import DashboardConfig  # noqa: E402
 from app.dashboard.core import TeleopCore  # noqa: E402
-from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable  # noqa: E402
+from app.dashboard.headless import launch_chromium_context  # noqa: E402
 from app.dashboard.panels.grasp import GraspPanel  # noqa: E402
 from app.dashboard.scene import BodySceneSync, PerGeomSceneSync, PoseWriter  # noqa: E402
 from app.dashboard.server import start_viser  # noqa: E402
@@ -86,13 +86,7 @@ class BrowserTab:
                 tempfile.TemporaryDirectory(prefix="fdms-bench-") as profile,
                 sync_playwright() as pw,
             ):
-                context = pw.chromium.launch_persistent_context(
-                    profile,
-                    executable_path=chromium_executable(),
-                    headless=True,
-                    args=list(CHROMIUM_ARGS),
-                    viewport={"width": 800, "height": 600},
-                )
+                context = launch_chromium_context(pw, profile, 800, 600)
                 page = context.new_page()
                 page.goto(self._url)
                 page.get_by_text(self._ready_text).first.wait_for(timeout=120_000)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
-from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
+from app.dashboard.headless import launch_chromium
 
 GUARD_MS = 300_000  # a hung browser only; software WebGL is slow
 SIZES = {(1280, 720): "dashboard.png", (900, 600): "dashboard-900x600.png"}
@@ -52,9 +52,7 @@ def main() -> None:
         core, sim = dashboard.core, dashboard.sim
         assert core is not None and sim is not None
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=chromium_executable(), headless=True, args=list(CHROMIUM_ARGS)
-            )
+            browser = launch_chromium(pw)
             # One page, resized between the shots: a second page in the same headless
             # browser is not drawn while the first one is (and software WebGL is slow).
             width, height = next(iter(SIZES))

@@ -20,7 +20,7 @@ from core_fixtures import RING_PINKY
 
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
-from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
+from app.dashboard.headless import chromium_executable, launch_chromium_context
 from synergies.errors import FdmsRuntimeError
 from synergies.hand import HAND
 
@@ -76,13 +76,7 @@ def browser_context(dashboard: Dashboard) -> Iterator[object]:
 
     executable = _chromium()
     with tempfile.TemporaryDirectory(prefix="fdms-chromium-") as profile, sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=executable,
-            headless=True,
-            args=list(CHROMIUM_ARGS),
-            viewport={"width": 800, "height": 600},
-        )
+        context = launch_chromium_context(pw, profile, 800, 600, executable=executable)
         context.set_default_timeout(GUARD_MS)
         yield context
         context.close()

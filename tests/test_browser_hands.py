@@ -24,7 +24,7 @@ from test_browser_dashboard import (
 
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
-from app.dashboard.headless import CHROMIUM_ARGS
+from app.dashboard.headless import launch_chromium
 from hand_assets.handfile import builtin_hand_path
 
 pytestmark = pytest.mark.browser
@@ -52,8 +52,7 @@ def browser() -> Iterator[object]:
 
     executable = _chromium()
     with sync_playwright() as pw:
-        instance = pw.chromium.launch(executable_path=executable, headless=True,
-                                      args=list(CHROMIUM_ARGS))  # fmt: skip
+        instance = launch_chromium(pw, executable=executable)
         yield instance
         instance.close()
 

@@ -27,7 +27,7 @@ from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_u
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE
-from app.dashboard.headless import CHROMIUM_ARGS
+from app.dashboard.headless import launch_chromium
 from app.dashboard.panels.presets import PresetsPanel
 from app.dashboard.recorded_scene import recorded_scene
 from app.mcapfile.reader import load_recording
@@ -42,9 +42,7 @@ def browser() -> Iterator[object]:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        launched = pw.chromium.launch(
-            executable_path=_chromium(), headless=True, args=list(CHROMIUM_ARGS)
-        )
+        launched = launch_chromium(pw, executable=_chromium())
         yield launched
         launched.close()
 

@@ -140,17 +140,11 @@ def camera_dashboard(clip: Path) -> Iterator[object]:
 def test_dashboard_shows_the_camera_image_and_the_score(camera_dashboard: object) -> None:
     from playwright.sync_api import sync_playwright
 
-    from app.dashboard.headless import CHROMIUM_ARGS, chromium_executable
+    from app.dashboard.headless import launch_chromium_context
 
     port = camera_dashboard.server.get_port()  # type: ignore[attr-defined]
     with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=chromium_executable(),
-            headless=True,
-            args=list(CHROMIUM_ARGS),
-            viewport={"width": 800, "height": 900},
-        )
+        context = launch_chromium_context(pw, profile, 800, 900)
         context.set_default_timeout(120_000)
         page = context.new_page()
         page.goto(f"http://127.0.0.1:{port}")

@@ -8,6 +8,7 @@ profile from reaching the network or prompting.
 from __future__ import annotations
 
 import shutil
+from typing import Any
 
 from synergies.errors import FdmsRuntimeError
 
@@ -29,3 +30,23 @@ def chromium_executable() -> str:
     if path is None:
         raise FdmsRuntimeError("no chromium on PATH: apt-get install -y chromium")
     return path
+
+
+def launch_chromium(playwright: Any, *, executable: str | None = None) -> Any:
+    """A headless Chromium launched the dashboard's way (``playwright``: the sync API)."""
+    return playwright.chromium.launch(
+        executable_path=executable or chromium_executable(), headless=True, args=list(CHROMIUM_ARGS)
+    )
+
+
+def launch_chromium_context(
+    playwright: Any, profile: str, width: int, height: int, *, executable: str | None = None
+) -> Any:
+    """The same in a persistent context on the throwaway ``profile`` directory."""
+    return playwright.chromium.launch_persistent_context(
+        profile,
+        executable_path=executable or chromium_executable(),
+        headless=True,
+        args=list(CHROMIUM_ARGS),
+        viewport={"width": width, "height": height},
+    )
