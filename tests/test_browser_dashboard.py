@@ -30,7 +30,6 @@ T = TypeVar("T")
 # Guards against a hung browser only (playwright needs some timeout); not a speed check.
 GUARD_MS = 120_000
 ARTIFACTS = Path(os.environ.get("FDMS_ARTIFACTS", Path(tempfile.gettempdir()) / "fdms-artifacts"))
-README_SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "dashboard.png"
 
 
 MANIPULATED = [i for i in range(HAND.n_joints) if i not in RING_PINKY]
@@ -248,12 +247,8 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
         warning.locator("button").first.click()
         warning.wait_for(state="detached")
     shot = page.screenshot()
+    # For a person to look at; the README's images are scripts/screenshot.py's alone.
     (ARTIFACTS / "dashboard.png").write_bytes(shot)
-    # The README's image: written when missing or asked for, so that a test run does
-    # not rewrite a tracked file each time (FDMS_UPDATE_SCREENSHOT=1 refreshes it).
-    if not README_SCREENSHOT.exists() or os.environ.get("FDMS_UPDATE_SCREENSHOT") == "1":
-        README_SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        README_SCREENSHOT.write_bytes(shot)
 
     # Automatic selection: on the switch demo the Markov model picks MFFFF when the
     # thumb presses; the status line names the unit, the posterior plot draws, and
