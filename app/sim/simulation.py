@@ -16,7 +16,6 @@ step published when a step is running.
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -26,6 +25,7 @@ import numpy as np
 
 from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
+from app.sim.realtime_loop import RealtimeLoop
 from app.sim.scene_start import SceneStart, free_bodies, free_joint
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
 from hand_assets.handfile import check_scene_for_hand
@@ -37,15 +37,10 @@ if TYPE_CHECKING:
     from app.sim.ik import ArmIK, IKResult
     from hand_assets.handfile import LoadedHand
 
-# In real-time mode physics advances in slices of this much simulated time, then the
-# thread sleeps until the wall clock catches up.
-REALTIME_SLICE = 0.01
 # The task detectors look at the physics at 100 Hz (every 10 ms, the glove's rate) and
 # after the last step of every ``step()`` call, not after every 2 ms step: they cost
 # as much as the physics, and a drop, slip or press lasts far longer than 10 ms.
 DETECT_PERIOD = 0.01
-# The real-time loop's speeds (the dashboard's x0.25..x2); 1 is real time.
-MIN_SPEED, MAX_SPEED = 0.25, 2.0
 
 
 @dataclass(frozen=True)
@@ -79,7 +74,7 @@ class SimPoses:
     hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
-class Simulation:
+class Simulation(RealtimeLoop):
     """One scene. ``hand`` (a loaded hand file) puts another hand in: its bare scene
     only (the task scenes are built around the paper's hand), with or without an arm;
     the paper's own hand file is the paper's hand, in every scene."""
@@ -118,14 +113,7 @@ class Simulation:
         self._arm_hi = self.model.actuator_ctrlrange[self._arm_ctrl, 1].copy()
         self.detector: TaskDetector = make_detector(scene, self.model)
         self._body_names = tuple(self.model.body(i).name for i in range(self.model.nbody))
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._realtime_factor: float | None = None
-        # The real-time loop's pace: paused, speed, and a flag to re-anchor its clock
-        # (after a reset the simulated time starts over; see _loop).
-        self._paused = False
-        self._speed = 1.0
-        self._repace = threading.Event()
+        RealtimeLoop.__init__(self, f"sim-{scene}")
         self._ik: ArmIK | None = None
         # Called with the data wherever the task detectors look (every DETECT_PERIOD and
         # after each step() call's last step), after them: per-step analyses that are
@@ -434,78 +422,6 @@ class Simulation:
 
     def run_for(self, seconds: float) -> None:
         self.step(int(round(seconds / self.model.opt.timestep)))
-
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    def start(self, realtime: bool = True) -> None:
-        if self.running:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(
-            target=self._loop, args=(realtime,), name=f"sim-{self.scene}"
-        )
-        self._thread.start()
-
-    def stop(self, timeout: float = 5.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
-
-    # -- pace of the real-time loop ---------------------------------------------
-    @property
-    def paused(self) -> bool:
-        return self._paused
-
-    @property
-    def speed(self) -> float:
-        return self._speed
-
-    def set_paused(self, paused: bool) -> None:
-        """Hold the physics where it is (the real-time loop stops stepping)."""
-        self._paused = bool(paused)
-        self._repace.set()
-
-    def set_speed(self, speed: float) -> None:
-        """Simulated seconds per wall second of the real-time loop, MIN..MAX_SPEED."""
-        value = float(speed)
-        if not MIN_SPEED <= value <= MAX_SPEED:
-            raise FdmsError(f"simulation speed {speed!r}: must be {MIN_SPEED:g}..{MAX_SPEED:g}")
-        self._speed = value
-        self._repace.set()
-
-    def step_slice(self) -> None:
-        """While paused: advance one slice of the real-time loop (10 ms)."""
-        if not self._paused:
-            raise FdmsError("pause the simulation first to step it")
-        self.step(self._slice_steps())
-
-    def _slice_steps(self) -> int:
-        return max(1, int(round(REALTIME_SLICE / self.model.opt.timestep)))
-
-    def _loop(self, realtime: bool) -> None:
-        steps = self._slice_steps()
-        wall0 = time.perf_counter()
-        sim0 = self.data.time
-        while not self._stop.is_set():
-            if self._repace.is_set():  # paused, resumed, a new speed or a reset
-                self._repace.clear()
-                wall0, sim0 = time.perf_counter(), self.data.time
-            if self._paused:
-                self._realtime_factor = 0.0
-                self._stop.wait(REALTIME_SLICE * 5)
-                continue
-            self.step(steps)
-            wall = time.perf_counter() - wall0
-            simulated = self.data.time - sim0
-            if wall > 0:
-                self._realtime_factor = simulated / wall
-            if realtime:
-                ahead = simulated / self._speed - wall
-                if ahead > 0:
-                    self._stop.wait(ahead)
 
     def __enter__(self) -> Simulation:
         return self
