@@ -13,6 +13,7 @@ index under the source's Condition, and must hold that Condition when it calls h
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 from synergies.errors import FdmsError
@@ -75,3 +76,34 @@ class PlaybackClock:
     def wall_seconds(self, span: float) -> float:
         """Wall seconds the clock takes to run ``span`` at its speed."""
         return span / (self.speed * self.per_second)
+
+
+class PlaybackControls:
+    """The playing flag, speed and pause of a source that keeps a :class:`PlaybackClock`
+    (``_clock``) under its Condition (``_control``); ``play`` and ``step`` are its own."""
+
+    _clock: PlaybackClock
+    _control: threading.Condition
+    # Named in the error for a speed out of range.
+    speed_name: str = "replay speed"
+    speed_error: type[FdmsError] = FdmsError
+
+    @property
+    def playing(self) -> bool:
+        return self._clock.playing
+
+    @property
+    def speed(self) -> float:
+        return self._clock.speed
+
+    @speed.setter
+    def speed(self, value: float) -> None:
+        value = checked_speed(value, self.speed_name, self.speed_error)
+        with self._control:
+            self._clock.set_speed(value)
+            self._control.notify_all()
+
+    def pause(self) -> None:
+        with self._control:
+            self._clock.pause()
+            self._control.notify_all()

@@ -39,7 +39,13 @@ from app.mcapfile.schemas import (
 from app.streams.base import QueueSource, Sample
 from app.streams.calibration import Calibration
 from app.streams.keypoint_stage import KeypointSettings
-from app.streams.playback_clock import MAX_SPEED, MIN_SPEED, PlaybackClock, checked_speed
+from app.streams.playback_clock import (
+    MAX_SPEED,
+    MIN_SPEED,
+    PlaybackClock,
+    PlaybackControls,
+    checked_speed,
+)
 from app.streams.retarget import RetargetMap
 from app.streams.spec import SourceSpec, option_bool, option_float
 
@@ -123,7 +129,7 @@ def _aligned(recording: Recording, topic: str, raw_log: np.ndarray) -> np.ndarra
     return np.where(ok, idx, -1)
 
 
-class ReplaySource(QueueSource):
+class ReplaySource(PlaybackControls, QueueSource):
     def __init__(
         self, path: str | Path, *, speed: float = 1.0, loop: bool = False, playing: bool = True
     ) -> None:
@@ -172,21 +178,6 @@ class ReplaySource(QueueSource):
         """Index of the last emitted sample (-1 before the first)."""
         return self._last_index
 
-    @property
-    def playing(self) -> bool:
-        return self._clock.playing
-
-    @property
-    def speed(self) -> float:
-        return self._clock.speed
-
-    @speed.setter
-    def speed(self, value: float) -> None:
-        value = checked_speed(value, "replay speed")
-        with self._control:
-            self._clock.set_speed(value)
-            self._control.notify_all()
-
     def play(self) -> None:
         with self._control:
             if not self._clock.playing:
@@ -195,11 +186,6 @@ class ReplaySource(QueueSource):
                 self._finish(False)  # playing again: the stream goes on
                 self._clock.play()
                 self._control.notify_all()
-
-    def pause(self) -> None:
-        with self._control:
-            self._clock.pause()
-            self._control.notify_all()
 
     def seek(self, seconds: float) -> None:
         """Jump to ``seconds`` from the start; the next sample emitted is the one there."""

@@ -38,7 +38,7 @@ from app.streams.base import QueueSource, Sample
 from app.streams.calibration import FIST_POSTURE, Calibration
 from app.streams.cyberglove.protocol import counts_from_normalised
 from app.streams.drops import DropReason
-from app.streams.playback_clock import PlaybackClock, checked_speed
+from app.streams.playback_clock import PlaybackClock, PlaybackControls
 from app.streams.sources.motions import (
     RETURN_FRAMES,
     scenario_arm_path,
@@ -112,7 +112,9 @@ def pose_posture(pose: str) -> np.ndarray:
     raise SourceSpecError(f"unknown synthetic pose {pose!r}; valid: {', '.join(POSES)}")
 
 
-class SyntheticGlove(QueueSource):
+class SyntheticGlove(PlaybackControls, QueueSource):
+    speed_name, speed_error = "synthetic glove speed", SourceSpecError
+
     def __init__(self, config: SyntheticConfig) -> None:
         super().__init__(f"synthetic:{config.scenario}", block_when_full=not config.realtime)
         self.config = config
@@ -139,26 +141,6 @@ class SyntheticGlove(QueueSource):
         self._next = 0
 
     # -- timeline (real time only) -------------------------------------------------------
-    @property
-    def playing(self) -> bool:
-        return self._clock.playing
-
-    @property
-    def speed(self) -> float:
-        return self._clock.speed
-
-    @speed.setter
-    def speed(self, value: float) -> None:
-        value = checked_speed(value, "synthetic glove speed", SourceSpecError)
-        with self._control:
-            self._clock.set_speed(value)
-            self._control.notify_all()
-
-    def pause(self) -> None:
-        with self._control:
-            self._clock.pause()
-            self._control.notify_all()
-
     def play(self) -> None:
         with self._control:
             if not self._clock.playing:
