@@ -30,6 +30,7 @@ from app.streams.jointstate import encode_jointstate
 from app.streams.registry import open_source
 from app.streams.retarget import THUMB_JOINTS, RetargetMap
 from app.streams.sources.synthetic import SyntheticConfig, SyntheticGlove
+from synergies.errors import FdmsError
 from synergies.glove import GLOVE_22, glove_layout
 from synergies.hand import HAND
 
@@ -293,3 +294,21 @@ def test_bundled_thumb_poses_load():
     poses = load_thumb_poses(THUMB_POSES_FILE)
     assert 5 <= len(poses) <= 8
     assert all(np.array_equal(p.posture[2:], HAND.flat_posture()[2:]) for p in poses)
+
+
+@pytest.mark.parametrize(
+    ("text", "load", "named"),
+    [
+        ("layout: 22\nsensors: {}\ngain: 1\n", Calibration.load, "unknown key 'gain'; valid: layout, sensors"),
+        ("joints: {}\n7: x\nlayout: 22\n", RetargetMap.load, "unknown key 7; valid: layout, joints, offset, lowpass_hz"),
+        ("poses: {}\nunit: deg\n", load_thumb_poses, "unknown key 'unit'; valid: units, poses"),
+    ],
+)  # fmt: skip
+def test_a_config_file_with_an_unknown_key_names_it_and_the_valid_ones(
+    tmp_path: Path, text: str, load: Callable[[Path], object], named: str
+) -> None:
+    path = tmp_path / "config.yaml"
+    path.write_text(text)
+    with pytest.raises(FdmsError) as err:
+        load(path)
+    assert str(err.value) == f"{path}: {named}"

@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-import yaml
 
 from app.streams.base import QueueSource, StreamUnavailableError
 from app.streams.calibration import (
@@ -45,6 +44,7 @@ from app.streams.calibration import (
 )
 from app.streams.drops import DropReason, merge_drops
 from app.streams.retarget import MIN_THUMB_POSES, THUMB_JOINTS, RetargetMap, fit_thumb_rows
+from app.streams.yamlfile import check_keys, read_yaml
 from synergies.glove import GLOVE_LAYOUTS
 from synergies.hand import HAND
 
@@ -139,15 +139,10 @@ def _number(value: Any, where: str) -> float:
 def load_thumb_poses(path: str | Path) -> tuple[Pose, ...]:
     """5-8 thumb poses from YAML (see the module doc); joints left out are flat."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise CaptureError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
+    data = read_yaml(path, CaptureError)
     if not isinstance(data, dict) or not isinstance(data.get("poses"), dict):
         raise CaptureError(f"{path}: expected a mapping with 'poses: {{name: {{joint: angle}}}}'")
-    unknown = set(data) - {"units", "poses"}
-    if unknown:
-        raise CaptureError(f"{path}: unknown key {sorted(unknown)[0]!r}; valid: units, poses")
+    check_keys(data, ("units", "poses"), path, CaptureError)
     units = data.get("units", "rad")
     if units not in ("rad", "deg"):
         raise CaptureError(f"{path}: units must be rad or deg, got {units!r}")

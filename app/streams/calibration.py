@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from app.streams.yamlfile import read_yaml, write_yaml
+from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
@@ -101,11 +101,7 @@ class Calibration:
     def from_dict(cls, data: Any, where: str = "calibration") -> Calibration:
         if not isinstance(data, dict):
             raise CalibrationError(f"{where}: expected a mapping with 'layout' and 'sensors'")
-        unknown = set(data) - {"layout", "sensors"}
-        if unknown:
-            raise CalibrationError(
-                f"{where}: unknown key {sorted(unknown)[0]!r}; valid: layout, sensors"
-            )
+        check_keys(data, ("layout", "sensors"), where, CalibrationError)
         layout_n = data.get("layout", 22)
         if layout_n not in GLOVE_LAYOUTS:
             raise CalibrationError(f"{where}: layout must be 18 or 22, got {layout_n!r}")

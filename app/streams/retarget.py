@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from app.streams.yamlfile import read_yaml, write_yaml
+from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, default_retarget_matrix, glove_layout
 from synergies.hand import HAND
@@ -93,11 +93,7 @@ class RetargetMap:
     def from_dict(cls, data: Any, where: str = "retarget map") -> RetargetMap:
         if not isinstance(data, dict):
             raise RetargetError(f"{where}: expected a mapping with 'layout' and 'joints'")
-        unknown = set(data) - {"layout", "joints", "offset", "lowpass_hz"}
-        if unknown:
-            raise RetargetError(
-                f"{where}: unknown key {sorted(unknown)[0]!r}; valid: layout, joints, offset, lowpass_hz"
-            )
+        check_keys(data, ("layout", "joints", "offset", "lowpass_hz"), where, RetargetError)
         n = data.get("layout", 22)
         if n not in GLOVE_LAYOUTS:
             raise RetargetError(f"{where}: layout must be 18 or 22, got {n!r}")

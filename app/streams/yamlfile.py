@@ -15,6 +15,15 @@ def read_yaml(path: Path, error: type[Exception]) -> object:
         raise error(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
 
 
+def check_keys(
+    data: dict[str, object], valid: tuple[str, ...], where: object, error: type[Exception]
+) -> None:
+    """``error`` naming the first key of ``data`` that is not one of ``valid``, and them."""
+    unknown = sorted(set(data) - set(valid), key=str)
+    if unknown:
+        raise error(f"{where}: unknown key {unknown[0]!r}; valid: {', '.join(valid)}")
+
+
 def write_yaml(path: Path, header: str, document: dict[str, object]) -> Path:
     """Write ``document`` behind a one-line ``# header`` comment that says what the file is."""
     path.write_text(
