@@ -162,6 +162,7 @@ def _step(
             "t": t,
             "truth": truth,
             "world": None if index is None else detector.last[index].world,
+            "image": None if index is None else detector.last[index].image,
             "q": None if out is None else out.q,
         }
     )
@@ -382,6 +383,9 @@ def _save_dump(path: str, stills: Tally, clips: Tally) -> None:
         arrays[f"{part}_truth"] = np.array([r["truth"] for r in rows])
         arrays[f"{part}_world"] = np.array(
             [nan_points if r["world"] is None else r["world"] for r in rows]
+        )
+        arrays[f"{part}_image"] = np.array(
+            [nan_points if r["image"] is None else r["image"] for r in rows]
         )
         arrays[f"{part}_q"] = np.array([nan_q if r["q"] is None else r["q"] for r in rows])
     np.savez_compressed(path, **arrays)

@@ -1,0 +1,165 @@
+"""Fit variants on a saved benchmark run: prints ONE JSON line per variant.
+
+``bench/camera.py --dump RUN.npz`` keeps every frame's MediaPipe landmarks (world and
+image) and the rendered angles; this replays them through ``KeypointStage`` (the real
+fit, calibration and One-Euro filter, as the pipeline runs it: stills 1 s apart and so
+each a cold fit, clips at 10 frames/s) with other fit settings, so a setting can be
+chosen without running MediaPipe again. The frames are split so nothing is tuned on
+what is reported: **tune** = the stills of even posture index (the flat hand, every
+other grasp) and the clips of ``switch`` (front) and ``scissors`` (thumb-away);
+**held out** = the odd stills and the ``spray`` (leaning) and ``pen`` (oblique) clips.
+
+    python bench/camera_fit.py RUN.npz [--fov 45] [--image-weight 1] [--world-only] ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from app.sim.hand_camera import HEIGHT, WIDTH  # noqa: E402
+from app.streams.calibration import FIST_POSTURE  # noqa: E402
+from app.streams.keypoint_image import calibrate_model, focal, image_uv  # noqa: E402
+from app.streams.keypoint_model import HandModel  # noqa: E402
+from app.streams.keypoint_stage import KeypointSettings, KeypointStage  # noqa: E402
+from app.streams.keypoints import FitConfig  # noqa: E402
+from synergies.hand import HAND  # noqa: E402
+
+TUNE_CLIP_VIEWS = ("front", "thumb-away")  # switch, scissors (bench/camera.py's CLIPS)
+
+
+def _values(world: np.ndarray, image: np.ndarray, with_image: bool) -> np.ndarray:
+    if not with_image:
+        return world.reshape(-1)
+    return np.concatenate([world.reshape(-1), image_uv(image, WIDTH, HEIGHT).reshape(-1)])
+
+
+def calibrations(
+    run: dict[str, np.ndarray], settings: KeypointSettings, with_image: bool, poses: int
+) -> dict[str, HandModel]:
+    """Per view: landmark offsets from that view's calibration stills (the flat hand,
+    and with ``poses`` 2 also the fist), the poses ``fdms calibrate`` asks for."""
+    cfg = settings.fit
+    world_w = np.ones((21, 3))
+    world_w[0] *= cfg.wrist_weight
+    world_w[:, 2] *= cfg.depth_weight
+    image_w = np.full(21, cfg.image_weight)
+    image_w[:2] *= cfg.image_wrist_weight
+    known = {0: HAND.flat_posture(), 1: FIST_POSTURE}
+    frames: dict[str, list] = {}
+    for view, t, truth, world, image in zip(
+        run["stills_view"],
+        run["stills_t"],
+        run["stills_truth"],
+        run["stills_world"],
+        run["stills_image"],
+        strict=True,
+    ):
+        if int(t) < poses and np.all(np.isfinite(world)):
+            assert np.allclose(truth, known[int(t)])
+            uv = image_uv(image, WIDTH, HEIGHT) if with_image else None
+            frames.setdefault(str(view), []).append(((world, uv), known[int(t)]))
+    f = focal(cfg.fov_deg)
+    return {
+        view: calibrate_model([a for a, _ in rows], [q for _, q in rows], world_w, image_w, f)
+        for view, rows in frames.items()
+    }
+
+
+def replay(
+    run: dict[str, np.ndarray],
+    settings: KeypointSettings,
+    with_image: bool,
+    models: dict[str, HandModel] | None = None,
+) -> dict:
+    errors: dict[str, list[np.ndarray]] = {"tune": [], "held_out": []}
+    parts: dict[str, list[np.ndarray]] = {"stills": [], "clips": []}
+    per_view: dict[str, list[np.ndarray]] = {}
+    for part in ("stills", "clips"):
+        views, ts = run[f"{part}_view"], run[f"{part}_t"]
+        truths, worlds, images = run[f"{part}_truth"], run[f"{part}_world"], run[f"{part}_image"]
+        stage: KeypointStage | None = None
+        last_view = None
+        for view, t, truth, world, image in zip(views, ts, truths, worlds, images, strict=True):
+            if view != last_view:
+                stage, last_view = KeypointStage(settings), view
+                if models is not None and str(view) in models:
+                    stage.retargeter.model = models[str(view)]
+            # The flat-hand and fist stills are the calibration poses: never scored.
+            if not np.all(np.isfinite(world)) or (part == "stills" and t < 2):
+                continue
+            assert stage is not None
+            q = stage.posture(_values(world, image, with_image), float(t))
+            if not isinstance(q, np.ndarray):
+                continue
+            err = q - truth
+            if part == "stills":
+                split = "tune" if int(round(t)) % 2 == 0 else "held_out"
+            else:
+                split = "tune" if view in TUNE_CLIP_VIEWS else "held_out"
+            errors[split].append(err)
+            parts[part].append(err)
+            per_view.setdefault(str(view), []).append(err)
+
+    def rms(e: list[np.ndarray]) -> float:
+        return round(float(np.sqrt(np.mean(np.square(e)))), 4)
+
+    everything = parts["stills"] + parts["clips"]
+    return {
+        "all": rms(everything),
+        "stills": rms(parts["stills"]),
+        "clips": rms(parts["clips"]),
+        "tune": rms(errors["tune"]),
+        "held_out": rms(errors["held_out"]),
+        "frames": len(everything),
+        "per_joint": {
+            j: round(float(v), 3)
+            for j, v in zip(HAND.joints, np.sqrt(np.mean(np.square(everything), 0)), strict=True)
+        },
+        "per_view": {k: rms(v) for k, v in per_view.items()},
+        "mean_error": {
+            j: round(float(v), 3)
+            for j, v in zip(HAND.joints, np.mean(everything, 0), strict=True)
+        },
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", help="a bench/camera.py --dump file")
+    parser.add_argument("--world-only", action="store_true", help="ignore the image landmarks")
+    parser.add_argument("--fov", type=float, default=FitConfig.fov_deg)
+    parser.add_argument("--image-weight", type=float, default=FitConfig.image_weight)
+    parser.add_argument("--depth-weight", type=float, default=FitConfig.depth_weight)
+    parser.add_argument("--wrist-weight", type=float, default=FitConfig.wrist_weight)
+    parser.add_argument("--image-wrist-weight", type=float, default=FitConfig.image_wrist_weight)
+    parser.add_argument(
+        "--offsets", type=int, default=0, help="landmark offsets from 1 (flat) or 2 (+fist) poses"
+    )
+    parser.add_argument("--no-filter", action="store_true")
+    args = parser.parse_args(argv)
+    with np.load(args.run) as data:
+        run = {k: data[k] for k in data.files}
+    fit = FitConfig(
+        depth_weight=args.depth_weight,
+        wrist_weight=args.wrist_weight,
+        image_weight=args.image_weight,
+        fov_deg=args.fov,
+        image_wrist_weight=args.image_wrist_weight,
+    )
+    settings = KeypointSettings(fit=fit, min_cutoff_hz=None if args.no_filter else 1.5)
+    models = calibrations(run, settings, not args.world_only, args.offsets) if args.offsets else None
+    result = replay(run, settings, not args.world_only, models)
+    print(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "run"}, **result}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
