@@ -32,7 +32,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +43,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from app.sim.hand_camera import VIEWS, HandCamera, View, view_named, write_clip  # noqa: E402
 from app.streams.calibration import FIST_POSTURE  # noqa: E402
-from app.streams.keypoint_stage import two_pose_keypoint_calibration  # noqa: E402
-from app.streams.keypoints import bone_angles, naive_angles  # noqa: E402
+from app.streams.keypoint_stage import (  # noqa: E402
+    KeypointSettings,
+    KeypointStage,
+    two_pose_keypoint_calibration,
+)
+from app.streams.keypoints import (  # noqa: E402
+    KEYPOINT_CHANNELS,
+    FitConfig,
+    bone_angles,
+    naive_angles,
+)
 from app.streams.pipeline import Pipeline  # noqa: E402
 from app.streams.sources.camera import CameraSource, Detection, MediaPipeHands  # noqa: E402
 from app.streams.spec import parse_source_spec  # noqa: E402
@@ -65,6 +74,18 @@ CLIPS: tuple[tuple[str, str], ...] = (
     ("spray-eval-0", "leaning"),
     ("pen-eval-0", "oblique"),
 )
+
+
+# The split that keeps tuning off the reported frames: fit settings were chosen on the
+# "tune" half (the stills of even posture index, i.e. the flat hand and every other grasp,
+# and these two clips) and are reported on both halves ("held_out": the odd stills and
+# the other two clips). bench/camera_fit.py replays a --dump with other settings.
+TUNE_CLIPS = ("switch-eval-0", "scissors-eval-0")
+
+
+def _world_only() -> KeypointStage:
+    """The fit as it was before the image landmarks, with the pipeline's filter."""
+    return KeypointStage(KeypointSettings(fit=replace(FitConfig(), image_weight=0.0)))
 
 
 def posture_class(q: np.ndarray) -> str:
@@ -143,17 +164,25 @@ def _step(
     truth: np.ndarray,
     view: str,
     tally: Tally,
+    world_only: KeypointStage,
+    split: str,
 ) -> None:
-    """One frame through the real path; the errors of every method on its detection."""
+    """One frame through the real path; the errors of every method on its detection.
+    ``world_only``: the fit as it was before the image landmarks (same filter), fed the
+    same samples' world landmarks; ``split``: "tune" or "held_out" (TUNE's doc)."""
     # CPU time of the whole process (MediaPipe's graph runs on its own threads), pinned
     # to one core: what the frame costs that core, however busy the machine is.
     cpu0 = time.process_time()
     received = time.perf_counter()
     source.handle_frame(rgb, t, received)
     out = None
-    for sample in source.drain():
+    samples = source.drain()
+    for sample in samples:
         out = pipeline.process(sample)
     cpu = time.process_time() - cpu0
+    q_world = None
+    for sample in samples:
+        q_world = world_only.posture(sample.values[: len(KEYPOINT_CHANNELS)], sample.t)
     tally.count(view, posture_class(truth), out is not None)
     index = source.choose(detector.last)
     tally.dump.append(
@@ -174,6 +203,9 @@ def _step(
     assert index is not None
     points = detector.last[index].world
     tally.add("pipeline", out.q - truth)
+    tally.add(f"pipeline_{split}", out.q - truth)
+    if isinstance(q_world, np.ndarray):
+        tally.add("world_only", q_world - truth)
     tally.view_errors.setdefault(view, []).append(out.q - truth)
     tally.add("naive", naive_angles(points) - truth)
     tally.add("bone_angles", np.clip(bone_angles(points), HAND.lower, HAND.upper) - truth)
@@ -186,12 +218,24 @@ def run_stills(views: list[View], postures: np.ndarray, tally: Tally, look: str)
             detector = RecordingDetector(MediaPipeHands(spec, video=False))
             source = CameraSource(f"stills:{view.name}", FrameList([], None), detector)
             pipeline = _pipeline(source)
+            world_only = _world_only()
             fitted: list[tuple[np.ndarray, np.ndarray | None]] = []
             for i, q in enumerate(postures):
                 # 1 s apart: the stage starts afresh for each photo (no filter memory).
                 before = len(tally.errors.get("pipeline", []))
+                rgb = cam.render(q, view)
+                split = "tune" if i % 2 == 0 else "held_out"
                 _step(
-                    source, pipeline, detector, cam.render(q, view), float(i), q, view.name, tally
+                    source,
+                    pipeline,
+                    detector,
+                    rgb,
+                    float(i),
+                    q,
+                    view.name,
+                    tally,
+                    world_only,
+                    split,
                 )
                 got = len(tally.errors.get("pipeline", [])) > before
                 fitted.append((q, tally.errors["pipeline"][-1] + q if got else None))
@@ -222,8 +266,21 @@ def run_clips(clips: list[tuple[str, View]], frames_per_clip: int | None, tally:
             detector = RecordingDetector(MediaPipeHands(spec, video=True))
             source = CameraSource(f"clip:{demo_name}", FrameList([], CLIP_FPS), detector)
             pipeline = _pipeline(source)
+            world_only = _world_only()
+            split = "tune" if demo_name in TUNE_CLIPS else "held_out"
             for i, (rgb, q) in enumerate(zip(frames, postures, strict=True)):
-                _step(source, pipeline, detector, rgb, i / CLIP_FPS, q, view.name, tally)
+                _step(
+                    source,
+                    pipeline,
+                    detector,
+                    rgb,
+                    i / CLIP_FPS,
+                    q,
+                    view.name,
+                    tally,
+                    world_only,
+                    split,
+                )
             source.close()
 
 
@@ -251,7 +308,14 @@ def _rates(table: dict[str, list[int]]) -> dict[str, dict[str, float]]:
 def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namespace) -> dict:
     both = {
         m: stills.errors.get(m, []) + clips.errors.get(m, [])
-        for m in ("pipeline", "naive", "bone_angles")
+        for m in (
+            "pipeline",
+            "naive",
+            "bone_angles",
+            "world_only",
+            "pipeline_tune",
+            "pipeline_held_out",
+        )
     }
     rms = _rms(both["pipeline"])
     naive = _rms(both["naive"])
@@ -289,6 +353,12 @@ def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namesp
             k: round(float(np.sqrt(np.mean(np.square(v)))), 3) for k, v in view_errors.items()
         },
         "bone_angles_rms_rad": _rms(both["bone_angles"]),
+        # The same frames' world landmarks through the fit without the image (before).
+        "world_only_rms_rad": _rms(both["world_only"]),
+        "world_only_stills_rms_rad": _rms(stills.errors.get("world_only", [])),
+        "world_only_clips_rms_rad": _rms(clips.errors.get("world_only", [])),
+        "tune_rms_rad": _rms(both["pipeline_tune"]),
+        "held_out_rms_rad": _rms(both["pipeline_held_out"]),
         "stills_rms_rad": _rms(stills.errors.get("pipeline", [])),
         "stills_calibrated_rms_rad": _rms(stills.errors.get("calibrated", [])),
         "clips_rms_rad": _rms(clips.errors.get("pipeline", [])),

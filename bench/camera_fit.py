@@ -25,9 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from app.sim.hand_camera import HEIGHT, WIDTH  # noqa: E402
-from app.streams.calibration import FIST_POSTURE  # noqa: E402
-from app.streams.keypoint_image import calibrate_model, focal, image_uv  # noqa: E402
-from app.streams.keypoint_model import HandModel  # noqa: E402
+from app.streams.keypoint_image import image_landmarks  # noqa: E402
 from app.streams.keypoint_stage import KeypointSettings, KeypointStage  # noqa: E402
 from app.streams.keypoints import FitConfig  # noqa: E402
 from synergies.hand import HAND  # noqa: E402
@@ -38,46 +36,13 @@ TUNE_CLIP_VIEWS = ("front", "thumb-away")  # switch, scissors (bench/camera.py's
 def _values(world: np.ndarray, image: np.ndarray, with_image: bool) -> np.ndarray:
     if not with_image:
         return world.reshape(-1)
-    return np.concatenate([world.reshape(-1), image_uv(image, WIDTH, HEIGHT).reshape(-1)])
-
-
-def calibrations(
-    run: dict[str, np.ndarray], settings: KeypointSettings, with_image: bool, poses: int
-) -> dict[str, HandModel]:
-    """Per view: landmark offsets from that view's calibration stills (the flat hand,
-    and with ``poses`` 2 also the fist), the poses ``fdms calibrate`` asks for."""
-    cfg = settings.fit
-    world_w = np.ones((21, 3))
-    world_w[0] *= cfg.wrist_weight
-    world_w[:, 2] *= cfg.depth_weight
-    image_w = np.full(21, cfg.image_weight)
-    image_w[:2] *= cfg.image_wrist_weight
-    known = {0: HAND.flat_posture(), 1: FIST_POSTURE}
-    frames: dict[str, list] = {}
-    for view, t, truth, world, image in zip(
-        run["stills_view"],
-        run["stills_t"],
-        run["stills_truth"],
-        run["stills_world"],
-        run["stills_image"],
-        strict=True,
-    ):
-        if int(t) < poses and np.all(np.isfinite(world)):
-            assert np.allclose(truth, known[int(t)])
-            uv = image_uv(image, WIDTH, HEIGHT) if with_image else None
-            frames.setdefault(str(view), []).append(((world, uv), known[int(t)]))
-    f = focal(cfg.fov_deg)
-    return {
-        view: calibrate_model([a for a, _ in rows], [q for _, q in rows], world_w, image_w, f)
-        for view, rows in frames.items()
-    }
+    return np.concatenate([world.reshape(-1), image_landmarks(image, WIDTH, HEIGHT).reshape(-1)])
 
 
 def replay(
     run: dict[str, np.ndarray],
     settings: KeypointSettings,
     with_image: bool,
-    models: dict[str, HandModel] | None = None,
 ) -> dict:
     errors: dict[str, list[np.ndarray]] = {"tune": [], "held_out": []}
     parts: dict[str, list[np.ndarray]] = {"stills": [], "clips": []}
@@ -90,10 +55,7 @@ def replay(
         for view, t, truth, world, image in zip(views, ts, truths, worlds, images, strict=True):
             if view != last_view:
                 stage, last_view = KeypointStage(settings), view
-                if models is not None and str(view) in models:
-                    stage.retargeter.model = models[str(view)]
-            # The flat-hand and fist stills are the calibration poses: never scored.
-            if not np.all(np.isfinite(world)) or (part == "stills" and t < 2):
+            if not np.all(np.isfinite(world)):
                 continue
             assert stage is not None
             q = stage.posture(_values(world, image, with_image), float(t))
@@ -125,8 +87,7 @@ def replay(
         },
         "per_view": {k: rms(v) for k, v in per_view.items()},
         "mean_error": {
-            j: round(float(v), 3)
-            for j, v in zip(HAND.joints, np.mean(everything, 0), strict=True)
+            j: round(float(v), 3) for j, v in zip(HAND.joints, np.mean(everything, 0), strict=True)
         },
     }
 
@@ -139,10 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image-weight", type=float, default=FitConfig.image_weight)
     parser.add_argument("--depth-weight", type=float, default=FitConfig.depth_weight)
     parser.add_argument("--wrist-weight", type=float, default=FitConfig.wrist_weight)
-    parser.add_argument("--image-wrist-weight", type=float, default=FitConfig.image_wrist_weight)
-    parser.add_argument(
-        "--offsets", type=int, default=0, help="landmark offsets from 1 (flat) or 2 (+fist) poses"
-    )
+    parser.add_argument("--image-depth-weight", type=float, default=FitConfig.image_depth_weight)
+    parser.add_argument("--blend", type=float, default=FitConfig.image_depth_blend)
     parser.add_argument("--no-filter", action="store_true")
     args = parser.parse_args(argv)
     with np.load(args.run) as data:
@@ -152,11 +111,11 @@ def main(argv: list[str] | None = None) -> int:
         wrist_weight=args.wrist_weight,
         image_weight=args.image_weight,
         fov_deg=args.fov,
-        image_wrist_weight=args.image_wrist_weight,
+        image_depth_weight=args.image_depth_weight,
+        image_depth_blend=args.blend,
     )
     settings = KeypointSettings(fit=fit, min_cutoff_hz=None if args.no_filter else 1.5)
-    models = calibrations(run, settings, not args.world_only, args.offsets) if args.offsets else None
-    result = replay(run, settings, not args.world_only, models)
+    result = replay(run, settings, not args.world_only)
     print(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "run"}, **result}))
     return 0
 

@@ -6,11 +6,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from app.streams.base import Sample
+from app.streams.keypoint_image import IMAGE_CHANNELS, camera_image, focal
 from app.streams.keypoints import KEYPOINT_CHANNELS, hand_keypoints
 from app.streams.pipeline import Pipeline
 from app.streams.registry import available_kinds
@@ -58,10 +61,20 @@ class Frames:
         self.closed = True
 
 
+# The hand's frame (x radial, y dorsal, z distal) seen palm first, fingers up.
+PALM_TO_CAMERA = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
 def detection(q: np.ndarray, wrist_x: float, score: float = 0.9) -> Detection:
-    world = hand_keypoints(q) - hand_keypoints(q).mean(axis=0)
-    image = np.column_stack([wrist_x + world[:, 0], 0.5 - world[:, 2], world[:, 1]])
-    return Detection(world, image, score, "Left")
+    """What a detector reports for the hand at ``q`` 40 cm before a 50 deg camera, its
+    wrist at ``wrist_x`` (a fraction of the 64 x 48 frame's width): world landmarks
+    centred, image landmarks the pinhole's (as MediaPipe gives them)."""
+    f = focal(50.0)
+    camera = hand_keypoints(q) @ PALM_TO_CAMERA.T
+    camera += np.array([(wrist_x - 0.5) * 4 / 3 * 0.4 / f, 0.07, 0.4])
+    image = camera_image(camera, f)
+    image = np.column_stack([image[:, 0] * 3 / 4 + 0.5, image[:, 1] + 0.5, image[:, 2] * 3 / 4])
+    return Detection(camera - camera.mean(axis=0), image, score, "Left")
 
 
 class Script:
@@ -221,14 +234,28 @@ def test_a_video_that_is_not_there_or_not_a_video(tmp_path: Path) -> None:
     assert hint in done.stderr
 
 
-def test_keypoints_are_recorded_on_their_channel_and_replay_re_retargets(tmp_path: Path) -> None:
+class WorldOnlySource(CameraSource):
+    """The camera source as it was before the image fit: world landmarks only."""
+
+    def _emit(self, sample: Sample) -> bool:
+        n = len(KEYPOINT_CHANNELS)
+        return super()._emit(replace(sample, values=sample.values[:n], names=KEYPOINT_CHANNELS))
+
+
+@pytest.mark.parametrize("with_image", [True, False], ids=["world+image", "older-world-only"])
+def test_keypoints_are_recorded_on_their_channel_and_replay_re_retargets(
+    tmp_path: Path, with_image: bool
+) -> None:
+    """Both landmark sets are recorded and a replay fits them again the same way; a
+    recording made before the image fit (world landmarks only) replays with the
+    world-only fit."""
     from app.mcapfile.reader import load_recording
     from app.mcapfile.schemas import CAMERA_KEYPOINTS, GLOVE_RAW
     from app.recording.recorder import Recorder
     from app.streams.sources.recording import ReplaySource
 
     postures = [GRASPS[i] for i in (0, 5, 10, 15, 20)]
-    source = CameraSource(
+    source = (CameraSource if with_image else WorldOnlySource)(
         "video:test",
         Frames(len(postures)),
         Script([[detection(q, 0.5, score=0.8)] for q in postures]),
@@ -239,7 +266,7 @@ def test_keypoints_are_recorded_on_their_channel_and_replay_re_retargets(tmp_pat
     recorder = Recorder()
     path = recorder.start(tmp_path / "cam.mcap")
     for i in range(len(postures)):
-        source.handle_frame(np.zeros((8, 8, 3), dtype=np.uint8), i / 30, 0.0)
+        source.handle_frame(np.zeros((48, 64, 3), dtype=np.uint8), i / 30, 0.0)
     live = recorder.process(pipeline, source)
     recorder.stop()
     source.close()
@@ -247,8 +274,10 @@ def test_keypoints_are_recorded_on_their_channel_and_replay_re_retargets(tmp_pat
     assert GLOVE_RAW not in recording.channels or not len(recording.channels[GLOVE_RAW])
     messages = recording[CAMERA_KEYPOINTS].messages
     assert len(messages) == len(postures)
-    assert messages[0]["name"] == list(KEYPOINT_CHANNELS) and messages[0]["confidence"] == 0.8
-    assert messages[0]["kind"] == "keypoints" and len(messages[0]["position"]) == 63
+    names = KEYPOINT_CHANNELS + IMAGE_CHANNELS if with_image else KEYPOINT_CHANNELS
+    assert messages[0]["name"] == list(names) and messages[0]["confidence"] == 0.8
+    assert messages[0]["kind"] == "keypoints" and len(messages[0]["position"]) == len(names)
+    np.testing.assert_allclose(live[0].q, postures[0], atol=0.02)  # exact landmarks
     assert "keypoints.yaml" in recording.attachments
     replay = ReplaySource(path, speed=4.0)
     replayed = Pipeline.for_source(

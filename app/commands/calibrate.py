@@ -266,8 +266,8 @@ def _calibrate_camera(
     """The camera's two poses: average each pose's keypoints, fit the hand to them, and
     write the per-joint gain and offset that map the fits onto the flat hand and the
     fist (``camera:N?calibration=FILE`` reads it)."""
+    from app.streams.keypoint_image import ImageRetargeter
     from app.streams.keypoint_stage import KeypointSettings, two_pose_keypoint_calibration
-    from app.streams.keypoints import KeypointRetargeter
 
     source = open_source(spec)
     announce = _announcer(not no_prompt, seconds, settle)
@@ -280,7 +280,7 @@ def _calibrate_camera(
                 source, pose, seconds=seconds, settle=settle, timeout=timeout, kind="keypoints"
             )
             _err(f"{pose.label}: {cap.used} frames")
-            fits[pose.name] = KeypointRetargeter(settings.hand, settings.fit)(cap.mean)
+            fits[pose.name] = ImageRetargeter(settings.hand, settings.fit)(cap.mean)
     finally:
         source.close()
     calibration = two_pose_keypoint_calibration(fits["flat"], fits["fist"])

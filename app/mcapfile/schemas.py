@@ -124,7 +124,9 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
             "fdms.HandKeypoints",
             "A camera's hand keypoints as the source delivered them: 21 landmarks in "
             "MediaPipe's order, metres, camera axes (x right, y down, z away), flattened "
-            "to wrist.x, wrist.y, wrist.z, thumb_cmc.x, ... (null marks a non-finite value).",
+            "to wrist.x, wrist.y, wrist.z, thumb_cmc.x, ...; then (since the image fit) "
+            "the same 21 in the image, wrist.u, wrist.v, wrist.d, ...: centred, in image "
+            "heights, d the relative depth (null marks a non-finite value).",
             {
                 "t": {"type": "number", "description": "frame time, seconds"},
                 "received_at": {

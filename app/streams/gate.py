@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from app.streams.drops import DropReason
+from app.streams.keypoint_image import IMAGE_CHANNELS
 from app.streams.keypoints import KEYPOINT_CHANNELS
 from synergies.glove import GLOVE_18, GLOVE_22
 from synergies.hand import JOINTS
@@ -31,7 +32,8 @@ LAYOUTS: dict[str, tuple[tuple[str, ...], ...]] = {
     "raw": (GLOVE_22, GLOVE_18),
     "glove": (GLOVE_22, GLOVE_18),
     "hand": (JOINTS,),
-    "keypoints": (KEYPOINT_CHANNELS,),
+    # A camera's sample: world and image landmarks; a recording made before: world only.
+    "keypoints": (KEYPOINT_CHANNELS + IMAGE_CHANNELS, KEYPOINT_CHANNELS),
 }
 _KNOWN_NAMES: dict[str, frozenset[str]] = {
     kind: frozenset(n for layout in layouts for n in layout) for kind, layouts in LAYOUTS.items()

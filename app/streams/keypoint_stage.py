@@ -1,11 +1,11 @@
 """What the pipeline does with a ``keypoints`` sample: retarget, calibrate, filter.
 
 ``KeypointStage.posture(sample)`` is the keypoint counterpart of the glove's
-calibrate-then-retarget: :class:`~app.streams.keypoints.KeypointRetargeter` fits the
-hand to the 21 landmarks, a :class:`KeypointCalibration` (per joint ``q = gain * q_fit
-+ offset``, identity unless one was made from a flat hand and a fist) corrects what the
-fit gets wrong for this person and camera, and a One-Euro filter takes the frame to
-frame jitter out. Saved as YAML::
+calibrate-then-retarget: :class:`~app.streams.keypoint_image.ImageRetargeter` fits the
+hand to the 21 landmarks (world and, when the sample has them, image ones), a
+:class:`KeypointCalibration` (per joint ``q = gain * q_fit + offset``, identity unless
+one was made from a flat hand and a fist) corrects what the fit gets wrong for this
+person and camera, and a One-Euro filter takes the frame to frame jitter out. Saved as YAML::
 
     kind: keypoints
     hand: right
@@ -28,12 +28,22 @@ import numpy as np
 from app.streams.calibration import FIST_POSTURE
 from app.streams.drops import DropReason
 from app.streams.filters import OneEuro
-from app.streams.keypoints import HANDS, FitConfig, KeypointError, KeypointRetargeter
+from app.streams.keypoint_image import ImageRetargeter
+from app.streams.keypoints import HANDS, FitConfig, KeypointError
 from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.hand import HAND
 
 MIN_GAIN, MAX_GAIN = 0.5, 2.0  # a joint the two poses barely moved is not amplified past this
-RESET_AFTER_S = 0.5  # a gap this long (the hand left the view): start the fit and filter afresh
+RESET_AFTER_S = 0.5
+# The fit's settings a calibration file and a recording's keypoints.yaml keep.
+FIT_KEYS: tuple[str, ...] = (
+    "depth_weight",
+    "wrist_weight",
+    "image_weight",
+    "image_depth_weight",
+    "image_depth_blend",
+    "fov_deg",
+)  # a gap this long (the hand left the view): start the fit and filter afresh
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +131,7 @@ class KeypointSettings:
             "filter": None
             if self.min_cutoff_hz is None
             else {"min_cutoff_hz": self.min_cutoff_hz, "beta": self.beta},
-            "fit": {"depth_weight": self.fit.depth_weight, "wrist_weight": self.fit.wrist_weight},
+            "fit": {name: getattr(self.fit, name) for name in FIT_KEYS},
             "joints": self.calibration.to_dict(),
         }
 
@@ -136,18 +146,21 @@ class KeypointSettings:
         if filt is not None and not isinstance(filt, dict):
             raise KeypointError(f"{where}: 'filter' must be null or {{min_cutoff_hz, beta}}")
         fit = data.get("fit", {})
-        if not isinstance(fit, dict) or set(fit) - {"depth_weight", "wrist_weight"}:
-            raise KeypointError(f"{where}: 'fit' takes depth_weight and wrist_weight")
+        if not isinstance(fit, dict) or set(fit) - set(FIT_KEYS):
+            raise KeypointError(f"{where}: 'fit' takes {', '.join(FIT_KEYS)}")
+        for key, value in fit.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise KeypointError(f"{where}: fit.{key} must be a number, got {value!r}")
+        # A file written before the image fit names two of these: the others keep their
+        # defaults.
+        fit_values: dict[str, Any] = {key: float(value) for key, value in fit.items()}
         try:
             return cls(
                 hand=str(data.get("hand", "right")),
                 calibration=KeypointCalibration.from_dict(data.get("joints", {}), where),
                 min_cutoff_hz=None if filt is None else float(filt.get("min_cutoff_hz", 1.5)),
                 beta=0.5 if filt is None else float(filt.get("beta", 0.5)),
-                fit=FitConfig(
-                    depth_weight=float(fit.get("depth_weight", FitConfig.depth_weight)),
-                    wrist_weight=float(fit.get("wrist_weight", FitConfig.wrist_weight)),
-                ),
+                fit=FitConfig(**fit_values),
             )
         except (TypeError, ValueError) as err:
             if isinstance(err, KeypointError):
@@ -178,7 +191,7 @@ class KeypointStage:
 
     def __init__(self, settings: KeypointSettings | None = None) -> None:
         self.settings = settings or KeypointSettings()
-        self.retargeter = KeypointRetargeter(self.settings.hand, self.settings.fit)
+        self.retargeter = ImageRetargeter(self.settings.hand, self.settings.fit)
         cutoff = self.settings.min_cutoff_hz
         self.filter = None if cutoff is None else OneEuro(cutoff, self.settings.beta)
         self._last_t: float | None = None

@@ -29,18 +29,14 @@ A left hand is mirrored (x -> -x) into a right one first (``hand="left"``).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from typing import TYPE_CHECKING
-
 from hand_assets import hand as hand_geometry
 from synergies.errors import FdmsError
 from synergies.hand import HAND
-
-if TYPE_CHECKING:
-    from app.streams.keypoint_model import HandModel
 
 FINGERS_4: tuple[str, ...] = ("index", "middle", "ring", "pinky")
 LANDMARKS: tuple[str, ...] = (
@@ -96,22 +92,13 @@ def _thumb_frame(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return along, across
 
 
-N_SEGMENTS = 15  # the 12 finger phalanges (index..pinky, proximal first), the thumb's 3 bones
-
-
-def hand_keypoints(postures: np.ndarray, scales: np.ndarray | None = None) -> np.ndarray:
+def hand_keypoints(postures: np.ndarray) -> np.ndarray:
     """Landmarks of the paper's hand at ``postures`` (..., 10), in its hand frame
     (x radial, y dorsal, z distal, origin at the wrist crease), metres: (..., 21, 3).
 
     Joint centres of ``hand_assets.hand``: the wrist site, the thumb's CMC, MCP and IP
     and tip, then MCP, PIP, DIP and tip of each finger; DIP = PIP / 1.1 and thumb IP =
-    thumb MCP / 1.1, the hand's couplings. ``scales`` (15,): each bone's length as a
-    multiple of the hand's (:data:`N_SEGMENTS`; a flat-hand calibration's, see
-    ``keypoint_image.segment_scales``)."""
-    lengths, thumb_lengths = _LENGTHS, np.asarray(hand_geometry.THUMB_LENGTHS)
-    if scales is not None:
-        lengths = _LENGTHS * scales[:12].reshape(4, 3)
-        thumb_lengths = thumb_lengths * scales[12:]
+    thumb MCP / 1.1, the hand's couplings."""
     q = np.asarray(postures, dtype=float)
     batch = q.shape[:-1]
     q = q.reshape(-1, HAND.n_joints)
@@ -119,7 +106,7 @@ def hand_keypoints(postures: np.ndarray, scales: np.ndarray | None = None) -> np
     # Fingers: planar chains about x; the cumulative angle of each phalanx from the palm.
     mcp, pip = q[:, 2::2], q[:, 3::2]  # (n, 4)
     angles = np.stack([mcp, mcp + pip, mcp + pip * (1 + 1 / hand_geometry.PIP_DIP_RATIO)], -1)
-    bones = lengths[None, :, :, None] * np.stack(
+    bones = _LENGTHS[None, :, :, None] * np.stack(
         [np.zeros_like(angles), -np.sin(angles), np.cos(angles)], axis=-1
     )  # (n, 4, 3, 3)
     fingers = _MCP[None, :, None, :] + np.concatenate(
@@ -130,7 +117,7 @@ def hand_keypoints(postures: np.ndarray, scales: np.ndarray | None = None) -> np
     along, across = _thumb_frame(q[:, 0])
     t = q[:, 1:2]
     t2 = t * (1 + 1 / hand_geometry.THUMB_IP_RATIO)
-    meta, prox, dist = thumb_lengths
+    meta, prox, dist = hand_geometry.THUMB_LENGTHS
     cmc = np.broadcast_to(np.asarray(hand_geometry.THUMB_CMC), (n, 3))
     p2 = cmc + meta * along
     p3 = p2 + prox * (np.cos(t) * along - np.sin(t) * across)
@@ -250,11 +237,14 @@ class FitConfig:
     wrist_weight: float = 0.0
     max_iterations: int = 30
     restart_residual_m: float = 0.012  # a warm start worse than this also tries cold starts
-    # With image landmarks (app.streams.keypoint_image): the image term's weight against
-    # the world term's (0: world landmarks only), and the camera's assumed vertical FOV.
+    # With image landmarks (app.streams.keypoint_image): the image term's weight (0: the
+    # world-only fit), the 3-D term's depth weight, the image depth's share in the 3-D
+    # points, the camera's assumed vertical field of view. Chosen on the benchmark's
+    # tuning half (docs/camera.md).
     image_weight: float = 1.0
+    image_depth_weight: float = 1.0
+    image_depth_blend: float = 0.5
     fov_deg: float = 50.0
-    image_wrist_weight: float = 0.0  # of the wrist's and thumb CMC's image landmarks
 
     def __post_init__(self) -> None:
         for name in (
@@ -262,13 +252,17 @@ class FitConfig:
             "wrist_weight",
             "restart_residual_m",
             "image_weight",
-            "image_wrist_weight",
+            "image_depth_weight",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise KeypointError(f"{name} must be a number >= 0, got {value!r}")
         if self.max_iterations < 1:
             raise KeypointError("max_iterations must be at least 1")
+        if not (math.isfinite(self.image_depth_blend) and 0 <= self.image_depth_blend <= 1):
+            raise KeypointError(
+                f"image_depth_blend must be within 0..1, got {self.image_depth_blend!r}"
+            )
         if not (math.isfinite(self.fov_deg) and 10.0 <= self.fov_deg <= 150.0):
             raise KeypointError(f"fov_deg must be within 10..150 degrees, got {self.fov_deg!r}")
 
@@ -318,18 +312,11 @@ class KeypointRetargeter:
 
     _COLD_STARTS = (0.3, 0.9)  # an open and a closed hand: a curled finger is a local minimum
 
-    def __init__(
-        self, hand: str = "right", config: FitConfig | None = None, model: HandModel | None = None
-    ) -> None:
+    def __init__(self, hand: str = "right", config: FitConfig | None = None) -> None:
         if hand not in HANDS:
             raise KeypointError(f"unknown hand {hand!r}; valid: {', '.join(HANDS)}")
         self.hand = hand
         self.config = config or FitConfig()
-        if model is None:
-            from app.streams.keypoint_model import HandModel
-
-            model = HandModel()
-        self.model = model  # where the landmarks sit on the hand (a calibration's)
         self._weights = np.ones((N_LANDMARKS, 3))
         self._weights[0] *= self.config.wrist_weight
         self._weights[:, 2] *= self.config.depth_weight
@@ -344,23 +331,18 @@ class KeypointRetargeter:
         return points * np.array([-1.0, 1.0, 1.0]) if self.hand == "left" else points
 
     def fit(self, values: np.ndarray) -> KeypointFit:
-        """``values``: the 63 world coordinates, optionally followed by the 42 image
-        ones (``keypoint_image.IMAGE_CHANNELS``), which the fit then uses as well."""
+        """``values``: the 63 world coordinates, or those and the 63 image ones
+        (``keypoint_image.IMAGE_CHANNELS``), which :meth:`_image_solver` may use."""
         flat = np.asarray(values, dtype=float)
-        uv = None
-        if flat.shape == (3 * N_LANDMARKS + 2 * N_LANDMARKS,):
+        image = None
+        if flat.shape == (6 * N_LANDMARKS,):
             flat, image = flat[: 3 * N_LANDMARKS], flat[3 * N_LANDMARKS :]
-            if self.config.image_weight > 0:
-                from app.streams.keypoint_image import check_uv
-
-                uv = check_uv(image)
-                if self.hand == "left":
-                    uv = uv * np.array([-1.0, 1.0])
         points = self.observed(flat)
+        solve = self._solve if image is None else self._image_solver(points, image)
         starts = [] if self._last is None else [self._last]
         best: KeypointFit | None = None
         for start in [*starts, *(np.full(HAND.n_joints, v) for v in self._COLD_STARTS)]:
-            result = self._solve(points, start) if uv is None else self._solve_image(points, uv, start)
+            result = solve(points, start)
             if best is None or result.residual_m < best.residual_m:
                 best = result
             if starts and best.residual_m <= self.config.restart_residual_m:
@@ -372,19 +354,10 @@ class KeypointRetargeter:
     def __call__(self, values: np.ndarray) -> np.ndarray:
         return self.fit(values).posture
 
-    def _solve_image(self, points: np.ndarray, uv: np.ndarray, q0: np.ndarray) -> KeypointFit:
-        from app.streams.keypoint_image import ImageTerms, focal, solve_image
-
-        image = np.full(N_LANDMARKS, self.config.image_weight)
-        image[:2] *= self.config.image_wrist_weight
-        terms = ImageTerms(
-            image,
-            self._weights,
-            focal(self.config.fov_deg),
-            self.config.max_iterations,
-        )
-        result = solve_image(points, uv, q0, terms, self.model)
-        return KeypointFit(result.posture, result.residual, result.iterations)
+    def _image_solver(self, points: np.ndarray, image: np.ndarray) -> Callable:
+        """How to fit a sample that has image landmarks too: this class ignores them (the
+        world-only fit); ``keypoint_image.ImageRetargeter`` fits them."""
+        return self._solve
 
     def _residual(self, keypoints: np.ndarray, pose: tuple, points: np.ndarray) -> np.ndarray:
         rot, scale, shift = pose
@@ -397,7 +370,7 @@ class KeypointRetargeter:
         the joints are kept in their limits by projection."""
         lower, upper = HAND.lower, HAND.upper
         q = np.clip(q0, lower, upper)
-        base, centres = self.model.points(q)
+        base = hand_keypoints(q)
         pose = _kabsch(base[_PALM], points[_PALM])
         r = self._residual(base, pose, points)
         cost = float(r @ r)
@@ -408,7 +381,7 @@ class KeypointRetargeter:
             iterations += 1
             rot, scale, shift = pose
             placed = scale * (base @ rot.T)  # model points before the shift
-            d_joints = scale * (rot @ self.model.jacobian(q, base, centres))
+            d_joints = scale * (rot @ keypoint_jacobian(q, base))
             jac = np.concatenate(
                 [d_joints, _rotation_columns(placed), eye3, placed[:, :, None]], axis=2
             )
@@ -426,7 +399,7 @@ class KeypointRetargeter:
                     scale * math.exp(float(np.clip(step[16], -0.5, 0.5))),
                     shift + step[13:16],
                 )
-                base_new, centres_new = self.model.points(q_new)
+                base_new = hand_keypoints(q_new)
                 r_new = self._residual(base_new, pose_new, points)
                 cost_new = float(r_new @ r_new)
                 predicted = float(step @ (mu * scaling * step - g))
@@ -435,7 +408,6 @@ class KeypointRetargeter:
                     accepted = True
                     decrease = cost - cost_new
                     q, pose, r, cost, base = q_new, pose_new, r_new, cost_new, base_new
-                    centres = centres_new
                     mu *= max(1 / 3, 1 - (2 * rho - 1) ** 3)
                     nu = 2.0
                 else:

@@ -40,8 +40,8 @@ KIND_SYNTAX: dict[str, str] = {
     "video": "video:PATH",
 }
 # What the camera and a video share: which hand, MediaPipe's model and threshold, a
-# keypoint calibration file, the One-Euro filter on or off.
-_CAMERA_OPTIONS = ("hand", "model", "hands", "confidence", "calibration", "filter")
+# keypoint calibration file, the One-Euro filter on or off, the assumed field of view.
+_CAMERA_OPTIONS = ("hand", "model", "hands", "confidence", "calibration", "filter", "fov")
 
 # Options each kind accepts after "?"; values are checked by the source that uses them.
 KIND_OPTIONS: dict[str, tuple[str, ...]] = {

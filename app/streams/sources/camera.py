@@ -3,7 +3,9 @@
 Each frame (OpenCV capture, RGB) goes to a hand detector (MediaPipe Hands, the
 ``[camera]`` extra: ``pip install -e '.[camera]'``); the hand it finds becomes one
 ``keypoints`` sample: its 21 world landmarks (metres, MediaPipe's order, see
-:mod:`app.streams.keypoints`) with the detection score as ``Sample.confidence``. The
+:mod:`app.streams.keypoints`) followed by its 21 image landmarks (centred, in image
+heights, :mod:`app.streams.keypoint_image`), with the detection score as
+``Sample.confidence``. The
 pipeline turns those into the hand posture (:mod:`app.streams.keypoint_stage`), so a
 recording keeps the raw keypoints and a replay can retarget them again.
 
@@ -26,7 +28,8 @@ time; a video's is its frame clock (frame / fps), paced like the clip unless
 Options: ``hand=right|left``, ``model=0|1`` (MediaPipe's lite or full landmark model,
 default 1), ``hands=1|2`` (see above), ``confidence`` (minimum detection score, default
 0.5), ``calibration=PATH``
-(a keypoint calibration YAML), ``filter=0|1`` (the One-Euro filter, default on);
+(a keypoint calibration YAML), ``filter=0|1`` (the One-Euro filter, default on),
+``fov`` (the camera's vertical field of view the fit assumes, degrees, default 50);
 camera: ``width``/``height`` (default 640x480); video: ``realtime``, ``loop``.
 
 MediaPipe and OpenCV stay behind two small protocols in :mod:`.camera_io`.
@@ -47,6 +50,7 @@ import numpy as np
 
 from app.streams.base import QueueSource, Sample, StreamError
 from app.streams.drops import DropReason
+from app.streams.keypoint_image import IMAGE_CHANNELS, image_landmarks
 from app.streams.keypoint_stage import KeypointSettings
 from app.streams.keypoints import KEYPOINT_CHANNELS, N_LANDMARKS
 from app.streams.sources.camera_io import (
@@ -66,6 +70,8 @@ from app.streams.spec import (
     option_int,
 )
 
+# What a sample carries: the world landmarks, then the image ones (the fit uses both).
+CAMERA_CHANNELS: tuple[str, ...] = KEYPOINT_CHANNELS + IMAGE_CHANNELS
 PREVIEW_HZ = 10.0
 PREVIEW_HEIGHT = 180  # pixels: small in the source panel
 # Landmark pairs drawn on the preview (MediaPipe's hand connections).
@@ -185,13 +191,15 @@ class CameraSource(QueueSource):
             )
         else:
             self._set_status(f"{self.name}: following one hand (score {det.score:.2f})")
-        if det.world.shape != (N_LANDMARKS, 3):
+        if det.world.shape != (N_LANDMARKS, 3) or det.image.shape != (N_LANDMARKS, 3):
             self._drop(DropReason.WRONG_LENGTH)
             return None
+        height, width = rgb.shape[:2]
+        image = image_landmarks(det.image, width, height)
         sample = Sample(
             t,
-            det.world.reshape(-1).astype(float),
-            KEYPOINT_CHANNELS,
+            np.concatenate([det.world.reshape(-1), image.reshape(-1)]).astype(float),
+            CAMERA_CHANNELS,
             "keypoints",
             received_at,
             confidence=det.score,
@@ -269,6 +277,8 @@ def camera_settings(spec: SourceSpec) -> tuple[KeypointSettings, DetectorOptions
         settings = replace(KeypointSettings.load(path), hand=hand)
     if not option_bool(spec, "filter", True):
         settings = replace(settings, min_cutoff_hz=None)
+    fov = option_float(spec, "fov", settings.fit.fov_deg, 10.0, 150.0)
+    settings = replace(settings, fit=replace(settings.fit, fov_deg=fov))
     return settings, options
 
 
