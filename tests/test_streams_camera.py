@@ -119,6 +119,11 @@ def test_camera_and_video_specs() -> None:
         camera_settings(parse_source_spec("camera:0?hand=both"))
     with pytest.raises(SourceSpecError, match="valid: 1, 2"):
         camera_settings(parse_source_spec("camera:0?hands=3"))
+    # The field of view the image fit assumes (default 50 deg).
+    assert camera_settings(parse_source_spec("camera:0"))[0].fit.fov_deg == 50.0
+    assert camera_settings(parse_source_spec("video:a.avi?fov=62"))[0].fit.fov_deg == 62.0
+    with pytest.raises(SourceSpecError, match="out of range"):
+        camera_settings(parse_source_spec("camera:0?fov=5"))
 
 
 def test_dropouts_hold_the_posture_and_are_counted() -> None:

@@ -9,6 +9,7 @@ person and camera, and a One-Euro filter takes the frame to frame jitter out. Sa
 
     kind: keypoints
     hand: right
+    fit: {depth_weight: 0.5, ..., fov_deg: 50.0}   # FIT_KEYS; a missing one: its default
     joints:
       thumb_rot: {gain: 1.0, offset: 0.0}
       ...

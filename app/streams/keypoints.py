@@ -24,6 +24,10 @@ bone vectors in a palm frame; the fit's fallback and a reference) and
 :func:`naive_angles` (plain angles between consecutive bones, the baseline).
 
 A left hand is mirrored (x -> -x) into a right one first (``hand="left"``).
+
+A camera sample also carries the image landmarks; this retargeter ignores them (the
+world-only fit, also what replays recordings made before them), and
+``app.streams.keypoint_image.ImageRetargeter`` -- what the pipeline uses -- fits them too.
 """
 
 from __future__ import annotations
