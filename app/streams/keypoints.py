@@ -24,11 +24,16 @@ bone vectors in a palm frame; the fit's fallback and a reference) and
 :func:`naive_angles` (plain angles between consecutive bones, the baseline).
 
 A left hand is mirrored (x -> -x) into a right one first (``hand="left"``).
+
+A camera sample also carries the image landmarks; this retargeter ignores them (the
+world-only fit, also what replays recordings made before them), and
+``app.streams.keypoint_image.ImageRetargeter`` -- what the pipeline uses -- fits them too.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,14 +241,34 @@ class FitConfig:
     wrist_weight: float = 0.0
     max_iterations: int = 30
     restart_residual_m: float = 0.012  # a warm start worse than this also tries cold starts
+    # With image landmarks (app.streams.keypoint_image): the image term's weight (0: the
+    # world-only fit), the 3-D term's depth weight, the image depth's share in the 3-D
+    # points, the camera's assumed vertical field of view. Chosen on the benchmark's
+    # tuning half (docs/camera.md).
+    image_weight: float = 1.0
+    image_depth_weight: float = 1.0
+    image_depth_blend: float = 0.5
+    fov_deg: float = 50.0
 
     def __post_init__(self) -> None:
-        for name in ("depth_weight", "wrist_weight", "restart_residual_m"):
+        for name in (
+            "depth_weight",
+            "wrist_weight",
+            "restart_residual_m",
+            "image_weight",
+            "image_depth_weight",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise KeypointError(f"{name} must be a number >= 0, got {value!r}")
         if self.max_iterations < 1:
             raise KeypointError("max_iterations must be at least 1")
+        if not (math.isfinite(self.image_depth_blend) and 0 <= self.image_depth_blend <= 1):
+            raise KeypointError(
+                f"image_depth_blend must be within 0..1, got {self.image_depth_blend!r}"
+            )
+        if not (math.isfinite(self.fov_deg) and 10.0 <= self.fov_deg <= 150.0):
+            raise KeypointError(f"fov_deg must be within 10..150 degrees, got {self.fov_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -310,11 +335,18 @@ class KeypointRetargeter:
         return points * np.array([-1.0, 1.0, 1.0]) if self.hand == "left" else points
 
     def fit(self, values: np.ndarray) -> KeypointFit:
-        points = self.observed(values)
+        """``values``: the 63 world coordinates, or those and the 63 image ones
+        (``keypoint_image.IMAGE_CHANNELS``), which :meth:`_image_solver` may use."""
+        flat = np.asarray(values, dtype=float)
+        image = None
+        if flat.shape == (6 * N_LANDMARKS,):
+            flat, image = flat[: 3 * N_LANDMARKS], flat[3 * N_LANDMARKS :]
+        points = self.observed(flat)
+        solve = self._solve if image is None else self._image_solver(points, image)
         starts = [] if self._last is None else [self._last]
         best: KeypointFit | None = None
         for start in [*starts, *(np.full(HAND.n_joints, v) for v in self._COLD_STARTS)]:
-            result = self._solve(points, start)
+            result = solve(points, start)
             if best is None or result.residual_m < best.residual_m:
                 best = result
             if starts and best.residual_m <= self.config.restart_residual_m:
@@ -325,6 +357,11 @@ class KeypointRetargeter:
 
     def __call__(self, values: np.ndarray) -> np.ndarray:
         return self.fit(values).posture
+
+    def _image_solver(self, points: np.ndarray, image: np.ndarray) -> Callable:
+        """How to fit a sample that has image landmarks too: this class ignores them (the
+        world-only fit); ``keypoint_image.ImageRetargeter`` fits them."""
+        return self._solve
 
     def _residual(self, keypoints: np.ndarray, pose: tuple, points: np.ndarray) -> np.ndarray:
         rot, scale, shift = pose
