@@ -49,10 +49,12 @@ if ! venv_works; then
 fi
 PY="$VENV/bin/python"
 
-echo "== installing fdms-teleop with the test and ray extras into $VENV"
-# The ray extra is for tests/test_evaluation_ray.py (a sweep on a local Ray instance);
-# a user's install needs neither (README: pip install -e .).
-"$PY" -m pip install --quiet --disable-pip-version-check -e '.[test,ray]'
+echo "== installing fdms-teleop with the test, ray and camera extras into $VENV"
+# The ray extra is for tests/test_evaluation_ray.py (a sweep on a local Ray instance),
+# the camera extra (MediaPipe, ~1 GB with jax and OpenCV) for tests/test_camera_mediapipe.py
+# (the camera source end to end on rendered clips); a user's install needs neither
+# (README: pip install -e .).
+"$PY" -m pip install --quiet --disable-pip-version-check -e '.[test,ray,camera]'
 
 echo "== ruff check";  "$PY" -m ruff check .
 echo "== ruff format"; "$PY" -m ruff format --check .
