@@ -1,8 +1,9 @@
 """Camera benchmark against ground truth: prints ONE JSON line.
 
 The simulated hand is rendered offscreen (``app.sim.hand_camera``: MuJoCo, EGL, 640x480,
-the skin-coloured render-only look) at postures whose joint angles are known, from
-views in which a person's palm faces a webcam, and the real camera path runs on the
+a render-only look, by default ``hand``: skin, knuckles, nails) at postures whose joint
+angles are known, from views in which a person's palm faces a webcam (``--before-look``
+runs every frame with a second look too, in the same run), and the real path runs on the
 images: MediaPipe Hands -> ``CameraSource.handle_frame`` -> ``Pipeline`` (keypoint fit,
 calibration, One-Euro filter, projection). Reported against the rendered angles:
 
@@ -19,7 +20,8 @@ calibration, One-Euro filter, projection). Reported against the rendered angles:
   render is the camera and is not counted), wall and CPU time, the process pinned to
   one core. Goals: RMS <= 0.15 rad, latency median <= 30 ms.
 
-    MUJOCO_GL=egl python bench/camera.py [--quick] [--look skin|stock] [--cpu N]
+    MUJOCO_GL=egl python bench/camera.py [--quick] [--look hand|skin|stock] [--cpu N]
+        [--before-look skin] [--dump RUN.npz]
     python bench/camera.py --write-clip CLIP.avi [--demo switch-eval-0] [--view front]
 
 Needs the ``[camera]`` extra (mediapipe, OpenCV).
@@ -41,19 +43,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's code, not an installed copy
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from app.sim.hand_camera import VIEWS, HandCamera, View, view_named, write_clip  # noqa: E402
+from app.sim.hand_camera import LOOKS, VIEWS, HandCamera, View, view_named, write_clip  # noqa: E402
 from app.streams.calibration import FIST_POSTURE  # noqa: E402
+from app.streams.keypoint_angles import bone_angles, naive_angles  # noqa: E402
 from app.streams.keypoint_stage import (  # noqa: E402
     KeypointSettings,
     KeypointStage,
     two_pose_keypoint_calibration,
 )
-from app.streams.keypoints import (  # noqa: E402
-    KEYPOINT_CHANNELS,
-    FitConfig,
-    bone_angles,
-    naive_angles,
-)
+from app.streams.keypoints import KEYPOINT_CHANNELS, FitConfig  # noqa: E402
 from app.streams.pipeline import Pipeline  # noqa: E402
 from app.streams.sources.camera import CameraSource, Detection, MediaPipeHands  # noqa: E402
 from app.streams.spec import parse_source_spec  # noqa: E402
@@ -390,7 +388,12 @@ def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namesp
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few frames (the test's run)")
-    parser.add_argument("--look", default="skin", choices=("skin", "stock"))
+    parser.add_argument("--look", default="hand", choices=LOOKS)
+    parser.add_argument(
+        "--before-look",
+        choices=LOOKS,
+        help="also run every frame with this look, reported under 'before' (same run)",
+    )
     parser.add_argument("--cpu", type=int, default=0, help="the one core to run on")
     parser.add_argument("--views", help="comma-separated view names (default: all)")
     parser.add_argument("--no-clips", action="store_true")
@@ -431,15 +434,50 @@ def main(argv: list[str] | None = None) -> int:
     frames_per_clip = None
     if args.quick:
         views, postures, clips, frames_per_clip = views[:1], postures[:4], clips[:1], 8
-    start = time.perf_counter()
-    stills, clip_tally = Tally(), Tally()
-    run_stills(views, postures, stills, args.look)
-    if not args.no_clips:
-        run_clips(clips, frames_per_clip, clip_tally, args.look)
-    print(json.dumps(summarize(stills, clip_tally, time.perf_counter() - start, args)))
+
+    def run(look: str) -> tuple[Tally, Tally, float]:
+        start = time.perf_counter()
+        stills, clip_tally = Tally(), Tally()
+        run_stills(views, postures, stills, look)
+        if not args.no_clips:
+            run_clips(clips, frames_per_clip, clip_tally, look)
+        return stills, clip_tally, time.perf_counter() - start
+
+    before = None
+    if args.before_look:
+        b_stills, b_clips, b_seconds = run(args.before_look)
+        before = _brief(summarize(b_stills, b_clips, b_seconds, args), args.before_look)
+        if args.dump:
+            _save_dump(args.dump.replace(".npz", f"-{args.before_look}.npz"), b_stills, b_clips)
+    stills, clip_tally, seconds = run(args.look)
+    summary = summarize(stills, clip_tally, seconds, args)
+    if before is not None:
+        summary["before"] = before
+    print(json.dumps(summary))
     if args.dump:
         _save_dump(args.dump, stills, clip_tally)
     return 0
+
+
+def _brief(summary: dict, look: str) -> dict:
+    """The accuracy and detection figures of a run with another look (its latency is
+    that of the same detector and fit, so it is left out)."""
+    keep = (
+        "frames",
+        "detected",
+        "detection_rate",
+        "detection_per_view",
+        "detection_per_class",
+        "rms_rad",
+        "rms_per_view_rad",
+        "baseline_naive_rms_rad",
+        "world_only_rms_rad",
+        "tune_rms_rad",
+        "held_out_rms_rad",
+        "stills_rms_rad",
+        "clips_rms_rad",
+    )
+    return {"look": look, **{k: summary[k] for k in keep}}
 
 
 def _save_dump(path: str, stills: Tally, clips: Tally) -> None:

@@ -12,6 +12,7 @@ from app.streams.calibration import FIST_POSTURE
 from app.streams.drops import DropReason
 from app.streams.filters import FilterError, OneEuro
 from app.streams.gate import SampleGate
+from app.streams.keypoint_angles import bone_angles, naive_angles
 from app.streams.keypoint_stage import (
     KeypointCalibration,
     KeypointSettings,
@@ -23,10 +24,8 @@ from app.streams.keypoints import (
     KEYPOINT_CHANNELS,
     KeypointError,
     KeypointRetargeter,
-    bone_angles,
     hand_keypoints,
     keypoint_jacobian,
-    naive_angles,
 )
 from app.streams.pipeline import Pipeline
 from synergies.database import SynergyDatabase

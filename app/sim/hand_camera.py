@@ -8,11 +8,13 @@ display), and the detected landmarks are compared with the posture that made the
 The model is built in memory from ``hand_assets.hand`` (the same kinematics as every
 scene: joint axes, phalanx lengths, DIP/IP couplings) on a fixed mount, with the arm
 left out. Only how it *looks* changes, and only here (the committed MJCF and every
-physics geom are untouched): ``look="stock"`` shows the scenes' own visual geoms;
-``look="skin"`` (the default) replaces the box palm and its two dark pads by one
-smooth skin-coloured hull with thenar and hypothenar bulges, thickens the thumb's
-metacarpal into a thenar web, adds a forearm and a softer light -- a hand MediaPipe's
-detector, trained on human hands, can recognise.
+physics geom are untouched; ``app.sim.hand_look`` builds the looks):
+``look="stock"`` shows the scenes' own visual geoms; ``look="skin"`` replaces the box
+palm and its two dark pads by one smooth skin-coloured hull with thenar and
+hypothenar bulges, thickens the thumb's metacarpal into a thenar web, adds a forearm
+and a softer light -- a hand MediaPipe's detector, trained on human hands, can
+recognise; ``look="hand"`` adds what fingers have and capsules lack (knuckle bulges,
+fingernails), which MediaPipe uses to place the joints.
 
 Truth: :meth:`HandCamera.landmarks` gives the 21 MediaPipe landmarks of the posture
 (wrist, thumb CMC/MCP/IP/tip, then MCP/PIP/DIP/tip of each finger) as the model's
@@ -28,15 +30,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.sim.hand_look import hand_look, skin_look
 from hand_assets import hand
-from hand_assets.mjcf import fmt, quat_from_matrix, sub, to_text
+from hand_assets.mjcf import quat_from_matrix, sub, to_text
 from hand_assets.scene import full_hand_qpos
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 
 WIDTH, HEIGHT = 640, 480
 FOVY_DEG = 45.0  # a webcam's vertical field of view is 40-50 deg
-LOOKS: tuple[str, ...] = ("skin", "stock")
+LOOKS: tuple[str, ...] = ("skin", "stock", "hand")
 BACKGROUND = "0.33 0.36 0.40"
 _LONG_FINGERS = tuple(spec.name for spec in hand.FINGERS)
 
@@ -96,70 +99,6 @@ def hand_orientation(view: View) -> np.ndarray:
     return _rot("y", -view.roll) @ _rot("x", view.pitch) @ _rot("z", view.yaw)
 
 
-def _sphere_points(center: tuple[float, float, float], radii: tuple[float, float, float]) -> list:
-    """Points on an ellipsoid; the palm's hull is spanned by a few of them."""
-    pts = []
-    for i in range(7):
-        theta = math.pi * (i + 0.5) / 7
-        for j in range(12):
-            phi = 2 * math.pi * j / 12
-            pts.append(
-                (
-                    center[0] + radii[0] * math.sin(theta) * math.cos(phi),
-                    center[1] + radii[1] * math.sin(theta) * math.sin(phi),
-                    center[2] + radii[2] * math.cos(theta),
-                )
-            )
-    return pts
-
-
-def _palm_hull_vertices() -> list:
-    """Knuckles, heel, thenar and hypothenar as ellipsoids; MuJoCo meshes a vertex-only
-    mesh as their convex hull, which reads as a palm (the box's edges do not)."""
-    blobs: list[tuple[tuple[float, float, float], tuple[float, float, float]]] = []
-    for spec in hand.FINGERS:
-        x, y, z = spec.mcp_pos
-        r = spec.radius * 1.25
-        blobs.append(((x, y + 0.001, z - 0.004), (r, r * 1.05, r)))
-    blobs += [
-        ((0.000, 0.000, 0.008), (0.026, 0.012, 0.010)),  # heel of the hand, at the wrist
-        ((0.022, -0.006, 0.032), (0.016, 0.013, 0.020)),  # thenar eminence
-        ((-0.026, -0.004, 0.035), (0.012, 0.012, 0.026)),  # hypothenar
-        ((0.000, 0.001, 0.055), (0.036, 0.013, 0.030)),  # middle of the palm
-    ]
-    return [p for center, radii in blobs for p in _sphere_points(center, radii)]
-
-
-def _skin_look(root: ET.Element) -> None:
-    """Render-only changes to the hand built by ``hand_assets.hand`` (see module doc)."""
-    asset = root.find("asset")
-    assert asset is not None
-    vertices = " ".join(fmt(v) for p in _palm_hull_vertices() for v in p)
-    sub(asset, "mesh", name="palm_skin", vertex=vertices)
-    sub(asset, "material", name="skin", rgba=hand.SKIN, specular=0.15, shininess=0.25)
-    palm = next(b for b in root.iter("body") if b.get("name") == "palm")
-    for geom in list(palm.findall("geom")):
-        if geom.get("class") == "hand_visual":  # the box and the two dark pads
-            palm.remove(geom)
-    sub(palm, "geom", class_="hand_visual", type="mesh", mesh="palm_skin", material="skin")
-    meta = next(b for b in root.iter("body") if b.get("name") == "thumb_metacarpal")
-    # The flesh between the thumb's metacarpal and the palm (the first web space).
-    length = hand.THUMB_LENGTHS[0]
-    sub(
-        meta,
-        "geom",
-        class_="hand_visual",
-        type="capsule",
-        fromto=(-0.006, 0.0, 0.004, -0.004, 0.0, length * 0.75),
-        size=0.014,
-        material="skin",
-    )
-    for geom in root.iter("geom"):
-        if geom.get("class") == "hand_visual" and geom.get("material") is None:
-            geom.attrib.pop("rgba", None)
-            geom.set("material", "skin")
-
-
 def build_camera_mjcf(look: str = "skin") -> str:
     """The hand alone on a mocap mount in front of a plain background, as MJCF text."""
     if look not in LOOKS:
@@ -210,8 +149,8 @@ def build_camera_mjcf(look: str = "skin") -> str:
     )
     hand.add_hand(mount)
     hand.add_couplings(sub(root, "equality"))
-    if look == "skin":
-        _skin_look(root)
+    if look != "stock":
+        (hand_look if look == "hand" else skin_look)(root)
         forearm = next(g for g in root.iter("geom") if g.get("name") == "forearm")
         forearm.attrib.pop("rgba")
         forearm.set("material", "skin")
