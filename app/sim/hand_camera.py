@@ -14,7 +14,7 @@ palm and its two dark pads by one smooth skin-coloured hull with thenar and
 hypothenar bulges, thickens the thumb's metacarpal into a thenar web, adds a forearm
 and a softer light -- a hand MediaPipe's detector, trained on human hands, can
 recognise; ``look="hand"`` adds what fingers have and capsules lack (knuckle bulges,
-fingernails), which MediaPipe uses to place the joints.
+fingernails), which MediaPipe uses to place the joints (the default).
 
 Truth: :meth:`HandCamera.landmarks` gives the 21 MediaPipe landmarks of the posture
 (wrist, thumb CMC/MCP/IP/tip, then MCP/PIP/DIP/tip of each finger) as the model's
@@ -99,7 +99,7 @@ def hand_orientation(view: View) -> np.ndarray:
     return _rot("y", -view.roll) @ _rot("x", view.pitch) @ _rot("z", view.yaw)
 
 
-def build_camera_mjcf(look: str = "skin") -> str:
+def build_camera_mjcf(look: str = "hand") -> str:
     """The hand alone on a mocap mount in front of a plain background, as MJCF text."""
     if look not in LOOKS:
         raise FdmsError(f"unknown look {look!r}; valid: {', '.join(LOOKS)}")
@@ -190,7 +190,7 @@ _TRUTH_BODIES: tuple[tuple[str, str], ...] = (
 class HandCamera:
     """Offscreen renderer of the hand at a posture and a :class:`View` (RGB uint8)."""
 
-    def __init__(self, width: int = WIDTH, height: int = HEIGHT, look: str = "skin") -> None:
+    def __init__(self, width: int = WIDTH, height: int = HEIGHT, look: str = "hand") -> None:
         import mujoco
 
         self._mj = mujoco
@@ -272,7 +272,7 @@ def write_clip(
     view: View,
     fps: float = 30.0,
     *,
-    look: str = "skin",
+    look: str = "hand",
     camera: HandCamera | None = None,
 ) -> int:
     """Render ``postures`` (n, 10) as a Motion-JPEG AVI that ``video:PATH`` plays (needs
