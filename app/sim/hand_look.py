@@ -233,8 +233,8 @@ def _dress_digit(
             # Knuckle bulge over the joint at the segment's far end (the bone's head),
             # a little to the back of the finger, as the condyles stand out.
             bulge = _offset(nail_axis, 0.1 * r1, length)
-            size = _section(r1 * look.knuckles, nail_axis)
-            sub(body, "geom", type="ellipsoid", pos=bulge, size=size, **visual)
+            bulge_size = _section(r1 * look.knuckles, nail_axis)
+            sub(body, "geom", type="ellipsoid", pos=bulge, size=bulge_size, **visual)
         if look.creases and (k > 0 or nail_axis == 1):
             # A crease across the palm side at the joint this segment starts from.
             depth = -(r0 * 0.93 if look.shafts else r0) * FLAT * 0.97
