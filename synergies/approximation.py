@@ -60,7 +60,7 @@ def _project(
         if upcoming and index == upcoming[0].start_index:
             entry = upcoming.pop(0)
             switcher.activate(entry.synergy, entry.pcs, switcher.last_target, float(times[index]))
-        out[index] = switcher.project(data[index], float(times[index])).target
+        out[index] = switcher.target(data[index], float(times[index]))
 
 
 def approximate_sequence(

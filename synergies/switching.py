@@ -80,7 +80,9 @@ class SynergySwitcher:
         self._offset = np.zeros(self.hand.n_joints)
         self._offset_pending = False
         self._switch_t = float(t)
-        self._coords = self._active.coords(start, self._pcs)
+        # None: not computed yet (``target``); then they are those of ``_coords_of``.
+        self._coords: np.ndarray | None = self._active.coords(start, self._pcs)
+        self._coords_of = start
         self._record(t)
 
     def fork(self) -> SynergySwitcher:
@@ -91,7 +93,7 @@ class SynergySwitcher:
         other._lock = self._lock.copy()
         other._last_target = self._last_target.copy()
         other._offset = self._offset.copy()
-        other._coords = self._coords.copy()
+        other._coords = None if self._coords is None else self._coords.copy()
         return other
 
     # -- state ---------------------------------------------------------------
@@ -114,6 +116,8 @@ class SynergySwitcher:
     @property
     def coords(self) -> np.ndarray:
         """The current coordinates (the last projected or set ones)."""
+        if self._coords is None:  # ``target`` left them to be computed on demand
+            self._coords = self._active.coords(self._coords_of, self._pcs)
         return self._coords.copy()
 
     @property
@@ -230,6 +234,16 @@ class SynergySwitcher:
         target = self._blend(self._active.project(p, self._pcs, self._lock), t)
         self._last_target = target
         return Projection(target, self._coords.copy())
+
+    def target(self, posture: np.ndarray, t: float) -> np.ndarray:
+        """``project(posture, t).target``, the same to the bit, without computing the
+        coordinates (an approximation of a whole sequence needs the targets only; the
+        ``coords`` property computes them when asked)."""
+        p = np.asarray(posture, dtype=float)
+        self._coords, self._coords_of = None, p.copy()
+        target = self._blend(self._active.project(p, self._pcs, self._lock), t)
+        self._last_target = target
+        return target
 
     def from_coords(self, coords: np.ndarray, t: float) -> np.ndarray:
         """Slider mode: the hand target for coordinates z of the active synergy."""

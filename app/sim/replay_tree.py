@@ -101,6 +101,13 @@ class _Tree:
         plans = [step_plan(sim, r) for r in replays]
         self.plan: StepPlan = plans[0]
         self.ctrl = np.stack([p.ctrl for p in plans])  # (replays, steps, nu)
+        # The steps at which a sample's targets take over (one timing for all): the
+        # control rows are constant between them, so rows that part, part at one of
+        # them (or at a node's own first step).
+        self.blocks = np.unique(
+            [k for k, i in zip(self.plan.steps, self.plan.samples, strict=True)
+             if i != LOOK and k < self.plan.total]
+        ).astype(int)  # fmt: skip
         self.looks = LookData(sim.model)
         self.work = mujoco.MjData(sim.model)
         self.datas = [mujoco.MjData(sim.model) for _ in range(threads)]
@@ -131,9 +138,14 @@ class _Tree:
     def _node(self, node: _Node, stack: list[_Node]) -> None:
         members, s = node.members, node.step
         first = self.ctrl[members[0], s:]
-        rest = self.ctrl[members[1:], s:]
-        parts = np.any(rest != first, axis=(0, 2)) if len(members) > 1 else np.zeros(0, bool)
-        end = s + int(np.argmax(parts)) if parts.any() else self.plan.total
+        end = self.plan.total
+        if len(members) > 1:
+            # The first step whose rows differ: s itself, or a block's first step.
+            at = np.concatenate(([s], self.blocks[self.blocks > s]))
+            rows = self.ctrl[np.ix_(members, at)]  # (members, len(at), nu)
+            parts = np.any(rows[1:] != rows[0], axis=(0, 2))
+            if parts.any():
+                end = int(at[np.argmax(parts)])
         if end > s:
             states = roll(self.model, self.work, node.state, node.warmstart, first[: end - s])
             if warned(self.work):
