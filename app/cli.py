@@ -118,6 +118,15 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked: importlib.metadata costs every other
+    start-up ~40 ms of CPU."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(f"{parser.prog} {_version()}")  # to stdout, as argparse's version action
+        parser.exit()
+
+
 def _module_available(module: str) -> bool:
     try:
         return importlib.util.find_spec(module) is not None
@@ -156,7 +165,8 @@ def build_parser(
         description="Functionally Divided Manipulation Synergy teleoperation toolkit.",
         formatter_class=HelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="show program's version number and exit")  # fmt: skip
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     chosen = _selected(sys.argv[1:] if argv is None else argv)
     for command in COMMANDS:

@@ -40,7 +40,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from synergies.errors import FdmsError
 from synergies.hand import HAND, HUMAN_FINGERS, HUMAN_JOINTS, HandDescription, HandMapping
@@ -299,6 +298,8 @@ def parse_hand_file(path: str | Path) -> HandSpec:
         raise HandFileError(file, None, "no such hand file")
     if file.stat().st_size > MAX_FILE_BYTES:
         raise HandFileError(file, None, f"larger than {MAX_FILE_BYTES >> 10} kB; not a hand file")
+    import yaml  # here: most commands read no hand file (start-up time)
+
     try:
         document = yaml.safe_load(file.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as err:

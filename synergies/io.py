@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from synergies.errors import DataError
 from synergies.glove import GLOVE_22, default_retarget_matrix
@@ -44,6 +43,8 @@ class ColumnMap:
         file = Path(path)
         if not file.is_file():
             raise DataError(str(file), "no such column map file")
+        import yaml  # here: most commands read no column map (start-up time)
+
         try:
             document = yaml.safe_load(file.read_text())
         except yaml.YAMLError:

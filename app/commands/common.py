@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from synergies.database import SynergyDatabase
 from synergies.datasets import grasp_set, hand_grasp_set
 from synergies.hand import HAND, HandDescription
 from synergies.io import load_postures
@@ -18,6 +17,7 @@ from synergies.pca import MODES
 
 if TYPE_CHECKING:
     from hand_assets.handfile import LoadedHand
+    from synergies.database import SynergyDatabase
 
 EMBEDDED_GRASPS = "embedded:feix-33"
 
@@ -83,6 +83,8 @@ def load_grasp_data(
 
 def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyDatabase:
     """``--db FILE`` or, when not given, the database built on the embedded data."""
+    from synergies.database import SynergyDatabase  # here: `fdms sim` starts without it
+
     if path is None:
         return SynergyDatabase.build_default(hand=hand)
     return SynergyDatabase.load(Path(path), hand=hand)
