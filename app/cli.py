@@ -32,6 +32,10 @@ from synergies.errors import FdmsError, FdmsRuntimeError
 # No command renders through MuJoCo's OpenGL (the dashboard draws in the browser), so
 # `import mujoco` need not load GLFW: ~0.2 s of every start-up. An explicit value wins.
 os.environ.setdefault("MUJOCO_GL", "disable")
+# Commands whose linear algebra is a few 10x10 matrices: OpenBLAS's worker threads
+# would only cost their start-up (~30 ms of CPU, more under load). The results are the
+# same (the database's PCA and the projections, checked bit for bit).
+_ONE_BLAS_THREAD = frozenset({"sim", "scenes"})
 
 
 @dataclass(frozen=True)
@@ -273,6 +277,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals = _Signals()
     signals.install()
     command = _selected(argv)
+    if command in _ONE_BLAS_THREAD and "numpy" not in sys.modules:  # read when numpy loads
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         try:
             parser = build_parser(argv)

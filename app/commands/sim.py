@@ -14,7 +14,6 @@ from app.commands.common import add_hand_argument, load_hand_argument
 from app.sim.arm_path import arm_joint_path
 from app.sim.grasp_series import demo_phases
 from app.sim.model import SCENES
-from app.sim.perturb import check_kind, parse_release
 from app.sim.posture_sequence import (
     ServoRelease,
     grasp_end_index,
@@ -96,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
         return run_trial(args)
     if args.perturb is not None:
+        from app.sim.perturb import check_kind  # here: only --perturb needs it
+
         check_kind(args.perturb)
     if args.perturb and not args.demo:
         raise FdmsError("--perturb needs --demo")
@@ -115,6 +116,8 @@ def run(args: argparse.Namespace) -> int:
             )
     release = None
     if demo is not None and args.perturb and args.perturb.startswith("release"):
+        from app.sim.perturb import parse_release
+
         spec = parse_release(args.perturb, demo)
         release = ServoRelease(spec.start, spec.joints)
     grip = series = csv_file = released_at = None

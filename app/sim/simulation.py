@@ -28,7 +28,6 @@ from app.sim.grip import GripForce
 from app.sim.model import START_KEY, load_model
 from app.sim.scene_start import SceneStart, free_bodies, free_joint
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
-from hand_assets.handfile import check_scene_for_hand
 from hand_assets.ur3e import ARM_JOINTS
 from synergies.errors import FdmsError
 from synergies.hand import HAND
@@ -92,6 +91,9 @@ class Simulation:
             self.model = load_model(scene)
             actuators: tuple[str, ...] = tuple(f"act_{n}" for n in HAND.joints)
         else:
+            # Here, not at the top: the paper's hand (every replay) reads no hand file.
+            from hand_assets.handfile import check_scene_for_hand
+
             check_scene_for_hand(scene, hand)
             self.model = hand.bare_model()
             actuators = hand.actuators
