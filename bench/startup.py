@@ -3,9 +3,9 @@ switch-eval-0`` (arm path's IK cache warm) against the replay itself.
 
 Prints ONE JSON line. Each run is a fresh process (``python -m app.cli sim ...
 --format json``); its wall time and its CPU time (``RUSAGE_CHILDREN``) are measured
-from here, and the replay's own wall time is the ``wall_seconds`` it reports. The
-replay's CPU time is measured in this process (the same replay, ``replay_demo`` on a
-fresh ``Simulation``, best of ``--repeat``). Overheads:
+from here, and the replay's own wall and CPU time are the ``wall_seconds`` and
+``cpu_seconds`` it reports. A baseline older than ``cpu_seconds`` is charged the
+current runs' median replay CPU: the replay is the same work in both. Overheads:
 
 * ``overhead_wall_s`` = process wall - the replay's reported wall (issue 22 asks
   <= 1.5 s, quiet and under load);
@@ -47,8 +47,9 @@ GOAL_OVERHEAD_S = 1.5
 COMMAND = ("sim", "--scene", "switch", "--demo", "switch-eval-0", "--format", "json")
 
 
-def _run(root: Path, env: dict[str, str]) -> tuple[float, float, float]:
-    """One ``fdms sim`` from ``root``: (process wall, process CPU, replay wall)."""
+def _run(root: Path, env: dict[str, str]) -> tuple[float, float, float, float | None]:
+    """One ``fdms sim`` from ``root``: (process wall, process CPU, replay wall, replay
+    CPU if it reports it)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(
@@ -62,23 +63,9 @@ def _run(root: Path, env: dict[str, str]) -> tuple[float, float, float]:
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return wall, cpu, float(json.loads(done.stdout)["wall_seconds"])
-
-
-def _replay_cpu(repeat: int) -> float:
-    """The replay's own CPU time, in this process (best of ``repeat``)."""
-    from app.sim.posture_sequence import replay_demo
-    from app.sim.simulation import Simulation
-    from synergies.datasets.demos import load_demo
-
-    demo = load_demo("switch-eval-0")
-    best = float("inf")
-    for _ in range(repeat + 1):  # the first one warms the caches, as in `fdms sim`
-        with Simulation("switch") as sim:
-            cpu = time.process_time()
-            replay_demo(sim, demo)
-            best = min(best, time.process_time() - cpu)
-    return best
+    report = json.loads(done.stdout)
+    replay_cpu = report.get("cpu_seconds")
+    return wall, cpu, float(report["wall_seconds"]), replay_cpu
 
 
 def _median(values: list[float]) -> float:
@@ -107,11 +94,12 @@ def main() -> None:
         roots = {"current": ROOT, "baseline": base}
         for root in roots.values():  # warm: IK cache, page cache, bytecode
             _run(root, env)
-        runs: dict[str, list[tuple[float, float, float]]] = {name: [] for name in roots}
+        runs: dict[str, list[tuple[float, float, float, float | None]]] = {n: [] for n in roots}
         for _ in range(args.repeat):
             for name, root in roots.items():
                 runs[name].append(_run(root, env))
-    replay_cpu = _replay_cpu(3)
+    reported = [f[3] for f in runs["current"] if f[3] is not None]
+    replay_cpu = statistics.median(reported)
     out: dict[str, object] = {
         "bench": "startup",
         "command": "fdms " + " ".join(COMMAND),
@@ -120,17 +108,17 @@ def main() -> None:
         "bytecode": bool(args.bytecode) or not os.environ.get("PYTHONDONTWRITEBYTECODE"),
         "cores": os.cpu_count(),
         "loadavg_1min_start": round(load_start, 2),
-        "replay_cpu_s": round(replay_cpu, 3),
     }
     medians: dict[str, tuple[float, float]] = {}
     for name, figures in runs.items():
-        wall_over = [wall - replay for wall, _, replay in figures]
-        cpu_over = [cpu - replay_cpu for _, cpu, _ in figures]
+        wall_over = [f[0] - f[2] for f in figures]
+        cpu_over = [f[1] - (replay_cpu if f[3] is None else f[3]) for f in figures]
         medians[name] = (statistics.median(wall_over), statistics.median(cpu_over))
         out[name] = {
             "process_wall_s": _median([f[0] for f in figures]),
             "process_cpu_s": _median([f[1] for f in figures]),
             "replay_wall_s": _median([f[2] for f in figures]),
+            "replay_cpu_s": _median([replay_cpu if f[3] is None else f[3] for f in figures]),
             "overhead_wall_s": _median(wall_over),
             "overhead_wall_s_max": round(max(wall_over), 3),
             "overhead_cpu_s": _median(cpu_over),

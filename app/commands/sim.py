@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         if sim_analysis.wanted(args):
             series = sim_analysis.attach(sim, with_volume=bool(args.analysis_csv))
             csv_file = sim_analysis.open_csv(args)
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         if args.realtime:
             if release is not None:
                 raise FdmsError("--perturb release is for a headless replay; drop --realtime")
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             sim.run_for(args.seconds or DEFAULT_HOLD_SECONDS)
             result = sim.task
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         sim_seconds = float(sim.data.time)
         warnings = sim.warnings()
     report = {
@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         "demo": demo.name if demo else None,
         "sim_seconds": round(sim_seconds, 4),
         "wall_seconds": round(wall, 4),
+        "cpu_seconds": round(cpu, 4),  # of the replay, as wall_seconds (the process's CPU)
         "realtime_factor": round(sim_seconds / wall, 2) if wall > 0 else None,
         "success": bool(result.success),
         "cause": result.cause,
