@@ -12,7 +12,6 @@ import numpy as np
 
 from synergies.datasets import grasp_set, hand_grasp_set
 from synergies.hand import HAND, HandDescription
-from synergies.io import load_postures
 from synergies.pca import MODES
 
 if TYPE_CHECKING:
@@ -75,6 +74,8 @@ def load_grasp_data(
         if hand is not HAND:
             return f"{EMBEDDED_GRASPS} mapped to hand {hand.name}", hand_grasp_set(hand)
         return EMBEDDED_GRASPS, np.asarray(grasp_set())
+    from synergies.io import load_postures  # here: `fdms sim` starts without it
+
     data = load_postures(args.data, args.columns, degrees=args.degrees)
     if hand is not HAND:
         return f"{data.source} mapped to hand {hand.name}", hand.from_human(data.postures)

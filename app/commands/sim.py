@@ -12,7 +12,6 @@ import time
 from app.commands import sim_analysis
 from app.commands.common import add_hand_argument, load_hand_argument
 from app.sim.arm_path import arm_joint_path
-from app.sim.grasp_series import demo_phases
 from app.sim.model import SCENES
 from app.sim.posture_sequence import (
     ServoRelease,
@@ -164,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
         "warnings": warnings,
     }
     if series is not None:
+        from app.sim.grasp_series import demo_phases  # with --analysis only
+
         report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file, released_at)
     if args.format == "json":
         print(json.dumps(report, ensure_ascii=False))

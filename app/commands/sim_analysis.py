@@ -13,12 +13,13 @@ writes every sample (with the hull volume, which needs the whole hull).
 from __future__ import annotations
 
 import argparse
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-from app.sim.grasp import ANALYSIS_HZ, analyzer_for
-from app.sim.grasp_series import GraspSeries, PhaseSpan, analysis_report, write_csv
-from app.sim.simulation import Simulation
 from synergies.errors import FdmsError
+
+if TYPE_CHECKING:  # loaded by attach/finish: a replay without --analysis needs neither
+    from app.sim.grasp_series import GraspSeries, PhaseSpan
+    from app.sim.simulation import Simulation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +51,9 @@ def open_csv(args: argparse.Namespace) -> IO[str] | None:
 
 
 def attach(sim: Simulation, with_volume: bool) -> GraspSeries:
+    from app.sim.grasp import ANALYSIS_HZ, analyzer_for
+    from app.sim.grasp_series import GraspSeries
+
     analyzer = analyzer_for(sim, volume=with_volume)
     if analyzer is None:
         raise FdmsError(f"--analysis: scene {sim.scene!r} has no held object to analyse")
@@ -64,6 +68,9 @@ def finish(
     stream: IO[str] | None,
     released_at: float | None = None,
 ) -> dict[str, Any]:
+    from app.sim.grasp import ANALYSIS_HZ
+    from app.sim.grasp_series import analysis_report, write_csv
+
     if stream is not None:
         with stream:
             write_csv(stream, series, spans)

@@ -142,7 +142,7 @@ class _Tree:
         if len(members) > 1:
             # The first step whose rows differ: s itself, or a block's first step.
             at = np.concatenate(([s], self.blocks[self.blocks > s]))
-            rows = self.ctrl[np.ix_(members, at)]  # (members, len(at), nu)
+            rows = self.ctrl[np.ix_(np.asarray(members), at)]  # (members, len(at), nu)
             parts = np.any(rows[1:] != rows[0], axis=(0, 2))
             if parts.any():
                 end = int(at[np.argmax(parts)])
