@@ -13,6 +13,10 @@ current runs' median replay CPU: the replay is the same work in both. Overheads:
   figure that decides the wall time: under load a process gets about
   cores / load of a core, so its wall is about CPU x load / cores).
 
+For scale, the floor: ``python -c "import numpy, mujoco"`` (with ``MUJOCO_GL=disable``
+and one OpenBLAS thread, as ``fdms sim`` loads them), run in turn with the others:
+``floor`` is what any fresh process that replays pays before the project's own code.
+
 The baseline is the code of ``--baseline REV`` (default: the commit before the
 start-up work), extracted into a temporary directory and run the same way,
 interleaved with the working tree's runs so that a changing load weighs on both
@@ -68,6 +72,17 @@ def _run(root: Path, env: dict[str, str]) -> tuple[float, float, float, float | 
     return wall, cpu, float(report["wall_seconds"]), replay_cpu
 
 
+def _floor(env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU of a bare ``import numpy, mujoco`` in a fresh process."""
+    floor_env = {**env, "MUJOCO_GL": "disable", "OPENBLAS_NUM_THREADS": "1"}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import numpy, mujoco"], env=floor_env, check=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def _median(values: list[float]) -> float:
     return round(statistics.median(values), 3)
 
@@ -95,9 +110,11 @@ def main() -> None:
         for root in roots.values():  # warm: IK cache, page cache, bytecode
             _run(root, env)
         runs: dict[str, list[tuple[float, float, float, float | None]]] = {n: [] for n in roots}
+        floor: list[tuple[float, float]] = []
         for _ in range(args.repeat):
             for name, root in roots.items():
                 runs[name].append(_run(root, env))
+            floor.append(_floor(env))
     reported = [f[3] for f in runs["current"] if f[3] is not None]
     replay_cpu = statistics.median(reported)
     out: dict[str, object] = {
@@ -124,6 +141,11 @@ def main() -> None:
             "overhead_cpu_s": _median(cpu_over),
             "overhead_cpu_s_min": round(min(cpu_over), 3),
         }
+    out["floor"] = {
+        "what": "python -c 'import numpy, mujoco'",
+        "wall_s": _median([f[0] for f in floor]),
+        "cpu_s": _median([f[1] for f in floor]),
+    }
     out["ratio_wall"] = round(medians["baseline"][0] / medians["current"][0], 3)
     out["ratio_cpu"] = round(medians["baseline"][1] / medians["current"][1], 3)
     out["goal_overhead_wall_s"] = GOAL_OVERHEAD_S
