@@ -362,3 +362,26 @@ def test_shared_approximations_are_the_single_ones_to_the_bit(db: SynergyDatabas
         assert np.array_equal(a, b)
     with pytest.raises(FdmsError, match="start at sample 0"):
         approximate_sequences(db, demo.t, demo.postures, [(ScheduleEntry(3, "grasp", 2),)])
+
+
+def test_target_is_project_s_target_to_the_bit_and_leaves_the_coords(
+    db: SynergyDatabase,
+) -> None:
+    """``target`` (what an approximation uses) against ``project`` on twin switchers,
+    through a switch and its blend; the coordinates, computed on demand, are the same."""
+    postures = stream(7, 60)
+    a = SynergySwitcher(db, "grasp", 3, postures[0])
+    b = SynergySwitcher(db, "grasp", 3, postures[0])
+    for i, posture in enumerate(postures):
+        t = i * DT
+        if i == 20:
+            a.activate("fdms:MFFFF", 2, a.last_target, t)
+            b.activate("fdms:MFFFF", 2, b.last_target, t)
+        projected = a.project(posture, t)
+        target = b.target(posture, t)
+        assert np.array_equal(projected.target, target)
+        assert np.array_equal(a.last_target, b.last_target)
+        if i % 7 == 0:  # now and then: the coords on demand, and a fork of the lazy state
+            assert np.array_equal(a.coords, b.fork().coords)
+            assert np.array_equal(a.coords, b.coords)
+    assert np.array_equal(a.coords, b.coords)
