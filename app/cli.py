@@ -32,6 +32,10 @@ from synergies.errors import FdmsError, FdmsRuntimeError
 # No command renders through MuJoCo's OpenGL (the dashboard draws in the browser), so
 # `import mujoco` need not load GLFW: ~0.2 s of every start-up. An explicit value wins.
 os.environ.setdefault("MUJOCO_GL", "disable")
+# Commands whose linear algebra is a few 10x10 matrices: OpenBLAS's worker threads
+# would only cost their start-up (~30 ms of CPU, more under load). The results are the
+# same (the database's PCA and the projections, checked bit for bit).
+_ONE_BLAS_THREAD = frozenset({"sim", "scenes"})
 
 
 @dataclass(frozen=True)
@@ -118,6 +122,15 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked: importlib.metadata costs every other
+    start-up ~40 ms of CPU."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(f"{parser.prog} {_version()}")  # to stdout, as argparse's version action
+        parser.exit()
+
+
 def _module_available(module: str) -> bool:
     try:
         return importlib.util.find_spec(module) is not None
@@ -156,7 +169,8 @@ def build_parser(
         description="Functionally Divided Manipulation Synergy teleoperation toolkit.",
         formatter_class=HelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="show program's version number and exit")  # fmt: skip
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     chosen = _selected(sys.argv[1:] if argv is None else argv)
     for command in COMMANDS:
@@ -263,6 +277,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals = _Signals()
     signals.install()
     command = _selected(argv)
+    if command in _ONE_BLAS_THREAD and "numpy" not in sys.modules:  # read when numpy loads
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         try:
             parser = build_parser(argv)

@@ -10,14 +10,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from synergies.database import SynergyDatabase
 from synergies.datasets import grasp_set, hand_grasp_set
 from synergies.hand import HAND, HandDescription
-from synergies.io import load_postures
 from synergies.pca import MODES
 
 if TYPE_CHECKING:
     from hand_assets.handfile import LoadedHand
+    from synergies.database import SynergyDatabase
 
 EMBEDDED_GRASPS = "embedded:feix-33"
 
@@ -75,6 +74,8 @@ def load_grasp_data(
         if hand is not HAND:
             return f"{EMBEDDED_GRASPS} mapped to hand {hand.name}", hand_grasp_set(hand)
         return EMBEDDED_GRASPS, np.asarray(grasp_set())
+    from synergies.io import load_postures  # here: `fdms sim` starts without it
+
     data = load_postures(args.data, args.columns, degrees=args.degrees)
     if hand is not HAND:
         return f"{data.source} mapped to hand {hand.name}", hand.from_human(data.postures)
@@ -83,6 +84,8 @@ def load_grasp_data(
 
 def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyDatabase:
     """``--db FILE`` or, when not given, the database built on the embedded data."""
+    from synergies.database import SynergyDatabase  # here: `fdms sim` starts without it
+
     if path is None:
         return SynergyDatabase.build_default(hand=hand)
     return SynergyDatabase.load(Path(path), hand=hand)

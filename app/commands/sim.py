@@ -12,9 +12,7 @@ import time
 from app.commands import sim_analysis
 from app.commands.common import add_hand_argument, load_hand_argument
 from app.sim.arm_path import arm_joint_path
-from app.sim.grasp_series import demo_phases
 from app.sim.model import SCENES
-from app.sim.perturb import check_kind, parse_release
 from app.sim.posture_sequence import (
     ServoRelease,
     grasp_end_index,
@@ -96,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
 
         return run_trial(args)
     if args.perturb is not None:
+        from app.sim.perturb import check_kind  # here: only --perturb needs it
+
         check_kind(args.perturb)
     if args.perturb and not args.demo:
         raise FdmsError("--perturb needs --demo")
@@ -115,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
             )
     release = None
     if demo is not None and args.perturb and args.perturb.startswith("release"):
+        from app.sim.perturb import parse_release
+
         spec = parse_release(args.perturb, demo)
         release = ServoRelease(spec.start, spec.joints)
     grip = series = csv_file = released_at = None
@@ -122,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         if sim_analysis.wanted(args):
             series = sim_analysis.attach(sim, with_volume=bool(args.analysis_csv))
             csv_file = sim_analysis.open_csv(args)
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         if args.realtime:
             if release is not None:
                 raise FdmsError("--perturb release is for a headless replay; drop --realtime")
@@ -133,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             sim.run_for(args.seconds or DEFAULT_HOLD_SECONDS)
             result = sim.task
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         sim_seconds = float(sim.data.time)
         warnings = sim.warnings()
     report = {
@@ -142,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
         "demo": demo.name if demo else None,
         "sim_seconds": round(sim_seconds, 4),
         "wall_seconds": round(wall, 4),
+        "cpu_seconds": round(cpu, 4),  # of the replay, as wall_seconds (the process's CPU)
         "realtime_factor": round(sim_seconds / wall, 2) if wall > 0 else None,
         "success": bool(result.success),
         "cause": result.cause,
@@ -160,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
         "warnings": warnings,
     }
     if series is not None:
+        from app.sim.grasp_series import demo_phases  # with --analysis only
+
         report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file, released_at)
     if args.format == "json":
         print(json.dumps(report, ensure_ascii=False))
