@@ -62,6 +62,9 @@ class UploadReceiver:
         self._workers = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdms-upload")
         self._closed = threading.Event()
         self._watcher: threading.Thread | None = None  # runs while transfers are open
+        # Set when a transfer starts or the receiver closes: the watcher then works out
+        # its next deadline again instead of sleeping to the one it had.
+        self._wake = threading.Event()
 
     @property
     def in_progress(self) -> int:
@@ -120,6 +123,8 @@ class UploadReceiver:
             if self._watcher is None and not self._closed.is_set():
                 self._watcher = threading.Thread(target=self._watch, name="fdms-upload-idle")
                 self._watcher.start()
+            else:
+                self._wake.set()
         if transfer.part_count == 0:
             self._finish(message.transfer_uuid, transfer)
 
@@ -215,7 +220,9 @@ class UploadReceiver:
                     return
                 oldest = min(t.last_data for t in self._transfers.values())
             wait = oldest + self.idle_seconds - time.monotonic()
-            if self._closed.wait(max(wait, 0.0) + 0.01):
+            self._wake.wait(max(wait, 0.0) + 0.01)
+            self._wake.clear()
+            if self._closed.is_set():
                 continue  # closing: the loop ends under the lock above
             self.expire()
 
@@ -231,6 +238,7 @@ class UploadReceiver:
 
     def close(self) -> None:
         self._closed.set()
+        self._wake.set()
         with self._lock:
             watcher = self._watcher
         if watcher is not None:
