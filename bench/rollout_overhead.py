@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from baseline_revision import extract_revision
+
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_REV = "00b810c"  # before the overhead cuts of issue 22's follow-up
 
@@ -50,12 +52,7 @@ def main() -> None:
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "baseline"
-        base.mkdir()
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", args.baseline], check=True, capture_output=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+        base = extract_revision(args.baseline, Path(tmp) / "baseline")
         runs = {"loop": (base, "loop"), "baseline_rollout": (base, "rollout"),
                 "rollout": (ROOT, "rollout")}  # fmt: skip
         figures: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}

@@ -44,6 +44,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from baseline_revision import extract_revision
+
 ROOT = Path(__file__).resolve().parents[1]
 # The commit before issue 22's start-up work (lazy imports, --version on demand).
 BASELINE_REV = "00b810c"
@@ -96,12 +98,7 @@ def main() -> None:
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "baseline"
-        base.mkdir()
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", args.baseline], check=True, capture_output=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+        base = extract_revision(args.baseline, Path(tmp) / "baseline")
         env = dict(os.environ)
         if args.bytecode:
             env.pop("PYTHONDONTWRITEBYTECODE", None)
