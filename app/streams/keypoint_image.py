@@ -46,6 +46,7 @@ from app.streams.keypoints import (
     hand_keypoints,
     keypoint_jacobian,
 )
+from app.streams.levenberg_marquardt import levenberg_marquardt
 from synergies.hand import HAND
 
 IMAGE_CHANNELS: tuple[str, ...] = tuple(f"{n}.{a}" for n in LANDMARKS for a in "uvd")
@@ -203,48 +204,41 @@ def solve_image(points: np.ndarray, uv: np.ndarray, q0: np.ndarray, terms: Image
         r_world = (w_scale_ * rotated_ + w_shift_ - points) * terms.world
         return rotated_, np.concatenate([r_img.ravel(), r_world.ravel()])
 
-    rotated, r = residual(base, rot, shift, w_scale, w_shift)
-    cost = float(r @ r)
-    mu, nu, iterations = 1e-3, 2.0, 0
-    while iterations < terms.max_iterations:
-        iterations += 1
+    # joints, model keypoints, rotation, camera shift, rotated keypoints, world shift, scale
+    State = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]
+
+    def jacobian(state: State) -> np.ndarray:
+        q, base, rot, shift, rotated, _, w_scale = state
         jac_img, jac_world = _jacobian(q, base, rot, rotated, rotated + shift, w_scale, f)
-        jac = np.concatenate(
+        return np.concatenate(
             [
                 (jac_img * img_w[:, :, None]).reshape(-1, N_PARAMS),
                 (jac_world * terms.world[:, :, None]).reshape(-1, N_PARAMS),
             ]
         )
-        jtj, g = jac.T @ jac, jac.T @ r
-        scaling = np.diag(jtj) + 1e-12
-        accepted = False
-        while not accepted and mu < 1e10:
-            step = -np.linalg.solve(jtj + mu * np.diag(scaling), g)
-            new_shift = shift + step[13:16]
-            if new_shift[2] + rotated[:, 2].min() < 0.02:  # the hand stays before the lens
-                mu, nu = mu * nu, nu * 2
-                continue
-            new_q = np.clip(q + step[:10], lower, upper)
-            new_rot = _rotation(step[10:13]) @ rot
-            new_w_shift = w_shift + step[16:19]
-            new_w_scale = w_scale * math.exp(float(np.clip(step[19], -0.5, 0.5)))
-            new_base = hand_keypoints(new_q)
-            new_rotated, new_r = residual(new_base, new_rot, new_shift, new_w_scale, new_w_shift)
-            new_cost = float(new_r @ new_r)
-            predicted = float(step @ (mu * scaling * step - g))
-            rho = (cost - new_cost) / predicted if predicted > 0 else -1.0
-            if rho > 0:
-                accepted = True
-                decrease = cost - new_cost
-                q, base, rot, shift, rotated = new_q, new_base, new_rot, new_shift, new_rotated
-                w_shift, w_scale, r, cost = new_w_shift, new_w_scale, new_r, new_cost
-                mu *= max(1 / 3, 1 - (2 * rho - 1) ** 3)
-                nu = 2.0
-            else:
-                mu, nu = mu * nu, nu * 2
-        # Converged: nothing left to gain, or a step too small to change an angle.
-        if not accepted or decrease <= 1e-4 * cost or float(np.abs(step[:13]).max()) < 1e-4:
-            break
+
+    def trial(state: State, step: np.ndarray) -> tuple[State, np.ndarray] | None:
+        q, _, rot, shift, rotated, w_shift, w_scale = state
+        new_shift = shift + step[13:16]
+        if new_shift[2] + rotated[:, 2].min() < 0.02:  # the hand stays before the lens
+            return None
+        new_q = np.clip(q + step[:10], lower, upper)
+        new_rot = _rotation(step[10:13]) @ rot
+        new_w_shift = w_shift + step[16:19]
+        new_w_scale = w_scale * math.exp(float(np.clip(step[19], -0.5, 0.5)))
+        new_base = hand_keypoints(new_q)
+        new_rotated, new_r = residual(new_base, new_rot, new_shift, new_w_scale, new_w_shift)
+        return (new_q, new_base, new_rot, new_shift, new_rotated, new_w_shift, new_w_scale), new_r
+
+    rotated, r = residual(base, rot, shift, w_scale, w_shift)
+    (q, _, rot, shift, _, _, _), cost, iterations = levenberg_marquardt(
+        (q, base, rot, shift, rotated, w_shift, w_scale),
+        r,
+        jacobian,
+        trial,
+        max_iterations=terms.max_iterations,
+        small_step=(13, 1e-4),  # an angle step too small to matter
+    )
     total = float(2 * (terms.image**2).sum() + (terms.world**2).sum())
     return ImageFit(q, rot, shift, math.sqrt(cost / max(total, 1e-12)), iterations)
 

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.streams.levenberg_marquardt import levenberg_marquardt
 from hand_assets import hand as hand_geometry
 from synergies.errors import FdmsError
 from synergies.hand import HAND
@@ -321,49 +322,36 @@ class KeypointRetargeter:
         q = np.clip(q0, lower, upper)
         base = hand_keypoints(q)
         pose = _kabsch(base[_PALM], points[_PALM])
-        r = self._residual(base, pose, points)
-        cost = float(r @ r)
-        mu, nu = -1.0, 2.0
-        iterations = 0
         eye3 = np.broadcast_to(np.eye(3), (N_LANDMARKS, 3, 3))
-        while iterations < self.config.max_iterations:
-            iterations += 1
-            rot, scale, shift = pose
+        State = tuple[np.ndarray, tuple, np.ndarray]  # joints, pose, model keypoints
+
+        def jacobian(state: State) -> np.ndarray:
+            q, (rot, scale, _), base = state
             placed = scale * (base @ rot.T)  # model points before the shift
             d_joints = scale * (rot @ keypoint_jacobian(q, base))
             jac = np.concatenate(
                 [d_joints, _rotation_columns(placed), eye3, placed[:, :, None]], axis=2
             )
-            jac = (jac * self._weights[:, :, None]).reshape(3 * N_LANDMARKS, -1)
-            jtj, g = jac.T @ jac, jac.T @ r
-            scaling = np.diag(jtj) + 1e-12
-            if mu < 0:
-                mu = 1e-3
-            accepted = False
-            while not accepted and mu < 1e10:
-                step = -np.linalg.solve(jtj + mu * np.diag(scaling), g)
-                q_new = np.clip(q + step[:10], lower, upper)
-                pose_new = (
-                    _rotation(step[10:13]) @ rot,
-                    scale * math.exp(float(np.clip(step[16], -0.5, 0.5))),
-                    shift + step[13:16],
-                )
-                base_new = hand_keypoints(q_new)
-                r_new = self._residual(base_new, pose_new, points)
-                cost_new = float(r_new @ r_new)
-                predicted = float(step @ (mu * scaling * step - g))
-                rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
-                if rho > 0:
-                    accepted = True
-                    decrease = cost - cost_new
-                    q, pose, r, cost, base = q_new, pose_new, r_new, cost_new, base_new
-                    mu *= max(1 / 3, 1 - (2 * rho - 1) ** 3)
-                    nu = 2.0
-                else:
-                    mu *= nu
-                    nu *= 2
-            # Converged: nothing left to gain, or a step too small to change an angle.
-            if not accepted or decrease <= 1e-4 * cost or float(np.abs(step[:13]).max()) < 1e-4:
-                break
+            return (jac * self._weights[:, :, None]).reshape(3 * N_LANDMARKS, -1)
+
+        def trial(state: State, step: np.ndarray) -> tuple[State, np.ndarray]:
+            q, (rot, scale, shift), _ = state
+            q_new = np.clip(q + step[:10], lower, upper)
+            pose_new = (
+                _rotation(step[10:13]) @ rot,
+                scale * math.exp(float(np.clip(step[16], -0.5, 0.5))),
+                shift + step[13:16],
+            )
+            base_new = hand_keypoints(q_new)
+            return (q_new, pose_new, base_new), self._residual(base_new, pose_new, points)
+
+        (q, _, _), cost, iterations = levenberg_marquardt(
+            (q, pose, base),
+            self._residual(base, pose, points),
+            jacobian,
+            trial,
+            max_iterations=self.config.max_iterations,
+            small_step=(13, 1e-4),  # an angle step too small to matter
+        )
         weight_total = float((self._weights**2).sum())
         return KeypointFit(q, math.sqrt(cost / weight_total), iterations)
