@@ -143,6 +143,8 @@ def pc_slider_labels(page: object) -> list[str]:
 
 
 def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> None:
+    from playwright.sync_api import expect
+
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page = browser_context.new_page()  # type: ignore[attr-defined]
     page.goto(f"http://127.0.0.1:{dashboard.server.get_port()}")
@@ -202,16 +204,18 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     viewer = browser_context.new_page()  # type: ignore[attr-defined]
     viewer.goto(page.url)
     viewer.get_by_text("View only: tab").wait_for()
-    assert widget(viewer, "Ring").is_disabled()
-    assert widget(viewer, "PC1").locator('[role="slider"]').get_attribute("aria-disabled") == "true"
+    # The inputs' disabled state is a later message than the line: wait for it.
+    expect(widget(viewer, "Ring")).to_be_disabled(timeout=GUARD_MS)
+    slider_thumb = widget(viewer, "PC1").locator('[role="slider"]')
+    expect(slider_thumb).to_have_attribute("aria-disabled", "true", timeout=GUARD_MS)
     viewer.get_by_text("MMMFF · 6 joints").wait_for()  # it mirrors the shared state
     # Control changes hands only when released (or on disconnect), then by "Take control".
     page.get_by_role("button", name="Release control").click()
     viewer.get_by_role("button", name="Take control").click()
     viewer.get_by_text("You control the hand").wait_for()
     page.get_by_text("View only: tab").wait_for()
-    assert not widget(viewer, "Ring").is_disabled()
-    assert widget(page, "Ring").is_disabled()
+    expect(widget(viewer, "Ring")).to_be_enabled(timeout=GUARD_MS)
+    expect(widget(page, "Ring")).to_be_disabled(timeout=GUARD_MS)
     viewer.close()  # disconnecting frees control; the first tab takes it back
     page.get_by_text("No one controls the hand").wait_for()
     page.get_by_role("button", name="Take control").click()
