@@ -230,9 +230,8 @@ class SynergySwitcher:
     def project(self, posture: np.ndarray, t: float) -> Projection:
         """Stream mode: project an input posture onto the active synergy."""
         p = np.asarray(posture, dtype=float)
+        target = self.target(p, t)
         self._coords = self._active.coords(p, self._pcs)
-        target = self._blend(self._active.project(p, self._pcs, self._lock), t)
-        self._last_target = target
         return Projection(target, self._coords.copy())
 
     def target(self, posture: np.ndarray, t: float) -> np.ndarray:

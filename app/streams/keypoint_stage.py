@@ -35,7 +35,7 @@ from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.hand import HAND
 
 MIN_GAIN, MAX_GAIN = 0.5, 2.0  # a joint the two poses barely moved is not amplified past this
-RESET_AFTER_S = 0.5
+RESET_AFTER_S = 0.5  # a gap this long (the hand left the view): start the fit and filter afresh
 # The fit's settings a calibration file and a recording's keypoints.yaml keep.
 FIT_KEYS: tuple[str, ...] = (
     "depth_weight",
@@ -44,7 +44,7 @@ FIT_KEYS: tuple[str, ...] = (
     "image_depth_weight",
     "image_depth_blend",
     "fov_deg",
-)  # a gap this long (the hand left the view): start the fit and filter afresh
+)
 
 
 @dataclass(frozen=True, eq=False)
