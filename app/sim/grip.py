@@ -99,6 +99,7 @@ class HandObjectContacts:
             for i, finger in enumerate(hand.fingers, start=1):
                 if name.startswith(f"{finger}_"):
                     digit_of_body[b] = i
+        self.digit_of_body = digit_of_body
         self.digit = digit_of_body[model.geom_bodyid]
 
     def _pairs(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

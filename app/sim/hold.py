@@ -30,6 +30,7 @@ import numpy as np
 
 from app.sim.engine import legacy
 from app.sim.grip import PALM_BODY, HandObjectContacts
+from app.sim.touch_sensors import TouchSensors
 
 LIFT_CLEARANCE = 0.05  # m above the start height, off the support
 # Off its support and this high, the object is in the hand: lost from here on, it is
@@ -112,7 +113,12 @@ class HoldMonitor:
         self._object_ids = frozenset(np.flatnonzero(self._object_geom).tolist())
         self._support_ids = frozenset(np.flatnonzero(self._support_geom).tolist())
         self._digit_of = {g: d for g, d in enumerate(self.contacts.digit.tolist()) if d >= 0}
-        self._views: tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # The scenes' models carry touch sensors (app.sim.touch_sensors): what a
+        # rollout replay records. A model without them (the baseline's) has contacts.
+        self._sensors = TouchSensors.find(model)
+        self._views: tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = (
+            None
+        )
         self._digits = 0
         # The baseline engine (FDMS_REPLAY=loop) classifies contacts as the project
         # did before, with numpy: bench/evaluate.py measures against it.
@@ -147,7 +153,7 @@ class HoldMonitor:
         """``data``'s xipos, xmat and xpos: views into its buffers, kept for the data
         they belong to (each attribute read builds a new view)."""
         if self._views is None or self._views[0] is not data:
-            self._views = (data, data.xipos, data.xmat, data.xpos)
+            self._views = (data, data.xipos, data.xmat, data.xpos, data.sensordata)
         return self._views[1], self._views[2], self._views[3]
 
     def _relative(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
@@ -159,6 +165,11 @@ class HoldMonitor:
 
     def _touching(self, data: mujoco.MjData) -> bool:
         """Does the object touch its support? (Also counts the digits touching it.)"""
+        if self._sensors is not None:
+            self._arrays(data)
+            assert self._views is not None
+            touching, self._digits = self._sensors.read(self._views[4].tolist())
+            return touching
         if not self._numpy_contacts:
             touching, self._digits = self._touches(data)
             return touching

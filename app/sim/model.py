@@ -79,6 +79,23 @@ def load_model(name: str) -> mujoco.MjModel:
     with _compile_lock:
         hit = _compiled.get(name)
         if hit is None or hit[0] != key:
-            hit = (key, mujoco.MjModel.from_xml_path(str(path)))
+            hit = (key, _compile(name, path))
             _compiled[name] = hit
         return copy.copy(hit[1])
+
+
+def _compile(name: str, path: Path) -> mujoco.MjModel:
+    """The scene with the touch sensors of its task's held object (``touch_sensors``):
+    the rollout replays read the hold monitor's contacts from them."""
+    # Here, not at the top: the detectors import the task objects' modules.
+    from app.sim.tasks import DETECTORS
+    from app.sim.touch_sensors import add_touch_sensors
+
+    detector = DETECTORS.get(name)
+    held = detector.held_object if detector is not None else None
+    spec = mujoco.MjSpec.from_file(str(path))
+    model = spec.compile()
+    if held is None:
+        return model
+    add_touch_sensors(spec, model, held)
+    return spec.compile()

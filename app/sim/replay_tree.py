@@ -147,12 +147,14 @@ class _Tree:
             if parts.any():
                 end = int(at[np.argmax(parts)])
         if end > s:
-            states = roll(self.model, self.work, node.state, node.warmstart, first[: end - s])
+            states, sensors = roll(
+                self.model, self.work, node.state, node.warmstart, first[: end - s]
+            )
             if warned(self.work):
                 for m in members:
                     self._alone(m)
                 return
-            self._events(node.detector, node.state, states, s, end)
+            self._events(node.detector, node.state, states, sensors, s, end)
             state, warmstart = get_state(self.model, self.work), self.work.qacc_warmstart.copy()
         else:
             state, warmstart = node.state, node.warmstart
@@ -188,9 +190,11 @@ class _Tree:
         # the data that stepped it is not the last one to hold it.
         ctrl[:, n] = ctrl[:, n - 1]
         states = np.empty((len(leaves), n + 1, mujoco.mj_stateSize(self.model, STATE)))
+        sensors = np.empty((len(leaves), n + 1, self.model.nsensordata))
         self.rollout.rollout(
             self.model, self.datas, np.tile(state, (len(leaves), 1)), ctrl,
             initial_warmstart=np.tile(warmstart, (len(leaves), 1)), state=states,
+            sensordata=sensors,
         )  # fmt: skip
         for j, m in enumerate(leaves):
             trajectory = states[j]
@@ -198,7 +202,7 @@ class _Tree:
                 self._alone(m)
                 continue
             own = copy_detector(detector, self.model)
-            self._events(own, state, trajectory[:n], s, self.plan.total)
+            self._events(own, state, trajectory[:n], sensors[j, :n], s, self.plan.total)
             self._finish(m, own, trajectory[n - 1])
 
     def _events(
@@ -206,11 +210,13 @@ class _Tree:
         detector: TaskDetector,
         state0: np.ndarray,
         states: np.ndarray,
+        sensors: np.ndarray,
         s: int,
         end: int,
     ) -> None:
         """The looks and sample starts in (s, end], ``states`` the n states after steps
-        s+1..end: as ``step_loop`` would meet them."""
+        s+1..end and ``sensors`` those steps' sensor values: as ``step_loop`` would meet
+        them."""
         steps, samples = self.plan.steps, self.plan.samples
         # The events at s were met before this stretch (by its parent).
         p = bisect.bisect_right(steps, s)
@@ -219,7 +225,7 @@ class _Tree:
             k = steps[p]
             if samples[p] == LOOK:
                 before = state0 if k - 1 == s else states[k - 2 - s]
-                detector.update(looks.at(before, states[k - 1 - s]))
+                detector.update(looks.at(before, states[k - 1 - s], sensors[k - 1 - s]))
             else:
                 self._sample(detector, samples[p], looks.data)
             p += 1

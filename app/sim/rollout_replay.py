@@ -11,8 +11,11 @@ to the bit, because everything the loop does between steps is reproduced:
   body poses and contacts from the last step's forward pass, i.e. at the state
   *before* that step, and joint angles and time *after* it. :class:`LookData`
   rebuilds exactly that on a scratch ``MjData`` from two recorded states
-  (``mj_kinematics`` and ``mj_collision`` at the first, ``qpos`` and ``time`` of the
-  second). It has no forces: the detectors need none (the grip probe is below).
+  (``mj_kinematics`` at the first, ``qpos`` and ``time`` of the second) and the
+  sensor values the rollout recorded with the second (computed in that step's
+  forward pass): the hold monitor's contacts come from the scene's touch sensors
+  (``app.sim.touch_sensors``; a model without them gets ``mj_collision`` at the
+  first state). It has no forces: the detectors need none (the grip probe is below).
 * **Where the replay decides.** A sample's marks (grasp end, manipulation end) read the
   look at its first step. The grip probe reads contact forces, so the rollout stops
   at that sample and the probe reads the rollout's own data, which then holds the
@@ -43,6 +46,7 @@ import numpy as np
 from app.sim.replay import Replay, ReplayResult, step_loop
 from app.sim.simulation import DETECT_PERIOD, Simulation
 from app.sim.tasks import TaskDetector
+from app.sim.touch_sensors import TouchSensors
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # Waiting for lift-off to release the servos: the rollout runs this much ahead of the
@@ -129,16 +133,21 @@ class LookData:
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
-        self._qpos = self.data.qpos  # a view into the data; kept to save the lookup
+        self._qpos = self.data.qpos  # views into the data; kept to save the lookup
+        self._sensordata = self.data.sensordata
         self._q = slice(
             mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME),
             mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME) + model.nq,
         )
+        self._collide = TouchSensors.find(model) is None
 
-    def at(self, before: np.ndarray, after: np.ndarray) -> mujoco.MjData:
+    def at(self, before: np.ndarray, after: np.ndarray, sensors: np.ndarray) -> mujoco.MjData:
+        """``sensors``: the sensor values recorded with ``after``."""
         self._qpos[:] = before[self._q]
         mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_collision(self.model, self.data)
+        if self._collide:
+            mujoco.mj_collision(self.model, self.data)
+        self._sensordata[:] = sensors
         self._qpos[:] = after[self._q]
         self.data.time = after[0]
         return self.data
@@ -156,14 +165,14 @@ def roll(
     state: np.ndarray,
     warmstart: np.ndarray,
     ctrl: np.ndarray,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """Step ``ctrl`` (n, nu) from ``state`` with the solver's ``warmstart``, on ``data``
     (which then holds the last step exactly, as if stepped by mj_step); the n states
-    after each step."""
-    states, _ = mujoco.rollout.rollout(
+    after each step and the sensor values of each step (its forward pass)."""
+    states, sensors = mujoco.rollout.rollout(
         model, data, state[None], ctrl[None], initial_warmstart=warmstart[None]
     )
-    return states[0]  # type: ignore[no-any-return]
+    return states[0], sensors[0]
 
 
 def warned(data: mujoco.MjData) -> bool:
@@ -240,7 +249,7 @@ class _Walk:
             if self.release is not None and self.release.start is None:
                 end = min(end, seg + chunk)
             state0, warm0 = get_state(sim.model, data), data.qacc_warmstart.copy()
-            states = roll(sim.model, data, state0, warm0, plan.ctrl[seg:end])
+            states, sensors = roll(sim.model, data, state0, warm0, plan.ctrl[seg:end])
             if warned(data):
                 start.restore(sim)
                 return step_loop(sim, self.replay)
@@ -250,7 +259,8 @@ class _Walk:
                 k = steps[p]
                 if samples[p] == LOOK:
                     before = state0 if k - 1 == seg else states[k - 2 - seg]
-                    sim.detector.update(self.looks.at(before, states[k - 1 - seg]))
+                    look = self.looks.at(before, states[k - 1 - seg], sensors[k - 1 - seg])
+                    sim.detector.update(look)
                     p += 1
                     continue
                 if not self._start(samples[p], self.looks.data, (state0, warm0, seg, k)):
