@@ -46,6 +46,7 @@ ONE_DIGIT_S = 0.1
 HELD_AFTER_S = 1.0
 
 CAUSES = ("ok", "not_grasped", "dropped", "slipped", "not_actuated", "not_held")
+_Views = tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -116,9 +117,7 @@ class HoldMonitor:
         # The scenes' models carry touch sensors (app.sim.touch_sensors): what a
         # rollout replay records. A model without them (the baseline's) has contacts.
         self._sensors = TouchSensors.find(model)
-        self._views: tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = (
-            None
-        )
+        self._views: _Views | None = None
         self._digits = 0
         # The baseline engine (FDMS_REPLAY=loop) classifies contacts as the project
         # did before, with numpy: bench/evaluate.py measures against it.
@@ -149,12 +148,17 @@ class HoldMonitor:
         self.out_of_grip = False
         self._few_digits_since: float | None = None
 
-    def _arrays(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``data``'s xipos, xmat and xpos: views into its buffers, kept for the data
-        they belong to (each attribute read builds a new view)."""
+    def _view(self, data: mujoco.MjData) -> _Views:
+        """``data`` and its xipos, xmat, xpos and sensordata: views into its buffers,
+        kept for the data they belong to (each attribute read builds a new view)."""
         if self._views is None or self._views[0] is not data:
             self._views = (data, data.xipos, data.xmat, data.xpos, data.sensordata)
-        return self._views[1], self._views[2], self._views[3]
+        return self._views
+
+    def _arrays(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``data``'s xipos, xmat and xpos (views, see ``_view``)."""
+        _, xipos, xmat, xpos, _ = self._view(data)
+        return xipos, xmat, xpos
 
     def _relative(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         xipos, xmat, xpos = self._arrays(data)
@@ -166,9 +170,7 @@ class HoldMonitor:
     def _touching(self, data: mujoco.MjData) -> bool:
         """Does the object touch its support? (Also counts the digits touching it.)"""
         if self._sensors is not None:
-            self._arrays(data)
-            assert self._views is not None
-            touching, self._digits = self._sensors.read(self._views[4].tolist())
+            touching, self._digits = self._sensors.read(self._view(data)[4].tolist())
             return touching
         if not self._numpy_contacts:
             touching, self._digits = self._touches(data)
