@@ -8,7 +8,14 @@ images: MediaPipe Hands -> ``CameraSource.handle_frame`` -> ``Pipeline`` (keypoi
 calibration, One-Euro filter, projection). Reported against the rendered angles:
 
 * **stills**: the 33 Feix grasps plus a flat hand and a fist from every view, each a
-  separate photo (MediaPipe's static mode, a cold fit, no filter memory);
+  posture *held* before the camera as the live source sees it: the same image
+  ``--hold-frames`` times (default 10) at 30 frames/s through MediaPipe's tracking mode
+  (the first frame found by the palm detector, the later ones tracked from the last
+  landmarks), the fit warm-started and the One-Euro filter running over the hold, read
+  at its end (the pipeline's last output); the first frame of the hold is also scored
+  (``stills_first_frame_rms_rad``: the single photo). Between postures the stage starts
+  afresh (a 1 s gap) and the detector too. ``--hold-frames 1``: one photo each in
+  MediaPipe's static mode, the bench before issue 19's fourth round;
 * **clips**: one demonstration per task (switch, scissors, spray, pen) at 10 frames/s,
   each from one view, as a video (tracking mode, warm-started fit, One-Euro filter);
 * detection rate per view and per posture class (open / half / fist: mean finger
@@ -21,7 +28,7 @@ calibration, One-Euro filter, projection). Reported against the rendered angles:
   one core. Goals: RMS <= 0.15 rad, latency median <= 30 ms.
 
     MUJOCO_GL=egl python bench/camera.py [--quick] [--look hand|skin|stock] [--cpu N]
-        [--before-look skin] [--dump RUN.npz]
+        [--before-look skin] [--dump RUN.npz] [--hold-frames N]
     python bench/camera.py --write-clip CLIP.avi [--demo switch-eval-0] [--view front]
 
 Needs the ``[camera]`` extra (mediapipe, OpenCV).
@@ -52,7 +59,7 @@ from app.streams.keypoint_stage import (  # noqa: E402
     two_pose_keypoint_calibration,
 )
 from app.streams.keypoints import KEYPOINT_CHANNELS, FitConfig  # noqa: E402
-from app.streams.pipeline import Pipeline  # noqa: E402
+from app.streams.pipeline import Pipeline, PipelineOutput  # noqa: E402
 from app.streams.sources.camera import CameraSource, Detection, MediaPipeHands  # noqa: E402
 from app.streams.spec import parse_source_spec  # noqa: E402
 from synergies.database import SynergyDatabase  # noqa: E402
@@ -79,6 +86,10 @@ CLIPS: tuple[tuple[str, str], ...] = (
 # and these two clips) and are reported on both halves ("held_out": the odd stills and
 # the other two clips). bench/camera_fit.py replays a --dump with other settings.
 TUNE_CLIPS = ("switch-eval-0", "scissors-eval-0")
+# A still is a posture held this long at a webcam's rate (chosen on the tune half: the
+# stills' RMS falls over the first ~7 frames and is flat after, docs/camera.md).
+HOLD_FRAMES = 10
+HOLD_FPS = 30.0
 
 
 def _world_only() -> KeypointStage:
@@ -113,6 +124,11 @@ class RecordingDetector:
         self.last: list[Detection] = []
         self.cpu_s = 0.0
 
+    def restart(self, inner: MediaPipeHands) -> None:
+        """A new detector (a hand coming into view: the palm detector first)."""
+        self.inner.close()
+        self.inner = inner
+
     def detect(self, rgb: np.ndarray) -> list[Detection]:
         start = time.process_time()
         self.last = self.inner.detect(rgb)
@@ -135,6 +151,8 @@ class Tally:
     latency_ms: list[float] = field(default_factory=list)
     cpu_ms: list[float] = field(default_factory=list)
     detect_cpu_ms: list[float] = field(default_factory=list)
+    runs: int = 0  # frames through the pipeline (a held still is several)
+    runs_detected: int = 0
 
     def count(self, view: str, cls: str, detected: bool) -> None:
         self.frames += 1
@@ -153,21 +171,28 @@ def _pipeline(source: CameraSource) -> Pipeline:
     return Pipeline.for_source(source, switcher)
 
 
-def _step(
+@dataclass
+class Reading:
+    """One frame's result: the pipeline's output, the world-only fit's, the detection."""
+
+    out: PipelineOutput | None = None
+    q_world: np.ndarray | None = None
+    detection: Detection | None = None
+
+
+def _frame(
     source: CameraSource,
     pipeline: Pipeline,
     detector: RecordingDetector,
     rgb: np.ndarray,
     t: float,
-    truth: np.ndarray,
-    view: str,
-    tally: Tally,
     world_only: KeypointStage,
-    split: str,
-) -> None:
-    """One frame through the real path; the errors of every method on its detection.
-    ``world_only``: the fit as it was before the image landmarks (same filter), fed the
-    same samples' world landmarks; ``split``: "tune" or "held_out" (TUNE's doc)."""
+    tally: Tally,
+    row: dict,
+) -> Reading:
+    """One frame through the real path (its latency counted); ``world_only``: the fit as
+    it was before the image landmarks (same filter), fed the same samples' world
+    landmarks; ``row``: the --dump row's view, truth and posture."""
     # CPU time of the whole process (MediaPipe's graph runs on its own threads), pinned
     # to one core: what the frame costs that core, however busy the machine is.
     cpu0 = time.process_time()
@@ -181,62 +206,84 @@ def _step(
     q_world = None
     for sample in samples:
         q_world = world_only.posture(sample.values[: len(KEYPOINT_CHANNELS)], sample.t)
-    tally.count(view, posture_class(truth), out is not None)
     index = source.choose(detector.last)
+    det = None if index is None else detector.last[index]
+    tally.runs += 1
+    tally.runs_detected += out is not None
     tally.dump.append(
         {
-            "view": view,
+            **row,
             "t": t,
-            "truth": truth,
-            "world": None if index is None else detector.last[index].world,
-            "image": None if index is None else detector.last[index].image,
+            "world": None if det is None else det.world,
+            "image": None if det is None else det.image,
             "q": None if out is None else out.q,
         }
     )
     if out is None:
-        return
+        return Reading()
     tally.latency_ms.append(out.latency * 1e3)
     tally.cpu_ms.append(cpu * 1e3)
     tally.detect_cpu_ms.append(detector.cpu_s * 1e3)
-    assert index is not None
-    points = detector.last[index].world
-    tally.add("pipeline", out.q - truth)
-    tally.add(f"pipeline_{split}", out.q - truth)
-    if isinstance(q_world, np.ndarray):
-        tally.add("world_only", q_world - truth)
-    tally.view_errors.setdefault(view, []).append(out.q - truth)
+    assert det is not None
+    return Reading(out, q_world if isinstance(q_world, np.ndarray) else None, det)
+
+
+def _score(reading: Reading, truth: np.ndarray, view: str, tally: Tally, split: str) -> None:
+    """The errors of every method on one reading (a clip's frame, a held still's end);
+    ``split``: "tune" or "held_out" (TUNE's doc)."""
+    tally.count(view, posture_class(truth), reading.out is not None)
+    if reading.out is None:
+        return
+    assert reading.detection is not None
+    q, points = reading.out.q, reading.detection.world
+    tally.add("pipeline", q - truth)
+    tally.add(f"pipeline_{split}", q - truth)
+    if reading.q_world is not None:
+        tally.add("world_only", reading.q_world - truth)
+    tally.view_errors.setdefault(view, []).append(q - truth)
     tally.add("naive", naive_angles(points) - truth)
     tally.add("bone_angles", np.clip(bone_angles(points), HAND.lower, HAND.upper) - truth)
 
 
-def run_stills(views: list[View], postures: np.ndarray, tally: Tally, look: str) -> None:
+def run_stills(
+    views: list[View], postures: np.ndarray, tally: Tally, look: str, hold: int = HOLD_FRAMES
+) -> None:
+    """Each posture held ``hold`` frames (the module doc); 1: one static photo."""
     spec = parse_source_spec("video:stills")
+    video = hold > 1
+    # 1 s between postures (past RESET_AFTER_S): the stage starts afresh for each.
+    spacing = 1.0 + (hold - 1) / HOLD_FPS
     with HandCamera(look=look) as cam:
         for view in views:
-            detector = RecordingDetector(MediaPipeHands(spec, video=False))
+            detector = RecordingDetector(MediaPipeHands(spec, video=video))
             source = CameraSource(f"stills:{view.name}", FrameList([], None), detector)
             pipeline = _pipeline(source)
             world_only = _world_only()
             fitted: list[tuple[np.ndarray, np.ndarray | None]] = []
             for i, q in enumerate(postures):
-                # 1 s apart: the stage starts afresh for each photo (no filter memory).
-                before = len(tally.errors.get("pipeline", []))
                 rgb = cam.render(q, view)
                 split = "tune" if i % 2 == 0 else "held_out"
-                _step(
-                    source,
-                    pipeline,
-                    detector,
-                    rgb,
-                    float(i),
-                    q,
-                    view.name,
-                    tally,
-                    world_only,
-                    split,
-                )
-                got = len(tally.errors.get("pipeline", [])) > before
-                fitted.append((q, tally.errors["pipeline"][-1] + q if got else None))
+                if video and i:
+                    detector.restart(MediaPipeHands(spec, video=True))
+                row = {"view": view.name, "truth": q, "posture": i}
+                last = Reading()
+                for k in range(hold):
+                    got = _frame(
+                        source,
+                        pipeline,
+                        detector,
+                        rgb,
+                        i * spacing + k / HOLD_FPS,
+                        world_only,
+                        tally,
+                        row,
+                    )
+                    if k == 0 and got.out is not None:
+                        tally.add("first_frame", got.out.q - q)
+                    # A frame without the hand: the live hand holds the last posture.
+                    last = got if got.out is not None else last
+                _score(last, q, view.name, tally, split)
+                fitted.append((q, None if last.out is None else last.out.q))
             _calibrated(fitted, tally)
             source.close()
 
@@ -267,18 +314,9 @@ def run_clips(clips: list[tuple[str, View]], frames_per_clip: int | None, tally:
             world_only = _world_only()
             split = "tune" if demo_name in TUNE_CLIPS else "held_out"
             for i, (rgb, q) in enumerate(zip(frames, postures, strict=True)):
-                _step(
-                    source,
-                    pipeline,
-                    detector,
-                    rgb,
-                    i / CLIP_FPS,
-                    q,
-                    view.name,
-                    tally,
-                    world_only,
-                    split,
-                )
+                row = {"view": view.name, "truth": q, "posture": -1}
+                got = _frame(source, pipeline, detector, rgb, i / CLIP_FPS, world_only, tally, row)
+                _score(got, q, view.name, tally, split)
             source.close()
 
 
@@ -358,6 +396,15 @@ def summarize(stills: Tally, clips: Tally, seconds: float, args: argparse.Namesp
         "tune_rms_rad": _rms(both["pipeline_tune"]),
         "held_out_rms_rad": _rms(both["pipeline_held_out"]),
         "stills_rms_rad": _rms(stills.errors.get("pipeline", [])),
+        "stills_hold": {
+            "frames": args.hold_frames,
+            "fps": HOLD_FPS if args.hold_frames > 1 else None,
+            "mode": "video (tracking)" if args.hold_frames > 1 else "static",
+            "frames_run": stills.runs,
+            "frames_detected": stills.runs_detected,
+        },
+        # Each hold's first frame: the single photo (the palm detector's crop, a cold fit).
+        "stills_first_frame_rms_rad": _rms(stills.errors.get("first_frame", [])),
         "stills_calibrated_rms_rad": _rms(stills.errors.get("calibrated", [])),
         "clips_rms_rad": _rms(clips.errors.get("pipeline", [])),
         "clips_naive_rms_rad": _rms(clips.errors.get("naive", [])),
@@ -397,6 +444,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpu", type=int, default=0, help="the one core to run on")
     parser.add_argument("--views", help="comma-separated view names (default: all)")
     parser.add_argument("--no-clips", action="store_true")
+    parser.add_argument(
+        "--hold-frames",
+        type=int,
+        default=HOLD_FRAMES,
+        choices=range(1, 31),
+        metavar="N",
+        help=f"frames each still is held, tracking mode (1: one static photo; {HOLD_FRAMES})",
+    )
     parser.add_argument("--dump", metavar="NPZ", help="save every frame's detection and truth")
     parser.add_argument("--write-clip", metavar="PATH", help="write a rendered clip and exit")
     parser.add_argument("--demo", default="switch-eval-0", help="the clip's demonstration")
@@ -438,7 +493,7 @@ def main(argv: list[str] | None = None) -> int:
     def run(look: str) -> tuple[Tally, Tally, float]:
         start = time.perf_counter()
         stills, clip_tally = Tally(), Tally()
-        run_stills(views, postures, stills, look)
+        run_stills(views, postures, stills, look, args.hold_frames)
         if not args.no_clips:
             run_clips(clips, frames_per_clip, clip_tally, look)
         return stills, clip_tally, time.perf_counter() - start
@@ -475,6 +530,7 @@ def _brief(summary: dict, look: str) -> dict:
         "tune_rms_rad",
         "held_out_rms_rad",
         "stills_rms_rad",
+        "stills_first_frame_rms_rad",
         "clips_rms_rad",
     )
     return {"look": look, **{k: summary[k] for k in keep}}
@@ -488,6 +544,8 @@ def _save_dump(path: str, stills: Tally, clips: Tally) -> None:
         nan_points, nan_q = np.full((21, 3), np.nan), np.full(HAND.n_joints, np.nan)
         arrays[f"{part}_view"] = np.array([r["view"] for r in rows])
         arrays[f"{part}_t"] = np.array([r["t"] for r in rows])
+        # A still's frames share their posture's index (held stills: several rows each).
+        arrays[f"{part}_posture"] = np.array([r["posture"] for r in rows], dtype=int)
         arrays[f"{part}_truth"] = np.array([r["truth"] for r in rows])
         arrays[f"{part}_world"] = np.array(
             [nan_points if r["world"] is None else r["world"] for r in rows]

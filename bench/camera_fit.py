@@ -3,8 +3,9 @@
 ``bench/camera.py --dump RUN.npz`` keeps every frame's MediaPipe landmarks (world and
 image) and the rendered angles; this replays them through ``KeypointStage`` (the real
 fit, calibration and One-Euro filter, as the pipeline runs it: stills 1 s apart and so
-each a cold fit, clips at 10 frames/s) with other fit settings, so a setting can be
-chosen without running MediaPipe again. The frames are split so nothing is tuned on
+each a fresh start, a held still's frames at 30 frames/s, warm-started and filtered,
+scored at the hold's last output; clips at 10 frames/s) with other fit settings, so a
+setting can be chosen without running MediaPipe again. The frames are split so nothing is tuned on
 what is reported: **tune** = the stills of even posture index (the flat hand, every
 other grasp) and the clips of ``switch`` (front) and ``scissors`` (thumb-away);
 **held out** = the odd stills and the ``spray`` (leaning) and ``pen`` (oblique) clips.
@@ -47,28 +48,45 @@ def replay(
     errors: dict[str, list[np.ndarray]] = {"tune": [], "held_out": []}
     parts: dict[str, list[np.ndarray]] = {"stills": [], "clips": []}
     per_view: dict[str, list[np.ndarray]] = {}
+
+    def score(part: str, view: str, split: str, err: np.ndarray | None) -> None:
+        if err is not None:
+            errors[split].append(err)
+            parts[part].append(err)
+            per_view.setdefault(view, []).append(err)
+
     for part in ("stills", "clips"):
         views, ts = run[f"{part}_view"], run[f"{part}_t"]
         truths, worlds, images = run[f"{part}_truth"], run[f"{part}_world"], run[f"{part}_image"]
+        # A dump from before the held stills: one row per still, t its posture's index.
+        default = np.rint(ts).astype(int) if part == "stills" else np.full(len(ts), -1)
+        postures = run.get(f"{part}_posture", default)
         stage: KeypointStage | None = None
         last_view = None
-        for view, t, truth, world, image in zip(views, ts, truths, worlds, images, strict=True):
+        held: tuple[str, int] | None = None  # the still being held, its last error
+        held_err: np.ndarray | None = None
+        rows = zip(views, ts, truths, worlds, images, postures, strict=True)
+        for view, t, truth, world, image, posture in rows:
             if view != last_view:
                 stage, last_view = KeypointStage(settings), view
+            if held is not None and held != (str(view), int(posture)):
+                score(part, held[0], "tune" if held[1] % 2 == 0 else "held_out", held_err)
+                held, held_err = None, None
+            if part == "stills":
+                held = (str(view), int(posture))
             if not np.all(np.isfinite(world)):
                 continue
             assert stage is not None
             q = stage.posture(_values(world, image, with_image), float(t))
             if not isinstance(q, np.ndarray):
                 continue
-            err = q - truth
             if part == "stills":
-                split = "tune" if int(round(t)) % 2 == 0 else "held_out"
+                held_err = q - truth  # read at the hold's end (its last output)
             else:
                 split = "tune" if view in TUNE_CLIP_VIEWS else "held_out"
-            errors[split].append(err)
-            parts[part].append(err)
-            per_view.setdefault(str(view), []).append(err)
+                score(part, str(view), split, q - truth)
+        if held is not None:
+            score(part, held[0], "tune" if held[1] % 2 == 0 else "held_out", held_err)
 
     def rms(e: list[np.ndarray]) -> float:
         return round(float(np.sqrt(np.mean(np.square(e)))), 4)

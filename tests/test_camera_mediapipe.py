@@ -110,8 +110,9 @@ def test_record_keeps_the_keypoints_and_a_replay_retargets_them(clip: Path, tmp_
     assert summary["accepted"] == len(recorded) == len(keypoints)
 
 
-def test_bench_runs_the_real_pipeline_on_rendered_postures() -> None:
-    done = _run("bench/camera.py", "--quick")
+def test_bench_runs_the_real_pipeline_on_rendered_postures(tmp_path: Path) -> None:
+    dump = tmp_path / "run.npz"
+    done = _run("bench/camera.py", "--quick", "--dump", str(dump))
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["frames"] == 12 and result["detected"] >= 10
@@ -119,6 +120,17 @@ def test_bench_runs_the_real_pipeline_on_rendered_postures() -> None:
     assert set(result["rms_rad"]["per_joint"]) >= {"thumb_rot", "pinky_pip"}
     assert result["baseline_naive_rms_rad"]["frames"] == result["rms_rad"]["frames"]
     assert result["latency_ms"]["cpu_median"] > 0
+    # Each of the 4 stills held 10 frames, each frame timed; the first frames scored too.
+    assert result["stills_hold"]["frames_run"] == 40
+    assert result["stills_first_frame_rms_rad"]["frames"] >= 3
+    # The dump replays through the same stage to the bench's own figures (held stills
+    # scored at their last output).
+    replay = _run("bench/camera_fit.py", str(dump))
+    assert replay.returncode == 0, replay.stderr
+    replayed = json.loads(replay.stdout)
+    assert replayed["frames"] == result["rms_rad"]["frames"]
+    assert replayed["all"] == result["rms_rad"]["all"]
+    assert replayed["stills"] == result["stills_rms_rad"]["all"]
 
 
 @pytest.fixture()
