@@ -11,8 +11,8 @@ left out. Only how it *looks* changes, and only here (the committed MJCF and eve
 physics geom are untouched; ``app.sim.hand_look`` builds the looks):
 ``look="stock"`` shows the scenes' own visual geoms; ``look="skin"`` replaces the box
 palm and its two dark pads by one smooth skin-coloured hull with thenar and
-hypothenar bulges, thickens the thumb's metacarpal into a thenar web, adds a forearm
-and a softer light -- a hand MediaPipe's detector, trained on human hands, can
+hypothenar bulges, thickens the thumb's metacarpal into a thenar web and adds a
+forearm -- a hand MediaPipe's detector, trained on human hands, can
 recognise; ``look="hand"`` adds what fingers have and capsules lack (knuckle bulges,
 fingernails), which MediaPipe uses to place the joints (the default).
 
@@ -106,6 +106,8 @@ def build_camera_mjcf(look: str = "hand") -> str:
     root = ET.Element("mujoco", model=f"hand_camera_{look}")
     sub(root, "compiler", angle="radian", autolimits="true")
     visual = sub(root, "visual")
+    # The headlight alone: a key light as from a desk lamp, or shadows, cost a fifth of
+    # the stills' detections and make the rest worse (docs/camera.md, fifth round).
     sub(visual, "headlight", diffuse="0.35 0.35 0.35", ambient="0.35 0.35 0.35", specular="0 0 0")
     sub(visual, "global", offwidth=WIDTH, offheight=HEIGHT, fovy=FOVY_DEG)
     default = sub(root, "default")
@@ -123,16 +125,6 @@ def build_camera_mjcf(look: str = "hand") -> str:
         height=8,
     )
     world = sub(root, "worldbody")
-    # Key light from above the camera, slightly to the left, as a desk lamp or window.
-    sub(
-        world,
-        "light",
-        pos=(-0.3, -0.8, 0.6),
-        dir=(0.3, 0.8, -0.6),
-        directional="true",
-        diffuse="0.55 0.55 0.55",
-        castshadow="false",
-    )
     mount = sub(world, "body", name="mount", mocap="true", childclass="fdms")
     forearm_rgba = hand.SKIN
     sub(
