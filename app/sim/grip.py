@@ -84,7 +84,8 @@ class HandObjectContacts:
     def __init__(self, model: mujoco.MjModel, held_body: str, hand: HandDescription = HAND) -> None:
         self.model = model
         held = model.body(held_body).id
-        self.object_bodies = subtree(model, free_root(model, held))
+        self.object_root = free_root(model, held)
+        self.object_bodies = subtree(model, self.object_root)
         self.object_geom = np.isin(model.geom_bodyid, sorted(self.object_bodies))
         self.weight_n = float(
             sum(model.body_mass[b] for b in self.object_bodies) * np.linalg.norm(model.opt.gravity)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import mujoco
 
-from app.sim.grip import HandObjectContacts, free_root, subtree
+from app.sim.grip import HandObjectContacts, subtree
 from synergies.hand import HAND, HandDescription
 
 PREFIX = "touch:"
@@ -52,7 +52,7 @@ def add_touch_sensors(
     """Add the touch sensors of ``held_body``'s object to ``spec`` (``model``: ``spec``
     compiled, for the body tree)."""
     contacts = HandObjectContacts(model, held_body, hand)
-    root = model.body(free_root(model, model.body(held_body).id)).name
+    root = model.body(contacts.object_root).name
     xbody, body = mujoco.mjtObj.mjOBJ_XBODY, mujoco.mjtObj.mjOBJ_BODY
 
     def add(name: str, reftype: mujoco.mjtObj, refname: str) -> None:
