@@ -98,6 +98,9 @@ def _add_world(root: ET.Element) -> ET.Element:
     sub(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3", specular="0 0 0")
     sub(visual, "global", azimuth=150, elevation=-25)
     asset = sub(root, "asset")
+    # 64 px a face: MuJoCo builds a builtin texture at every compile, and at 512 px the
+    # gradient was ~85 % of a scene's compile time (27 of 33 ms, twice in every process
+    # that replays) and 4.7 of its 5 MB; rendered, it differs by at most 2/255 a pixel.
     sub(
         asset,
         "texture",
@@ -105,8 +108,8 @@ def _add_world(root: ET.Element) -> ET.Element:
         builtin="gradient",
         rgb1="0.3 0.5 0.7",
         rgb2="0 0 0",
-        width=512,
-        height=512,
+        width=64,
+        height=64,
     )
     sub(
         asset,

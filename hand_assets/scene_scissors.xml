@@ -24,7 +24,7 @@
     <global azimuth="150" elevation="-25" />
   </visual>
   <asset>
-    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="512" />
+    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="64" height="64" />
     <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3" width="300" height="300" mark="edge" markrgb="0.8 0.8 0.8" />
     <material name="floor" texture="floor_grid" texuniform="true" texrepeat="5 5" reflectance="0.1" />
     <material name="table_top" rgba="0.55 0.42 0.30 1" />
