@@ -1,9 +1,10 @@
 """Scene names, their MJCF paths, and model loading.
 
 A scene is compiled once per process and handed out as copies (``load_model``): the
-compile costs ~40 ms (twice ~20 ms: the touch sensors of a task scene are placed from
-its compiled body tree, ``app.sim.touch_sensors``), a copy ~1 ms, and an evaluation
-builds a simulation per replay.
+compile costs ~5-10 ms (twice: the touch sensors of a task scene are placed from its
+compiled body tree, ``app.sim.touch_sensors``; most of it is the builtin textures, which
+MuJoCo builds at every compile, hence the scenes' small skybox), a copy ~0.5-1 ms,
+and an evaluation builds a simulation per replay.
 The cache is keyed by the MJCF's content (:func:`mjcf_digest`), so an edited scene is
 compiled again.
 """
