@@ -8,7 +8,12 @@ For every task and every evaluation demonstration:
   on a phalanx from above);
 * with every hand servo's force taken away once the object is lifted, or the holding
   (F) fingers' from the manipulation on, the object is lost: ``dropped`` or
-  ``slipped``, never ``ok`` and never still "held";
+  ``slipped``, never ``ok`` and never still "held" -- and physically so, at mid-hold:
+  it has sunk past the slip limit and the contacts' friction no longer carries it.
+  The pen and the scissors fall out of the fist; the switch and the spray sink
+  22-37 mm (by mid-hold) onto the limp, still curled fingers and hang there by the handle's head or
+  the trigger, their weight on the contact normals (a servo hand whose power is cut
+  keeps its shape, so would a real one: that is lost from the grip, not held);
 * no contact between the hand and a task object is excluded.
 
 The thresholds are literals from the docs (README, hand_assets/README.md), not the
@@ -33,6 +38,11 @@ MAX_GRIP_TO_WEIGHT = 20.0
 # switch, the spray, the scissors: 0-4 %); a pen hanging by its knock on the index ~65 %.
 MAX_NORMALS_SHARE = 0.25
 LOST = {"dropped", "slipped"}
+SLIP_MM = 15.0  # hand_assets/README.md: drift relative to the palm that is a slip
+# At mid-hold a grip's friction carries the weight (0.90-1.08 of it over the eval demos
+# of the four tasks); with the servos' force gone, at most 0.58 (the switch hanging by
+# its head; the spray at most 0.28, the pen and the scissors ~0).
+MAX_RELEASED_FRICTION_SHARE = 0.75
 
 
 def _replay(task: str, index: int, perturb: str | None = None):
@@ -58,15 +68,24 @@ def test_raw_demos_succeed_with_a_squeeze_of_a_real_hand(task: str) -> None:
     # By friction: nothing rests on a phalanx or hangs on a finger by a lug.
     shares = [round(r.grip.normals_share, 3) for r in results if r.grip is not None]
     assert max(shares) <= MAX_NORMALS_SHARE, shares
+    # Held still, the hand's contact forces, normals and friction, carry the weight.
+    carried = [round(r.grip.lift_n / r.grip.weight_n, 3) for r in results if r.grip is not None]
+    assert all(abs(c - 1.0) <= 0.05 for c in carried), carried
 
 
 @pytest.mark.parametrize("perturb", ["release", "release:holding"])
 @pytest.mark.parametrize("index", range(EVAL_COUNT))
 @pytest.mark.parametrize("task", TASKS)
 def test_without_the_servos_force_the_object_is_lost(task: str, index: int, perturb: str) -> None:
-    status = _replay(task, index, perturb).status
+    result = _replay(task, index, perturb)
+    status = result.status
     assert status.cause in LOST, status
     assert not status.success
+    # Not only by the hold monitor's rules: the object has moved in the hand and the
+    # grip's friction no longer carries it (it fell, or it hangs by a lug).
+    assert status.detail["object_drift_mm"] > SLIP_MM, status.detail
+    assert result.grip is not None
+    assert result.grip.friction_share <= MAX_RELEASED_FRICTION_SHARE, result.grip
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -158,6 +158,9 @@ def run(args: argparse.Namespace) -> int:
         # The share of the weight the contact normals carry (an object resting on a
         # phalanx or hanging on a lug); a grip carries it by friction.
         "grip_normals_share": None if grip is None else round(grip.normals_share, 3),
+        # ... and the share its friction carries: a grip's ~1; far less once the object
+        # has fallen out of the hand or hangs on the fingers (--perturb release).
+        "grip_friction_share": None if grip is None else round(grip.friction_share, 3),
         "perturb": args.perturb,
         "task": {"name": result.name, "text": result.text, **result.detail},
         "warnings": warnings,

@@ -54,6 +54,9 @@ class GripForce:
     weight_n: float
     contacts: int
     normals_lift_n: float = 0.0
+    # The upward part of the whole hand-object contact force, friction included: what
+    # the hand carries of the object's weight (in a steady hold, about all of it).
+    lift_n: float = 0.0
 
     @property
     def to_weight(self) -> float:
@@ -63,6 +66,13 @@ class GripForce:
     def normals_share(self) -> float:
         """Share of the weight that the contact normals carry (friction carries the rest)."""
         return self.normals_lift_n / self.weight_n if self.weight_n > 0 else 0.0
+
+    @property
+    def friction_share(self) -> float:
+        """Share of the weight that the contacts' friction carries: a grip's ~1; an
+        object fallen out of the hand, or hanging on the fingers by a lug, far less."""
+        friction = self.lift_n - self.normals_lift_n
+        return friction / self.weight_n if self.weight_n > 0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -140,6 +150,9 @@ class HandObjectContacts:
         normal = found.forces[:, 0]
         # The frame's first row is the normal, from geom1 to geom2; the force on the
         # object is along it when the object is geom2.
-        normals = data.contact.frame[found.index, :3] if len(found.index) else np.zeros((0, 3))
-        lift = float(np.sum(found.sign * (normals @ up) * normal))
-        return GripForce(float(np.abs(normal).sum()), self.weight_n, len(found.index), lift)
+        frames = data.contact.frame[found.index].reshape(-1, 3, 3)
+        # The contact force in world axes: its frame's rows times the force's components.
+        upward = frames @ up  # (n, 3): each axis' upward part
+        lift = float(np.sum(found.sign * upward[:, 0] * normal))
+        total = float(np.sum(found.sign * np.einsum("ij,ij->i", upward, found.forces[:, :3])))
+        return GripForce(float(np.abs(normal).sum()), self.weight_n, len(found.index), lift, total)
