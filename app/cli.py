@@ -25,6 +25,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import FrameType
+from typing import NoReturn
 
 from app.commands.formatting import HelpFormatter, formatter_for
 from synergies.errors import FdmsError, FdmsRuntimeError
@@ -105,7 +106,15 @@ class CommandUnavailableError(FdmsRuntimeError):
     """A command's module is not installed (a partial checkout or install)."""
 
 
-class _Parser(argparse.ArgumentParser):
+class _OneLineParser(argparse.ArgumentParser):
+    """Bad arguments get one line naming what is wrong (argparse would print the usage
+    first, a block of lines in which the error is the last), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class _Parser(_OneLineParser):
     """Every sub-parser shows its defaults, whatever formatter it asked for."""
 
     def __init__(self, *args: object, **kwargs: object) -> None:
@@ -164,7 +173,7 @@ def build_parser(
 ) -> argparse.ArgumentParser:
     """The parser; the full sub-parser of the command in ``argv`` only (or of every
     command with ``load_all``), a one-line entry for each of the others."""
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="fdms",
         description="Functionally Divided Manipulation Synergy teleoperation toolkit.",
         formatter_class=HelpFormatter,

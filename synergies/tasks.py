@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from synergies.errors import DatabaseError, UnknownNameError
+from synergies.errors import DatabaseError, InvalidUnitError, UnknownNameError
 from synergies.units import parse_unit
 
 
@@ -39,7 +39,10 @@ class Phase:
                 "'fdms:UNIT' or 'task:NAME'"
             )
         if self.synergy.startswith("fdms:"):
-            parse_unit(self.synergy.split(":", 1)[1])
+            try:
+                parse_unit(self.synergy.split(":", 1)[1])
+            except InvalidUnitError as err:
+                raise InvalidUnitError(f"phase {self.name!r}: {err}") from None
         if isinstance(self.pcs, bool) or not isinstance(self.pcs, int) or self.pcs < 0:
             raise DatabaseError(f"phase {self.name!r}: pcs {self.pcs!r} must be an integer >= 0")
 
@@ -67,6 +70,8 @@ class TaskPlan:
             raise DatabaseError(f"{source}: missing or malformed field {err}") from None
         except DatabaseError as err:
             raise DatabaseError(f"{source}: {err}") from None
+        except InvalidUnitError as err:  # the file and the phase named, the type kept
+            raise InvalidUnitError(f"{source}: {err}") from None
 
     @classmethod
     def load(cls, path: str | Path) -> TaskPlan:

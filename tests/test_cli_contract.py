@@ -12,6 +12,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from fdms_cli import run_fdms
 
 import app.cli
 from app.cli import COMMANDS, Command, build_parser, main
@@ -219,3 +220,22 @@ def test_forked_workers_keep_the_default_sigterm() -> None:
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str(-signal.SIGTERM)
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["frobnicate"],
+        ["sim", "--scene"],
+        ["sim", "--scene", "switch", "--pcs", "x"],
+        ["project", "--no-such-option"],
+        ["evaluate", "--workers"],
+    ],
+    ids=lambda argv: " ".join(argv),
+)
+def test_bad_arguments_get_one_line_and_exit_2(argv: list[str]) -> None:
+    done = run_fdms(*argv)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("fdms") and ": error: " in lines[0], lines

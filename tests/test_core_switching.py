@@ -321,7 +321,7 @@ def test_task_file_round_trip_and_errors(tmp_path: Path) -> None:
         with pytest.raises(DatabaseError, match=message):
             TaskPlan.load(bad)
     bad.write_text("task: x\nphases: [{name: a, synergy: 'fdms:MMFFZ', pcs: 1}]\n")
-    with pytest.raises(InvalidUnitError, match="'Z' at position 5"):
+    with pytest.raises(InvalidUnitError, match=r"bad\.yaml: phase 'a': .*'Z' at position 5"):
         TaskPlan.load(bad)
 
 

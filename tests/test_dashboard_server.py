@@ -16,6 +16,7 @@ from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
 from app.dashboard.server import (
     PortInUseError,
+    ServerBindError,
     ensure_port_free,
     exposure_warning,
     is_loopback_host,
@@ -72,6 +73,14 @@ def test_busy_port_is_refused_not_moved() -> None:
             ensure_port_free("127.0.0.1", port)
         with pytest.raises(PortInUseError):
             start_viser("127.0.0.1", port)
+
+
+def test_an_address_this_machine_lacks_is_refused_on_port_0_too() -> None:
+    # 192.0.2.0/24 is TEST-NET-1 (RFC 5737): never an address of this machine.
+    for port in (0, 18765):
+        with pytest.raises(ServerBindError, match="cannot bind 192.0.2.7"):
+            ensure_port_free("192.0.2.7", port)
+    ensure_port_free("127.0.0.1", 0)  # the OS picks a free port: nothing to refuse
 
 
 def _fdms(*args: str) -> subprocess.CompletedProcess[str]:

@@ -173,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report, ensure_ascii=False))
     else:
         print(f"scene {report['scene']}  demo {report['demo'] or '-'}")
-        print(f"{result.text}  success={report['success']}  cause={report['cause']}")
+        if result.name == "none":  # the bare scene: nothing to succeed at, nothing failed
+            print("no task in this scene (hand and arm only)")
+        else:
+            print(f"{result.text}  success={report['success']}  cause={report['cause']}")
         if grip is not None:
             print(f"grip at mid-hold {grip.normal_n:.1f} N = {grip.to_weight:.1f}x the weight")
         print(

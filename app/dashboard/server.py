@@ -49,10 +49,9 @@ def ensure_port_free(host: str, port: int) -> None:
 
     We bind with SO_REUSEADDR like asyncio's server does, so a port in TIME_WAIT after
     a previous run counts as free (viser would bind it) while a listening one does not.
-    Port 0 (ask the OS for a free port) is always fine.
+    Port 0 (ask the OS for a free port) is never in use, but the host is still checked:
+    an address this machine does not have would leave viser's thread failing alone.
     """
-    if port == 0:
-        return
     try:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
     except socket.gaierror as err:

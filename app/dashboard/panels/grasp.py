@@ -26,8 +26,16 @@ def status_text(view: GraspView) -> str:
         f"ε **{sample.epsilon:.3f}** · {closure}  \n"
         f"slip margin {sample.slip_margin:.2f} (weighted {sample.slip_margin_weighted:.2f})  \n"
         f"**{sample.contacts}** contacts, {sample.digits} digits · grip "
-        f"{sample.grip_force_n:.1f} N · carries {100 * sample.weight_share:.0f} % of the weight"
+        f"{sample.grip_force_n:.1f} N · {_carried(sample.weight_share)}"
     )
+
+
+def _carried(share: float) -> str:
+    # The hand's net force against gravity over the weight: below 0 while it grasps an
+    # object still on its support, pressing it down onto it.
+    if share < 0:
+        return f"presses it onto its support with {-100 * share:.0f} % of its weight"
+    return f"carries {100 * share:.0f} % of the weight"
 
 
 def _drawn(view: GraspView) -> tuple[str, tuple[np.ndarray, ...]]:
