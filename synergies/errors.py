@@ -71,3 +71,15 @@ class DataError(FdmsError):
 
 class DatabaseError(FdmsError):
     """A synergy database or task file cannot be read or does not check out."""
+
+
+class UnsupportedHandError(FdmsError):
+    """A part that is built for particular hands (the paper's task demonstrations, say)
+    was given another hand: one line naming the hand and the hands it supports."""
+
+    def __init__(self, what: str, hand: str, supported: Iterable[str]) -> None:
+        self.what = what
+        self.hand = hand
+        self.supported = tuple(supported)
+        names = ", ".join(repr(name) for name in self.supported)
+        super().__init__(f"{what} supports hand {names} only, not hand {hand!r}")

@@ -37,11 +37,11 @@ LOST = {"dropped", "slipped"}
 
 def _replay(task: str, index: int, perturb: str | None = None):
     demo = load_demo(f"{task}-eval-{index}")
-    release = None
-    if perturb is not None:
-        spec = parse_release(perturb, demo)
-        release = ServoRelease(spec.start, spec.joints)
     with Simulation(task) as sim:
+        release = None
+        if perturb is not None:
+            spec = parse_release(perturb, demo, sim.hand)
+            release = ServoRelease(spec.start, spec.joints)
         return replay_demo(sim, demo, release=release)
 
 

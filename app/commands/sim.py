@@ -23,6 +23,7 @@ from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
 from synergies.datasets.demos import Demo, broken_demo, load_demo, loosened_demo
 from synergies.errors import FdmsError, UnknownNameError
+from synergies.hand import HAND
 
 DEFAULT_HOLD_SECONDS = 2.0
 MAX_SECONDS = 3600.0  # an hour of physics; also keeps inf / 1e308 out of the step count
@@ -117,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
     if demo is not None and args.perturb and args.perturb.startswith("release"):
         from app.sim.perturb import parse_release
 
-        spec = parse_release(args.perturb, demo)
+        # --perturb is refused above for any hand but the paper's (its demonstrations).
+        spec = parse_release(args.perturb, demo, HAND)
         release = ServoRelease(spec.start, spec.joints)
     grip = series = csv_file = released_at = None
     with Simulation(args.scene, hand) as sim:

@@ -42,7 +42,8 @@ import numpy as np
 
 from app.sim import grasp_math as gm
 from app.sim.actuation import HandActuation
-from app.sim.grip import PALM_BODY, HandObjectContacts, free_root, subtree
+from app.sim.grip import HandObjectContacts, free_root, subtree
+from synergies.hand import HAND, HandDescription
 
 ANALYSIS_HZ = 100.0
 # A sample's fields as recorded (/grasp/quality) and written (--analysis-csv).
@@ -71,7 +72,7 @@ class ContactSet:
     torsion_torque: np.ndarray  # (n,) torque on the object about the normal
     mu: np.ndarray  # (n,) sliding friction
     torsion: np.ndarray  # (n,) torsional friction (m) of a soft finger (condim >= 4), else 0
-    digits: np.ndarray  # (n,) 0 palm, 1.. the fingers (HAND.fingers order)
+    digits: np.ndarray  # (n,) 0 palm, 1.. the fingers (the hand's fingers, in order)
     actuated: np.ndarray  # (n,) bool: the hand's actuation can press it (HandActuation)
     world_points: np.ndarray  # (n, 3)
     world_normals: np.ndarray  # (n, 3) into the object
@@ -127,26 +128,28 @@ class GraspAnalyzer:
         edges: int = gm.DEFAULT_EDGES,
         *,
         volume: bool = False,
+        hand: HandDescription = HAND,
     ) -> None:
         """``volume``: also the hull's volume, which needs the whole hull (~5x the time
-        of epsilon alone, ``grasp_math.epsilon``)."""
+        of epsilon alone, ``grasp_math.epsilon``). ``hand``: the hand in ``model`` (its
+        palm, and its fingers for the contacts' digits)."""
         if edges < 3:
             raise ValueError(f"a friction cone needs at least 3 edges, got {edges}")
         self.model = model
         self.edges = edges
         self.volume = volume
         self._hint: np.ndarray | None = None  # warm start of the next epsilon
-        self.contacts = HandObjectContacts(model, held_body)
-        self.actuation = HandActuation(model)
+        self.contacts = HandObjectContacts(model, held_body, hand)
+        self.actuation = HandActuation(model, hand.palm)
         self.root = free_root(model, model.body(held_body).id)
         self._bodies = np.array(sorted(subtree(model, self.root)))
         self._masses = model.body_mass[self._bodies].copy()
         self.mass, self.torque_scale_m = self._inertia_scale()
         self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
         # The hand Jacobian's columns: every dof of the palm's subtree, in model order
-        # (the hand's 10 servoed joints and the joints coupled to them).
-        hand = subtree(model, model.body(PALM_BODY).id)
-        joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in hand]
+        # (the hand's servoed joints and the joints coupled to them).
+        bodies = subtree(model, model.body(hand.palm).id)
+        joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in bodies]
         self.hand_joints = tuple(model.joint(j).name for j in joints)
         self._hand_dofs = np.array(
             [int(model.jnt_dofadr[j]) + k for j in joints for k in range(_dof_count(model, j))],
@@ -357,9 +360,10 @@ class GraspObserver:
 
 
 def analyzer_for(sim: object, **options: object) -> GraspAnalyzer | None:
-    """The analyzer of a ``Simulation``'s held object (None: a scene without one);
-    ``options`` go to ``GraspAnalyzer``."""
+    """The analyzer of a ``Simulation``'s held object (None: a scene without one), for
+    the simulation's hand; ``options`` go to ``GraspAnalyzer``."""
     held = getattr(getattr(sim, "detector", None), "held_object", None)
     if held is None:
         return None
-    return GraspAnalyzer(sim.model, held, **options)  # type: ignore[attr-defined, arg-type]
+    hand = sim.hand  # type: ignore[attr-defined]
+    return GraspAnalyzer(sim.model, held, hand=hand, **options)  # type: ignore[attr-defined, arg-type]

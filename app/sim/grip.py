@@ -90,16 +90,25 @@ class HandObjectContacts:
         self.weight_n = float(
             sum(model.body_mass[b] for b in self.object_bodies) * np.linalg.norm(model.opt.gravity)
         )
-        # digit[g]: -1 for a geom that is not the hand's, 0 the palm, 1.. the fingers.
-        palm = model.body(PALM_BODY).id
-        hand_bodies = subtree(model, palm)
+        # digit[g]: -1 for a geom that is not the hand's, 0 the palm, 1.. the fingers (the
+        # hand's order). A body's finger is that of the nearest of the hand's joints at
+        # or above it (a coupled joint is none), so body names need not name fingers;
+        # a body with none of them above it (a jointless rig) is the finger its name
+        # starts with, else the palm's. Bodies are numbered parents first.
+        palm = model.body(hand.palm).id
+        finger_of = dict(zip(hand.joints, hand.finger_of_joint, strict=True))
         digit_of_body = np.full(model.nbody, -1, dtype=int)
-        for b in hand_bodies:
-            name = model.body(b).name
-            digit_of_body[b] = 0
-            for i, finger in enumerate(hand.fingers, start=1):
-                if name.startswith(f"{finger}_"):
-                    digit_of_body[b] = i
+        for b in sorted(subtree(model, palm)):
+            joints = range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b])
+            own = [finger_of[n] for n in (model.joint(j).name for j in joints) if n in finger_of]
+            named = [f for f in hand.fingers if model.body(b).name.startswith(f"{f}_")]
+            parent = 0 if b == palm else int(digit_of_body[model.body_parentid[b]])
+            if own:
+                digit_of_body[b] = hand.fingers.index(own[0]) + 1
+            elif parent or not named:
+                digit_of_body[b] = parent
+            else:
+                digit_of_body[b] = hand.fingers.index(named[-1]) + 1
         self.digit_of_body = digit_of_body
         self.digit = digit_of_body[model.geom_bodyid]
 

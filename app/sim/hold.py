@@ -29,8 +29,9 @@ import mujoco
 import numpy as np
 
 from app.sim.engine import legacy
-from app.sim.grip import PALM_BODY, HandObjectContacts
+from app.sim.grip import HandObjectContacts
 from app.sim.touch_sensors import TouchSensors
+from synergies.hand import HAND, HandDescription
 
 LIFT_CLEARANCE = 0.05  # m above the start height, off the support
 # Off its support and this high, the object is in the hand: lost from here on, it is
@@ -98,15 +99,22 @@ class HoldState:
 class HoldMonitor:
     """Watches one free object (the subtree of body ``root``) against the palm."""
 
-    def __init__(self, model: mujoco.MjModel, root: str, symmetry_axis: int | None = None) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        root: str,
+        symmetry_axis: int | None = None,
+        hand: HandDescription = HAND,
+    ) -> None:
         """``root``: the object's free body (for a tool with moving parts, the part
         the grip holds); its centre of mass and orientation are what drift.
         ``symmetry_axis`` (0, 1, 2: the body's x, y, z): the object is round about it
-        (a pen), so a spin about it is no change of pose and only its tilt counts."""
+        (a pen), so a spin about it is no change of pose and only its tilt counts.
+        ``hand``: the hand in ``model`` (its palm, and its fingers for the digits)."""
         self._root = model.body(root).id
         self._axis = symmetry_axis
-        self._palm = model.body(PALM_BODY).id
-        self.contacts = HandObjectContacts(model, root)
+        self._palm = model.body(hand.palm).id
+        self.contacts = HandObjectContacts(model, root, hand)
         self._object_geom = self.contacts.object_geom
         self._support_geom = model.geom_bodyid == 0
         # The same split as sets and a dict of plain ints: a look classifies its dozen

@@ -11,6 +11,11 @@
   default for ``all`` and a finger list (from then on, nothing but the grip can carry
   it; ``release@lift``, from the lift's first sample, usually leaves the object on its
   support: ``not_grasped``); ``holding`` defaults to the manipulation's first phase.
+
+The fingers and joint indices are the given hand's (the simulation's, ``sim.hand``):
+``release:index`` names that hand's index finger. ``holding`` reads the task's holding
+digits, which are the paper's hand's (``synergies.datasets.demos.holding_joints``); on
+another hand it is refused (``UnsupportedHandError``).
 """
 
 from __future__ import annotations
@@ -18,8 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from synergies.datasets.demos import MANIPULATE_PHASES, Demo, holding_joints
-from synergies.errors import FdmsError, UnknownNameError
-from synergies.hand import HAND
+from synergies.errors import FdmsError, UnknownNameError, UnsupportedHandError
+from synergies.hand import HAND, HandDescription
 
 KINDS = ("loosen", "release")
 LIFTED = "lifted"
@@ -27,8 +32,8 @@ LIFTED = "lifted"
 
 @dataclass(frozen=True)
 class Release:
-    """Hand servos (HAND joint indices) without force from sample ``start`` on (None:
-    from the sample at which the object is lifted off its support)."""
+    """Hand servos (indices into the hand's joints) without force from sample ``start``
+    on (None: from the sample at which the object is lifted off its support)."""
 
     phase: str
     fingers: tuple[str, ...]
@@ -36,8 +41,9 @@ class Release:
     start: int | None
 
 
-def parse_release(spec: str, demo: Demo) -> Release:
-    """``release[@PHASE][:FINGERS]`` for ``demo``; one-line errors name what is wrong."""
+def parse_release(spec: str, demo: Demo, hand: HandDescription) -> Release:
+    """``release[@PHASE][:FINGERS]`` for ``demo`` on ``hand`` (its fingers and joint
+    indices); one-line errors name what is wrong."""
     if not spec.startswith("release"):
         raise UnknownNameError("perturbation", spec, KINDS)
     rest = spec[len("release") :]
@@ -50,19 +56,22 @@ def parse_release(spec: str, demo: Demo) -> Release:
     elif rest:
         raise FdmsError(f"--perturb {spec}: expected release[@PHASE][:FINGERS]")
     if fingers_spec == "all":
-        fingers, joints = HAND.fingers, tuple(range(HAND.n_joints))
+        fingers, joints = hand.fingers, tuple(range(hand.n_joints))
         default_phase = LIFTED
     elif fingers_spec == "holding":
+        if hand is not HAND:  # the tasks' holding digits are the paper's hand's joints
+            raise UnsupportedHandError("release:holding (the task's holding fingers)",
+                                       hand.name, (HAND.name,))  # fmt: skip
         joints = holding_joints(demo.task)
-        fingers = tuple(f for f in HAND.fingers if set(HAND.finger_joint_indices(f)) <= set(joints))
+        fingers = tuple(f for f in hand.fingers if set(hand.finger_joint_indices(f)) <= set(joints))
         default_phase = MANIPULATE_PHASES[demo.task][0]
     else:
         names = tuple(f.strip() for f in fingers_spec.split(","))
         for name in names:
-            if name not in HAND.fingers:
-                raise UnknownNameError("finger", name, (*HAND.fingers, "all", "holding"))
+            if name not in hand.fingers:
+                raise UnknownNameError("finger", name, (*hand.fingers, "all", "holding"))
         fingers = names
-        joints = tuple(i for f in names for i in HAND.finger_joint_indices(f))
+        joints = tuple(i for f in names for i in hand.finger_joint_indices(f))
         default_phase = LIFTED
     phase = phase or default_phase
     if phase == LIFTED:

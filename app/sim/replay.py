@@ -18,7 +18,6 @@ from app.sim.grip import GripForce
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
 from synergies.errors import FdmsError
-from synergies.hand import HAND
 
 # After the last posture, physics runs this much longer so a final press or close
 # has time to take effect.
@@ -39,7 +38,8 @@ class ReplayResult:
 @dataclass(frozen=True)
 class ServoRelease:
     """From sample ``start`` on (None: from the first sample at which the object is
-    lifted), these hand servos (HAND indices) have no force."""
+    lifted), these hand servos (indices into the simulation's hand joints) have no
+    force."""
 
     start: int | None
     joints: tuple[int, ...]
@@ -51,7 +51,7 @@ class Replay:
     which each sample's targets take over (``change_steps``, from the replay's start),
     ``total`` steps in all, and the samples where something happens."""
 
-    hand: np.ndarray  # (n, 10), clamped
+    hand: np.ndarray  # (n, the hand's joints), clamped
     arm: np.ndarray | None  # (n, 6), clamped
     change_steps: np.ndarray  # (n,) int
     total: int
@@ -84,9 +84,12 @@ def prepare_replay(
             raise FdmsError(f"palm path has {len(arm)} samples for {len(t)} postures")
     t = np.asarray(t, dtype=float)
     postures = np.asarray(postures, dtype=float)
-    if postures.ndim != 2 or postures.shape[1] != HAND.n_joints or len(t) != len(postures):
+    # The simulation's hand, not the paper's: a 16-joint hand replays 16-joint postures.
+    n_joints = sim.hand.n_joints
+    if postures.ndim != 2 or postures.shape[1] != n_joints or len(t) != len(postures):
         raise FdmsError(
-            f"postures must be (n, {HAND.n_joints}) with n times; got {postures.shape} and {t.shape}"
+            f"postures must be (n, {n_joints}) for hand {sim.hand.name!r} with n times; "
+            f"got {postures.shape} and {t.shape}"
         )
     if len(t) == 0 or np.any(np.diff(t) <= 0):
         raise FdmsError("posture times must be non-empty and increasing")

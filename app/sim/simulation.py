@@ -113,7 +113,7 @@ class Simulation(RealtimeLoop):
         self._arm_qadr = np.array([self.model.joint(n).qposadr[0] for n in arm], dtype=int)
         self._arm_lo = self.model.actuator_ctrlrange[self._arm_ctrl, 0].copy()
         self._arm_hi = self.model.actuator_ctrlrange[self._arm_ctrl, 1].copy()
-        self.detector: TaskDetector = make_detector(scene, self.model)
+        self.detector: TaskDetector = make_detector(scene, self.model, self.hand)
         self._body_names = tuple(self.model.body(i).name for i in range(self.model.nbody))
         RealtimeLoop.__init__(self, f"sim-{scene}")
         self._ik: ArmIK | None = None

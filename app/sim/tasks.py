@@ -22,6 +22,7 @@ from hand_assets import pen as pen_asset
 from hand_assets import scissors as scissors_asset
 from hand_assets import spray as spray_asset
 from hand_assets import switch as switch_asset
+from synergies.hand import HAND, HandDescription
 
 
 @dataclass(frozen=True)
@@ -47,10 +48,10 @@ class TaskDetector:
     # Body axis the held object is round about (see HoldMonitor), if any.
     held_symmetry_axis: int | None = None
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+    def __init__(self, model: mujoco.MjModel, hand: HandDescription = HAND) -> None:
         self.model = model
         self.hold = (
-            HoldMonitor(model, self.held_object, self.held_symmetry_axis)
+            HoldMonitor(model, self.held_object, self.held_symmetry_axis, hand)
             if self.held_object
             else None
         )
@@ -120,8 +121,8 @@ class TravelDetector(TaskDetector):
     done_text = ""
     progress_text = ""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        super().__init__(model)
+    def __init__(self, model: mujoco.MjModel, hand: HandDescription = HAND) -> None:
+        super().__init__(model, hand)
         joint = model.joint(self.joint)
         self._adr = int(joint.qposadr[0])
         self._lower = float(joint.range[0])
@@ -197,8 +198,8 @@ class ScissorsDetector(TaskDetector):
     held_object = "scissors_thumb_piece"
     cycles_needed = 3
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        super().__init__(model)
+    def __init__(self, model: mujoco.MjModel, hand: HandDescription = HAND) -> None:
+        super().__init__(model, hand)
         self._adr = int(model.joint("scissors_hinge").qposadr[0])
         self.reset()
 
@@ -245,5 +246,6 @@ DETECTORS: dict[str, type[TaskDetector]] = {
 }
 
 
-def make_detector(scene: str, model: mujoco.MjModel) -> TaskDetector:
-    return DETECTORS.get(scene, TaskDetector)(model)
+def make_detector(scene: str, model: mujoco.MjModel, hand: HandDescription = HAND) -> TaskDetector:
+    """The scene's detector; ``hand`` is the hand in ``model`` (the simulation's)."""
+    return DETECTORS.get(scene, TaskDetector)(model, hand)
