@@ -19,8 +19,8 @@ def test_each_variant_changes_one_parameter(variant: str) -> None:
     base, model = load_model("switch"), load_model("switch")
     adjust = VARIANTS[variant]
     assert adjust is not None
-    adjust(model)
     hand = [model.actuator(f"act_{n}").id for n in HAND.joints]
+    adjust(model, np.array(hand))
     changed = {
         "friction": not np.array_equal(base.geom_friction, model.geom_friction),
         "cone": base.opt.cone != model.opt.cone,

@@ -38,14 +38,19 @@ from synergies.errors import FdmsError
 from synergies.hand import HAND
 
 
+def servos(model: mujoco.MjModel) -> list[int]:
+    """The paper's hand's servos in a task scene, in its joint order."""
+    return [model.actuator(f"act_{joint}").id for joint in HAND.joints]
+
+
 def test_perturbation_is_a_function_of_seed_and_index_alone() -> None:
-    assert perturbation(TrialSeed(7, 3)) == perturbation(TrialSeed(7, 3))
-    assert perturbation(TrialSeed(7, 3)) != perturbation(TrialSeed(7, 4))
-    assert perturbation(TrialSeed(7, 3)) != perturbation(TrialSeed(8, 3))
+    assert perturbation(TrialSeed(7, 3), HAND) == perturbation(TrialSeed(7, 3), HAND)
+    assert perturbation(TrialSeed(7, 3), HAND) != perturbation(TrialSeed(7, 4), HAND)
+    assert perturbation(TrialSeed(7, 3), HAND) != perturbation(TrialSeed(8, 3), HAND)
 
 
 def test_perturbations_span_their_ranges() -> None:
-    draws = [perturbation(TrialSeed(1, i)) for i in range(300)]
+    draws = [perturbation(TrialSeed(1, i), HAND) for i in range(300)]
     for name, low, high in [
         ("friction_scale", 0.7, 1.3),
         ("mass_scale", 0.7, 1.3),
@@ -81,10 +86,10 @@ def test_robot_and_objects_are_told_apart_by_the_shoulder_joint() -> None:
 
 def test_perturb_model_changes_the_physics_it_names_and_nothing_else() -> None:
     nominal, model = load_model("spray"), load_model("spray")
-    pert = replace(perturbation(TrialSeed(0, 0)), friction_scale=1.2, mass_scale=0.8)
+    pert = replace(perturbation(TrialSeed(0, 0), HAND), friction_scale=1.2, mass_scale=0.8)
     pert = replace(pert, dx_mm=5.0, dy_mm=-3.0, yaw_deg=8.0)
     key = model.key(START_KEY).id
-    perturb_model(model, pert, key)
+    perturb_model(model, pert, key, HAND, servos(model))
     np.testing.assert_allclose(model.geom_friction, 1.2 * nominal.geom_friction)
     objects = object_bodies(model)
     robot = sorted(robot_bodies(model))
@@ -112,8 +117,8 @@ def test_perturb_model_changes_the_physics_it_names_and_nothing_else() -> None:
 
 def test_the_holder_moves_with_the_object_and_a_held_object_keeps_its_pose() -> None:
     nominal, model = load_model("pen"), load_model("pen")
-    pert = replace(perturbation(TrialSeed(0, 0)), dx_mm=-4.0, dy_mm=2.0, yaw_deg=0.0)
-    assert perturb_model(model, pert, model.key(START_KEY).id)
+    pert = replace(perturbation(TrialSeed(0, 0), HAND), dx_mm=-4.0, dy_mm=2.0, yaw_deg=0.0)
+    assert perturb_model(model, pert, model.key(START_KEY).id, HAND, servos(model))
     for name in ("pen_holder", "pen_cup_wall0", "pen_cup_wall3"):
         geom = model.geom(name).id
         np.testing.assert_allclose(
@@ -123,7 +128,7 @@ def test_the_holder_moves_with_the_object_and_a_held_object_keeps_its_pose() -> 
     np.testing.assert_array_equal(model.geom_pos[table], nominal.geom_pos[table])
     # The scissors stand on the table away from the hand: moved with their stand.
     nominal, model = load_model("scissors"), load_model("scissors")
-    assert perturb_model(model, pert, model.key(START_KEY).id)
+    assert perturb_model(model, pert, model.key(START_KEY).id, HAND, servos(model))
     for name in ("scissors_pedestal", "scissors_blade_rest"):
         geom = model.geom(name).id
         np.testing.assert_allclose(
@@ -138,14 +143,14 @@ def test_the_holder_moves_with_the_object_and_a_held_object_keeps_its_pose() -> 
     mujoco.mj_kinematics(model, data)
     model.key_qpos[0, adr : adr + 3] = data.body("palm").xpos
     held = model.key_qpos.copy()
-    assert not perturb_model(model, pert, model.key(START_KEY).id)
+    assert not perturb_model(model, pert, model.key(START_KEY).id, HAND, servos(model))
     np.testing.assert_array_equal(model.key_qpos, held)
 
 
 def test_perturb_demo_stretches_phases_and_adds_glove_error() -> None:
     demo = load_demo("switch-eval-2")
-    pert = perturbation(TrialSeed(5, 1))
-    performed = perturb_demo(demo, pert)
+    pert = perturbation(TrialSeed(5, 1), HAND)
+    performed = perturb_demo(demo, pert, HAND)
     assert performed.phases == demo.phases
     assert np.all(np.diff(performed.t) > 0)
     np.testing.assert_array_equal(performed.palm_offset, demo.palm_offset)  # same samples
@@ -267,7 +272,8 @@ def test_trial_physics_seen_by_mujoco() -> None:
     mujoco.mj_forward(model, data)
     spray = model.body("spray").id
     before = float(data.cinert[spray][9])  # mass entry of the composite inertia
-    perturb_model(model, replace(perturbation(TrialSeed(0, 0)), mass_scale=1.25), 0)
+    pert = replace(perturbation(TrialSeed(0, 0), HAND), mass_scale=1.25)
+    perturb_model(model, pert, 0, HAND, servos(model))
     mujoco.mj_forward(model, data)
     assert float(data.cinert[spray][9]) == pytest.approx(1.25 * before)
 

@@ -68,7 +68,7 @@ def test_the_step_plan_is_what_the_step_loop_applies(
     demo = load_demo(demo_name)
     sim = Simulation(scene)
     if variant is not None:
-        VARIANTS[variant](sim.model)  # type: ignore[misc]
+        VARIANTS[variant](sim.model, sim.hand_actuators)  # type: ignore[misc]
     replay = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset,
                             seconds=seconds)  # fmt: skip
     plan = step_plan(sim, replay)
@@ -145,11 +145,11 @@ def test_a_sensitivity_variant_and_a_randomized_trial_replay_the_same(loop) -> N
 
 def _sim_replay(scene: str, demo_name: str, perturb: str | None, engine: str) -> tuple:
     demo = load_demo(demo_name)
-    release = None
-    if perturb is not None:
-        spec = parse_release(perturb, demo)
-        release = ServoRelease(spec.start, spec.joints)
     with Simulation(scene) as sim:
+        release = None
+        if perturb is not None:
+            spec = parse_release(perturb, demo, sim.hand)
+            release = ServoRelease(spec.start, spec.joints)
         result = replay_demo(sim, demo, release=release, engine=engine)
         d = sim.data
         final = (d.time, d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), sim.warnings())

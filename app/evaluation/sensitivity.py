@@ -4,7 +4,8 @@ Each variant changes one physical parameter of every scene, in memory, before a 
 
 * ``friction x0.5`` -- every geom's sliding friction halved (skin and objects);
 * ``pyramidal cone`` -- MuJoCo's pyramidal friction cone instead of the elliptic one;
-* ``servo force x0.5`` -- the hand servos' force limits halved;
+* ``servo force x0.5`` -- the hand servos' force limits halved (the simulation's hand:
+  each variant gets the model and its hand's actuator ids, ``Simulation.hand_actuators``);
 * ``1 ms step`` -- half the 2 ms time step.
 
 The trials are the raw evaluation demonstrations and the paper's two key lines per task
@@ -19,6 +20,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -27,27 +29,28 @@ from app.sim.engine import legacy
 from app.sim.hold import CAUSES
 from synergies.approximation import ScheduleEntry
 from synergies.datasets.demos import Demo
-from synergies.hand import HAND
+
+if TYPE_CHECKING:  # the replay's modules load with the first replay, not here
+    from app.sim.posture_sequence import ModelAdjust
 
 
-def _friction_half(model: mujoco.MjModel) -> None:
+def _friction_half(model: mujoco.MjModel, hand_actuators: np.ndarray) -> None:
     model.geom_friction[:, 0] *= 0.5
 
 
-def _pyramidal(model: mujoco.MjModel) -> None:
+def _pyramidal(model: mujoco.MjModel, hand_actuators: np.ndarray) -> None:
     model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
 
 
-def _servo_half(model: mujoco.MjModel) -> None:
-    ids = [model.actuator(f"act_{name}").id for name in HAND.joints]
-    model.actuator_forcerange[ids] *= 0.5
+def _servo_half(model: mujoco.MjModel, hand_actuators: np.ndarray) -> None:
+    model.actuator_forcerange[np.asarray(hand_actuators, dtype=int)] *= 0.5
 
 
-def _step_1ms(model: mujoco.MjModel) -> None:
+def _step_1ms(model: mujoco.MjModel, hand_actuators: np.ndarray) -> None:
     model.opt.timestep = 0.001
 
 
-VARIANTS: dict[str, Callable[[mujoco.MjModel], None] | None] = {
+VARIANTS: dict[str, ModelAdjust | None] = {
     "nominal": None,
     "friction x0.5": _friction_half,
     "pyramidal cone": _pyramidal,

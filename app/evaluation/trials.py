@@ -13,7 +13,7 @@ Perturbation (:class:`Perturbation`):
 
 * physics -- friction x U(0.7, 1.3), object mass and inertia x U(0.7, 1.3), object
   start pose +-10 mm in x and y and +-10 deg of yaw, each hand actuator's gain
-  x U(0.9, 1.1);
+  x U(0.9, 1.1) (one factor per joint of the hand: the simulation's, ``sim.hand``);
 * input -- CyberGlove-level noise on the operator's postures (before the synergy
   projects them, as a glove's error would be), and the operator's timing: each
   phase of the demonstration lasts U(0.85, 1.15) times as long.
@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import re
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import mujoco
@@ -39,7 +40,7 @@ from app.sim.tasks import TaskStatus
 from synergies.approximation import approximate_sequence
 from synergies.datasets.demos import EVAL_COUNT, Demo, load_demo
 from synergies.errors import FdmsError, UnknownNameError
-from synergies.hand import HAND
+from synergies.hand import HandDescription
 
 FRICTION_RANGE = 0.30  # +-30 %
 MASS_RANGE = 0.30
@@ -56,7 +57,7 @@ GLOVE_NOISE_RAD = np.deg2rad(0.5)
 GLOVE_LEVELS = 254
 MAX_PHASES = 16  # timing factors drawn per trial; demos have at most a handful of phases
 
-ROBOT_MARKER_JOINT = "shoulder_pan"  # the robot is the subtree holding this joint
+ROBOT_MARKER_JOINT = "shoulder_pan"  # the robot is the tree holding this joint (the arm)
 
 
 @dataclass(frozen=True)
@@ -114,7 +115,7 @@ class Perturbation:
     dx_mm: float
     dy_mm: float
     yaw_deg: float
-    gain_scales: tuple[float, ...]  # one per hand joint, HAND order
+    gain_scales: tuple[float, ...]  # one per joint of the hand, in its order
     phase_time_scales: tuple[float, ...]  # MAX_PHASES factors; a demo uses the first few
     glove_seed: int  # seeds the glove noise, whose length depends on the demo
 
@@ -122,14 +123,15 @@ class Perturbation:
         return json.dumps(asdict(self), separators=(",", ":"))
 
 
-def perturbation(trial: TrialSeed) -> Perturbation:
-    """The perturbation of trial ``trial.index`` of the sweep seeded ``trial.seed``."""
+def perturbation(trial: TrialSeed, hand: HandDescription) -> Perturbation:
+    """The perturbation of trial ``trial.index`` of the sweep seeded ``trial.seed``, on
+    ``hand`` (one servo gain per joint; the other draws do not depend on the hand)."""
     if trial.seed < 0 or trial.index < 0:
         raise FdmsError(f"trial seed {trial}: seed and index must be >= 0")
     physics, pose, gains, timing, glove = np.random.SeedSequence([trial.seed, trial.index]).spawn(5)
     p = np.random.default_rng(physics).uniform(-1.0, 1.0, 2)
     q = np.random.default_rng(pose).uniform(-1.0, 1.0, 3)
-    g = np.random.default_rng(gains).uniform(-1.0, 1.0, HAND.n_joints)
+    g = np.random.default_rng(gains).uniform(-1.0, 1.0, hand.n_joints)
     t = np.random.default_rng(timing).uniform(-1.0, 1.0, MAX_PHASES)
     return Perturbation(
         friction_scale=float(1.0 + FRICTION_RANGE * p[0]),
@@ -144,8 +146,9 @@ def perturbation(trial: TrialSeed) -> Perturbation:
 
 
 # -- the input: what the operator and the glove do ---------------------------------
-def perturb_demo(demo: Demo, pert: Perturbation) -> Demo:
-    """The demo as this trial's operator performs it, read through a noisy glove.
+def perturb_demo(demo: Demo, pert: Perturbation, hand: HandDescription) -> Demo:
+    """The demo as this trial's operator performs it, read through a noisy glove, in
+    ``hand``'s joints (its limits clamp and quantise the reading).
 
     Timing stretches each phase (sample indices, so the phases' first samples, stay
     where they were); the glove adds its error to every sample, clamped to the joints'
@@ -158,10 +161,15 @@ def perturb_demo(demo: Demo, pert: Perturbation) -> Demo:
     for segment, (a, b) in enumerate(zip(starts[:-1], starts[1:], strict=True)):
         scale[a:b] = pert.phase_time_scales[min(segment, MAX_PHASES - 1)]
     t = demo.t[0] + np.concatenate([[0.0], np.cumsum(dt * scale)])
+    if demo.postures.shape[1:] != (hand.n_joints,):
+        raise FdmsError(
+            f"demo {demo.name!r} has {demo.postures.shape[1]} joints; "
+            f"hand {hand.name!r} has {hand.n_joints}"
+        )
     rng = np.random.default_rng(pert.glove_seed)
-    offset = rng.normal(0.0, GLOVE_OFFSET_RAD, HAND.n_joints)
+    offset = rng.normal(0.0, GLOVE_OFFSET_RAD, hand.n_joints)
     noise = rng.normal(0.0, GLOVE_NOISE_RAD, demo.postures.shape)
-    lower, upper = np.asarray(HAND.lower, dtype=float), np.asarray(HAND.upper, dtype=float)
+    lower, upper = np.asarray(hand.lower, dtype=float), np.asarray(hand.upper, dtype=float)
     step = (upper - lower) / GLOVE_LEVELS
     read = np.clip(demo.postures + offset + noise, lower, upper)
     read = lower + np.round((read - lower) / step) * step
@@ -170,17 +178,22 @@ def perturb_demo(demo: Demo, pert: Perturbation) -> Demo:
 
 
 # -- the physics: what differs from the nominal model -------------------------------
-def robot_bodies(model: mujoco.MjModel) -> set[int]:
+def robot_bodies(model: mujoco.MjModel, palm: str | None = None) -> set[int]:
+    """The robot's bodies: the tree that holds the arm's first joint, or (``palm``, a
+    hand on a fixed mount has no arm) the tree that holds the hand's palm."""
     joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROBOT_MARKER_JOINT)
-    if joint < 0:
+    if joint >= 0:
+        root = int(model.body_rootid[int(model.jnt_bodyid[joint])])
+    elif palm is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, palm) >= 0:
+        root = int(model.body_rootid[model.body(palm).id])
+    else:
         raise FdmsError(f"scene has no joint {ROBOT_MARKER_JOINT}: cannot tell robot from objects")
-    root = int(model.body_rootid[int(model.jnt_bodyid[joint])])
     return {b for b in range(model.nbody) if int(model.body_rootid[b]) == root}
 
 
-def object_bodies(model: mujoco.MjModel) -> list[int]:
+def object_bodies(model: mujoco.MjModel, palm: str | None = None) -> list[int]:
     """Every body that is neither the world nor the robot: task objects (and furniture)."""
-    robot = robot_bodies(model)
+    robot = robot_bodies(model, palm)
     return [b for b in range(1, model.nbody) if b not in robot]
 
 
@@ -198,12 +211,14 @@ def _rotate_about_z(quat: np.ndarray, deg: float) -> np.ndarray:
 ROOM_GEOMS = ("floor", "table")  # the world's geoms that stay put; any other is a holder
 
 
-def _touches_robot(model: mujoco.MjModel, start_key: int, bodies: set[int]) -> bool:
+def _touches_robot(
+    model: mujoco.MjModel, start_key: int, bodies: set[int], palm: str | None = None
+) -> bool:
     """Does the robot touch any of ``bodies`` at the start keyframe?"""
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, start_key)
     mujoco.mj_forward(model, data)
-    robot = robot_bodies(model)
+    robot = robot_bodies(model, palm)
     for contact in data.contact[: data.ncon]:
         pair = {int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])}
         if pair & robot and pair & bodies:
@@ -211,8 +226,16 @@ def _touches_robot(model: mujoco.MjModel, start_key: int, bodies: set[int]) -> b
     return False
 
 
-def perturb_model(model: mujoco.MjModel, pert: Perturbation, start_key: int) -> bool:
+def perturb_model(
+    model: mujoco.MjModel,
+    pert: Perturbation,
+    start_key: int,
+    hand: HandDescription,
+    actuators: Sequence[int] | np.ndarray,
+) -> bool:
     """Apply ``pert`` to ``model`` in place (before the data is reset to ``start_key``).
+    ``hand`` is the hand in ``model`` and ``actuators`` its servos' ids, in its joint
+    order (``Simulation.hand_actuators``).
 
     Friction scales every geom (and explicit contact pair): MuJoCo takes the larger
     of two geoms' friction, so scaling only the object's would leave a contact with a
@@ -228,19 +251,23 @@ def perturb_model(model: mujoco.MjModel, pert: Perturbation, start_key: int) -> 
     object the hand already touches at the start cannot move without the hand and
     keeps its pose. Returns whether the pose was offset.
     """
+    if not len(actuators) == hand.n_joints == len(pert.gain_scales):
+        raise FdmsError(
+            f"a perturbation of {len(pert.gain_scales)} servo gains for hand {hand.name!r} "
+            f"({hand.n_joints} joints, {len(actuators)} actuators)"
+        )
     model.geom_friction[:] *= pert.friction_scale
     if model.npair:
         model.pair_friction[:] *= pert.friction_scale
-    objects = object_bodies(model)
+    objects = object_bodies(model, hand.palm)
     for body in objects:
         model.body_mass[body] *= pert.mass_scale
         model.body_inertia[body] *= pert.mass_scale
-    for joint_name, scale in zip(HAND.joints, pert.gain_scales, strict=True):
-        actuator = model.actuator(f"act_{joint_name}").id
+    for actuator, scale in zip(actuators, pert.gain_scales, strict=True):
         model.actuator_gainprm[actuator, 0] *= scale
         model.actuator_biasprm[actuator, 1:3] *= scale
 
-    if _touches_robot(model, start_key, set(objects)):
+    if _touches_robot(model, start_key, set(objects), hand.palm):
         return False
     free = int(mujoco.mjtJoint.mjJNT_FREE)
     offset = np.array([pert.dx_mm, pert.dy_mm, 0.0]) / 1000.0
@@ -312,14 +339,16 @@ def replay_trial(
     Returns (status, simulated s, perturbation JSON); the status carries the trial's
     cause and the held object's drift relative to the palm.
     """
-    pert = perturbation(trial)
-    performed = perturb_demo(demo, pert)
-    postures = performed.postures
-    if line is not None:
-        schedule = line.schedule(performed, k)
-        postures = approximate_sequence(worker_database(), performed.t, postures, schedule)
     with Simulation(scene) as sim:
-        perturb_model(sim.model, pert, sim.model.key(START_KEY).id)
+        # The simulation's hand sizes the perturbation (the task scenes hold the
+        # paper's, and so do the demonstrations and the worker's database).
+        pert = perturbation(trial, sim.hand)
+        performed = perturb_demo(demo, pert, sim.hand)
+        postures = performed.postures
+        if line is not None:
+            schedule = line.schedule(performed, k)
+            postures = approximate_sequence(worker_database(), performed.t, postures, schedule)
+        perturb_model(sim.model, pert, sim.model.key(START_KEY).id, sim.hand, sim.hand_actuators)
         mujoco.mj_setConst(sim.model, sim.data)
         sim.reset()
         # The rollout engine; no grip probe (a trial records its status).

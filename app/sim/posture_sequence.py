@@ -141,18 +141,23 @@ def replay_demo(
     return run_replay(sim, prepare_demo(sim, demo, postures, **kwargs), engine)
 
 
+# Changes a simulation's model in memory, given it and its hand's actuator ids (in the
+# hand's joint order): a sensitivity variant (``app.evaluation.sensitivity``).
+ModelAdjust = Callable[[mujoco.MjModel, np.ndarray], None]
+
+
 def run_demo(
     scene: str,
     demo: Demo,
     postures: np.ndarray | None = None,
-    adjust: Callable[[mujoco.MjModel], None] | None = None,
+    adjust: ModelAdjust | None = None,
 ) -> TaskStatus:
     """Fresh ``scene`` from its keyframe, replay ``demo`` (its arm path, ``postures`` or its
     own hand postures), return the status. ``adjust`` changes the model first (in memory:
     a sensitivity variant, ``app.evaluation.sensitivity``)."""
     with Simulation(scene) as sim:
         if adjust is not None:
-            adjust(sim.model)
+            adjust(sim.model, sim.hand_actuators)
         # No grip probe: only the status is returned.
         return replay_demo(sim, demo, postures, probe_at=None).status
 
@@ -161,7 +166,7 @@ def run_demos(
     scene: str,
     demo: Demo,
     postures: Sequence[np.ndarray | None],
-    adjust: Callable[[mujoco.MjModel], None] | None = None,
+    adjust: ModelAdjust | None = None,
     threads: int = 1,
 ) -> list[TaskStatus]:
     """``run_demo`` for each of several hand posture sequences of one demo (None: its
@@ -172,6 +177,6 @@ def run_demos(
         return [run_demo(scene, demo, p, adjust) for p in postures]
     with Simulation(scene) as sim:
         if adjust is not None:
-            adjust(sim.model)
+            adjust(sim.model, sim.hand_actuators)
         replays = [prepare_demo(sim, demo, p) for p in postures]
         return [r.status for r in replay_tree(sim, replays, threads)]
