@@ -22,10 +22,12 @@ import numpy as np
 import yaml
 
 from app.mcapfile.errors import CorruptRecordingError
+from synergies.errors import FdmsError
 
 if TYPE_CHECKING:
     from app.mcapfile.writer import RecordingWriter
     from synergies.database import SynergyDatabase
+    from synergies.hand import HandDescription
 
 SESSION_METADATA = "fdms.session"
 DATABASE_METADATA = "fdms.synergy_database"
@@ -119,6 +121,9 @@ def write_session_header(writer: RecordingWriter, session: SessionInfo, started_
                 "file": session.database_path or EMBEDDED_DATABASE,
                 "mode": session.database.mode,
                 "synergies": ",".join(session.database.names),
+                # Another hand than the paper's is named (the paper's files stay as
+                # they were): its database is over that hand's joints.
+                **({} if session.database.hand.is_paper else {"hand": session.database.hand.name}),
             },
         )
         # The embedded default is rebuilt on replay and checked against the hash; a
@@ -133,31 +138,59 @@ def write_session_header(writer: RecordingWriter, session: SessionInfo, started_
             )
 
 
+def _arrays_name(yaml_bytes: bytes) -> str:
+    """The arrays file a recorded database YAML names: a bare ``.npz`` file name (the
+    attachment is untrusted: no path may lead out of the folder it is read in)."""
+    try:
+        document = yaml.safe_load(yaml_bytes)
+    except yaml.YAMLError:
+        document = None
+    arrays = document.get("arrays") if isinstance(document, dict) else None
+    if not isinstance(arrays, str) or Path(arrays).name != arrays or not arrays.endswith(".npz"):
+        raise CorruptRecordingError(
+            f"the recorded synergy database names no arrays file ({DATABASE_YAML_ATTACHMENT})"
+        )
+    return arrays
+
+
 def recorded_database(
-    attachments: dict[str, bytes], metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes],
+    metadata: dict[str, dict[str, str]],
+    hand: HandDescription | None = None,
 ) -> SynergyDatabase:
-    """The synergy database a recording was made with.
+    """The synergy database a recording was made with, over ``hand``'s joints.
 
     From its attachments when it travelled with the file; the embedded default is
     rebuilt and must match the recorded hash (else the software's data changed).
+    ``hand`` must be the hand the recording names (None: the recorded hand must be
+    the paper's, which files written before hands had a name always are).
     """
     from synergies.database import SynergyDatabase
+    from synergies.hand import HAND
 
     info = metadata.get(DATABASE_METADATA)
+    recorded = (info or {}).get("hand", HAND.name)
+    if hand is None and recorded != HAND.name:
+        raise FdmsError(f"the recording was made with hand {recorded!r}: give that hand")
+    hand = HAND if hand is None else hand
+    if hand.name != recorded:
+        raise FdmsError(f"the recording was made with hand {recorded!r}, not hand {hand.name!r}")
     if DATABASE_YAML_ATTACHMENT in attachments and DATABASE_NPZ_ATTACHMENT in attachments:
         with tempfile.TemporaryDirectory(prefix="fdms-db-") as tmp:
             yaml_path = Path(tmp) / DATABASE_YAML_ATTACHMENT
             yaml_path.write_bytes(attachments[DATABASE_YAML_ATTACHMENT])
-            # the YAML names its arrays file: save() wrote <stem>.npz next to it
-            yaml_path.with_suffix(".npz").write_bytes(attachments[DATABASE_NPZ_ATTACHMENT])
-            return SynergyDatabase.load(yaml_path)
+            # The arrays go where the YAML says: the file the session's database named
+            # next to itself (its own stem, not the attachment's).
+            arrays = _arrays_name(attachments[DATABASE_YAML_ATTACHMENT])
+            (Path(tmp) / arrays).write_bytes(attachments[DATABASE_NPZ_ATTACHMENT])
+            return SynergyDatabase.load(yaml_path, hand=hand)
     if info is None:
         raise CorruptRecordingError("recording names no synergy database (fdms.synergy_database)")
     if info.get("file") != EMBEDDED_DATABASE:
         raise CorruptRecordingError(
             f"recording used the synergy database {info.get('file')} but does not carry it"
         )
-    database = SynergyDatabase.build_default(info.get("mode", "centred"))
+    database = SynergyDatabase.build_default(info.get("mode", "centred"), hand=hand)
     for name in filter(None, info.get("synergies", "").split(",")):
         database.get(name)  # FDMS units the session had fitted beyond the default 12
     if database_digest(database) != info.get("sha256"):

@@ -8,6 +8,10 @@ calibration and retargeting map), with either
   initial state and replays every recorded switch at its place in the stream, which
   reproduces the recorded hand targets exactly; or
 * any synergy and PC count of the (recorded or given) database, held throughout.
+
+The hand is the database's (``database.hand``): the targets are over its joints, the
+switcher starts from its flat posture. A recording made with another hand than the
+paper's names it; its recorded database is read for the ``hand`` given.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from app.streams.sources.recording import (
     recorded_retarget,
 )
 from synergies.database import SynergyDatabase
-from synergies.hand import HAND
+from synergies.hand import HandDescription
 from synergies.switching import SynergySwitcher
 
 SWITCH_EVENTS = ("synergy_switch", "phase_switch", "unit_toggle", "pcs_change")
@@ -39,8 +43,8 @@ SWITCH_EVENTS = ("synergy_switch", "phase_switch", "unit_toggle", "pcs_change")
 class Reprojection:
     t: np.ndarray  # (n,) sample timestamps of the recorded raw stream
     accepted: np.ndarray  # (n,) bool: the pipeline produced a target for this sample
-    targets: np.ndarray  # (n, 10), NaN rows where the sample was dropped
-    postures: np.ndarray  # (n, 10) retargeted postures (the ghost hand)
+    targets: np.ndarray  # (n, the hand's joints), NaN rows where the sample was dropped
+    postures: np.ndarray  # (n, the hand's joints) retargeted postures (the ghost hand)
     coords: list[np.ndarray]  # per sample; k changes with the synergy
 
 
@@ -76,16 +80,19 @@ def reproject(
     database: SynergyDatabase | None = None,
     synergy: str | None = None,
     pcs: int | None = None,
+    hand: HandDescription | None = None,
 ) -> Reprojection:
+    """``database`` (None: the recorded one, for ``hand``: see ``recorded_database``)
+    with the recorded synergy (``synergy`` None) or ``synergy`` at ``pcs``."""
     db = (
         database
         if database is not None
-        else recorded_database(recording.attachments, recording.metadata)
+        else recorded_database(recording.attachments, recording.metadata, hand)
     )
     samples = raw_samples(recording)
     events = switch_events(recording)
     names = samples[0].names
-    start_lock = HAND.flat_posture()
+    start_lock = db.hand.flat_posture()
     if events:
         start_lock = np.asarray(events[0][1]["detail"]["lock"], dtype=float)
     if synergy is None:
@@ -108,8 +115,8 @@ def reproject(
     )
     sequence = recorder_order(recording[input_topic(recording)])
     n = len(samples)
-    targets = np.full((n, HAND.n_joints), np.nan)
-    postures = np.full((n, HAND.n_joints), np.nan)
+    targets = np.full((n, db.hand.n_joints), np.nan)
+    postures = np.full((n, db.hand.n_joints), np.nan)
     accepted = np.zeros(n, dtype=bool)
     coords: list[np.ndarray] = []
     k = 0
