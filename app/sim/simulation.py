@@ -45,9 +45,9 @@ DETECT_PERIOD = 0.01
 @dataclass(frozen=True)
 class SimState:
     time: float
-    hand_q: np.ndarray  # (10,) HAND order
+    hand_q: np.ndarray  # (n,) the hand's joints (10 on the paper's hand)
     arm_q: np.ndarray  # (6,)
-    hand_target: np.ndarray  # (10,)
+    hand_target: np.ndarray  # (n,) the hand's joints
     arm_target: np.ndarray  # (6,)
     xpos: np.ndarray  # (nbody, 3)
     xquat: np.ndarray  # (nbody, 4) w x y z
@@ -65,7 +65,7 @@ class SimPoses:
     than the rest together and are neither drawn nor recorded."""
 
     time: float
-    hand_q: np.ndarray  # (10,) HAND order
+    hand_q: np.ndarray  # (n,) the hand's joints (10 on the paper's hand)
     arm_q: np.ndarray  # (6,)
     xpos: np.ndarray  # (nbody, 3)
     xquat: np.ndarray  # (nbody, 4) w x y z
@@ -219,9 +219,10 @@ class Simulation(RealtimeLoop):
         self._apply_if_free()
 
     def release_hand(self, joints: Sequence[int]) -> None:
-        """Take the force away from these hand servos (HAND indices): their force range
-        becomes zero, targets unchanged (the negative control of the grip: without the
-        servos' force the object must be lost). Changes this simulation's model only."""
+        """Take the force away from these hand servos (indices into ``hand.joints``):
+        their force range becomes zero, targets unchanged (the negative control of the
+        grip: without the servos' force the object must be lost). Changes this
+        simulation's model only."""
         with self._lock:
             ids = self._hand_ctrl[list(joints)]
             self.model.actuator_forcerange[ids] = 0.0
@@ -250,7 +251,7 @@ class Simulation(RealtimeLoop):
 
     @property
     def hand_actuators(self) -> np.ndarray:
-        """Actuator ids of the hand's joints, HAND order."""
+        """Actuator ids of the hand's joints, in its order (sim.hand.joints)."""
         return self._hand_ctrl
 
     @property
