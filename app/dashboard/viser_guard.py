@@ -49,6 +49,7 @@ import viser
 import viser._messages as messages
 import websockets.asyncio.server as ws_server
 
+from app.dashboard import viser_sliders
 from app.dashboard.config import DEFAULT_MAX_TABS
 from app.dashboard.viser_share import share_serialization
 from app.dashboard.viser_tabs import TabLimit, connection_buffers, make_thread_safe
@@ -378,12 +379,14 @@ def wrap_callbacks(handle: Any, attribute: str, wrap: Callable[[Any], Any]) -> N
 
 
 def check_handle_internals(client: viser.ClientHandle) -> None:
-    """Fail closed when the per-client internals the gate reads are gone."""
+    """Fail closed when the per-client internals the gate reads (and the slider
+    ranges the Coordinates panel sets, ``viser_sliders``) are gone."""
     for owner, name in (
         (client.gui, "_gui_input_handle_from_uuid"),
         (client.gui, "_command_handle_from_uuid"),
         (client.scene, "_handle_from_transform_controls_name"),
         (client, "_websock_connection"),
+        *viser_sliders.INTERNALS,
     ):
         if not hasattr(owner, name):
             raise ViserInternalsChanged(f"viser internals changed: no {name}")

@@ -2,7 +2,7 @@
 
 With the ``sliders`` source they drive the hand; with a stream they follow the
 stream's live coordinates (and are disabled, since the glove drives). The sliders are
-rebuilt whenever the synergy or its PC count changes.
+re-ranged (never removed) whenever the synergy or its PC count changes.
 """
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from app.dashboard.tab import ClientSession
+from app.dashboard.tab import ClientSession, set_visible
+from app.dashboard.viser_sliders import set_slider_range
 
 SLIDER_STEPS = 200  # resolution of a PC slider over its full range
 
@@ -23,7 +24,8 @@ class CoordinatesPanel:
         with self.gui_folder:
             self.gui_hint = gui.add_markdown("")
             self.gui_reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
-        self.gui_sliders: list[viser.GuiSliderHandle] = []
+        self._pool: list[viser.GuiSliderHandle] = []  # every slider built; none removed
+        self.gui_sliders: list[viser.GuiSliderHandle] = []  # the shown ones, PC1..PCk
         self._limits: list[float] = []  # each slider's range, +-limit
         self._structure_version = -1
         self._enabled = False
@@ -36,30 +38,44 @@ class CoordinatesPanel:
         self.refresh()
 
     def _rebuild(self) -> None:
+        """One slider per PC of the active synergy. A synergy switch (each phase of the
+        switch demonstration) re-ranges the sliders built before and hides the spare
+        ones; none is ever removed: the browser applies a frame's updates after its
+        removals, so updates already sent to a removed slider would land on nothing
+        (``viser_sliders``). The pool is bounded by the largest PC count shown."""
         core = self.session.core
-        for handle in self.gui_sliders:
-            handle.remove()
-        self.gui_sliders = []
-        self._limits = []
         view = core.synergy_view()
         coords = core.slider_coords
+        self._limits = []
         with self.gui_folder:
             for i, limit in enumerate(view.coord_ranges):
                 limit = float(limit) if limit > 0 else 1e-3
-                handle = self.session.gui.add_slider(
-                    f"PC{i + 1}",
-                    min=-limit,
-                    max=limit,
-                    step=2 * limit / SLIDER_STEPS,
-                    initial_value=float(np.clip(coords[i], -limit, limit))
-                    if i < len(coords)
-                    else 0.0,
-                    marks=((-limit, f"{-limit:.2f}"), (0.0, "0"), (limit, f"{limit:.2f}")),
-                    hint=f"coordinate of PC{i + 1} of {view.active}, range ±3√λ",
-                )
-                self._bind(i, handle)
-                self.gui_sliders.append(handle)
+                value = float(np.clip(coords[i], -limit, limit)) if i < len(coords) else 0.0
+                marks = ((-limit, f"{-limit:.2f}"), (0.0, "0"), (limit, f"{limit:.2f}"))
+                hint = f"coordinate of PC{i + 1} of {view.active}, range ±3√λ"
+                step = 2 * limit / SLIDER_STEPS
+                if i < len(self._pool):
+                    handle = self._pool[i]
+                    set_slider_range(handle, -limit, limit, step, marks, value)
+                    handle.hint = hint
+                    set_visible(handle, True)
+                else:
+                    handle = self.session.gui.add_slider(
+                        f"PC{i + 1}",
+                        min=-limit,
+                        max=limit,
+                        step=step,
+                        initial_value=value,
+                        marks=marks,
+                        hint=hint,
+                    )
+                    self._bind(i, handle)
+                    self._pool.append(handle)
                 self._limits.append(limit)
+        shown = len(self._limits)
+        for handle in self._pool[shown:]:
+            set_visible(handle, False)
+        self.gui_sliders = self._pool[:shown]
         self._structure_version = core.structure_version
 
     def _bind(self, index: int, handle: viser.GuiSliderHandle) -> None:
@@ -108,7 +124,7 @@ class CoordinatesPanel:
             if streaming
             else "back to the synergy's mean posture"
         )
-        for handle in self.gui_sliders:
+        for handle in self._pool:  # the hidden ones too: shown again as they are
             handle.disabled = not drive
         self.gui_reset.disabled = not drive
         self.gui_reset.hint = why
