@@ -255,3 +255,66 @@ def test_an_upload_that_sends_nothing_is_dropped_after_the_idle_time(
     start = controller.mark()
     _upload(controller, "after-idle.mcap", (recordings / "good.mcap").read_bytes())
     controller.notification("after-idle.mcap: choose it", start)
+
+
+def test_a_reused_transfer_id_leaves_no_file_and_takes_no_extra_slot(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], recordings: Path
+) -> None:
+    """The controller starts an upload, sends part of it and starts again under the same
+    transfer id, again and again (scratch/review-security/upload_reuse.py): each restart
+    used to replace the transfer and orphan its temporary file (19 of 20 survived the
+    tab and the server)."""
+    controller, _ = tabs
+    button = controller.widget("Upload .mcap")["uuid"]
+    part = os.urandom(100_000)
+    start = controller.mark()
+    for i in range(5):
+        controller.send(
+            {
+                "type": "FileTransferStartUpload",
+                "source_component_uuid": button,
+                "transfer_uuid": "same",
+                "filename": f"x{i}.mcap",
+                "mime_type": "application/octet-stream",
+                "part_count": 10,
+                "size_bytes": 10 * len(part),
+            }
+        )
+        for k in range(3):
+            _send_part(controller, "same", k, part)
+    sync = controller.mark()
+    controller.set_value("Trace finger", "Bogus")  # answered after the messages above
+    controller.notification("not one of its options", sync)
+    controller.notification("restarted under the same transfer id", start)
+    # Each restart replaced the transfer before: one transfer, one file, one slot.
+    assert dashboard.uploads.in_progress == 1
+    assert len(_hidden_leftovers(recordings)) == 1
+    # The other slot is still free: a fresh id is an ordinary upload.
+    start = controller.mark()
+    _upload(controller, "after-reuse.mcap", (recordings / "good.mcap").read_bytes())
+    controller.notification("after-reuse.mcap: choose it", start)
+    controller.close()  # the tab leaves mid-upload: the last one's file goes too
+    wait_until(lambda: dashboard.uploads.in_progress == 0)
+    assert _hidden_leftovers(recordings) == []
+
+
+def test_a_device_that_is_no_glove_is_one_line_in_the_tab(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab]
+) -> None:
+    """``serial:/dev/zero`` fails to open with FdmsRuntimeError (the world, not the
+    input): one notification naming it, not a "Dashboard error" and a traceback."""
+    controller, _ = tabs
+    session = dashboard.sessions[min(dashboard.sessions)]
+    before = str(dashboard.core.source_spec)  # type: ignore[union-attr]
+    start = controller.mark()
+    controller.set_value("Custom", "serial:/dev/zero")
+    controller.click("Open custom source")
+    note = controller.notification("Cannot open serial:/dev/zero", start)
+    assert "cannot open serial device /dev/zero" in note["props"]["body"]
+    wait_until(lambda: dashboard.opener.opening is None)
+    assert session.errors == 0  # no panel error: nothing printed, no "Dashboard error"
+    assert not any(
+        m["type"] == "NotificationShowMessage" and m["props"]["title"] == "Dashboard error"
+        for m in controller.messages[start:]
+    )
+    assert str(dashboard.core.source_spec) == before  # type: ignore[union-attr]

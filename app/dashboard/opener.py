@@ -24,7 +24,7 @@ from app.dashboard.core import TeleopCore
 from app.streams.exposure import print_warning, source_exposure_warning
 from app.streams.registry import open_source
 from app.streams.spec import SourceSpec, parse_source_spec
-from synergies.errors import FdmsError
+from synergies.errors import FdmsError, FdmsRuntimeError
 
 Notify = Callable[[str, str], None]
 
@@ -101,7 +101,9 @@ class SourceOpener:
         try:
             source = open_source(spec) if spec.is_stream else None
             self.core.install_source(spec, source)
-        except (FdmsError, OSError, ValueError) as err:
+        # FdmsRuntimeError: the world failing (a device that is no glove, a busy port):
+        # one line in the tab, like bad input, not a bug's traceback.
+        except (FdmsError, FdmsRuntimeError, OSError, ValueError) as err:
             notify(
                 f"Cannot open {spec}", str(err).splitlines()[0] if str(err) else type(err).__name__
             )

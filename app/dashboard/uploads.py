@@ -96,8 +96,6 @@ class UploadReceiver:
             why = "malformed transfer"
         elif len(name) > 255 or "\0" in name:
             why = "invalid file name"
-        elif self.in_progress >= MAX_UPLOADS_AT_ONCE:
-            why = "another upload is in progress"
         if why is not None:
             session.refuse(None, f"upload {name[:80]!r} refused: {why}")
             return
@@ -119,12 +117,24 @@ class UploadReceiver:
             os.fdopen(fd, "wb"),
         )
         with self._lock:
-            self._transfers[message.transfer_uuid] = transfer
-            if self._watcher is None and not self._closed.is_set():
-                self._watcher = threading.Thread(target=self._watch, name="fdms-upload-idle")
-                self._watcher.start()
-            else:
-                self._wake.set()
+            # Checked and taken under one lock: the slot count and the transfer id.
+            # A start that reuses the id of a transfer in progress (the browser makes
+            # a new one each time) replaces it: the old one is aborted (its file
+            # deleted), never left behind, and the new one takes its slot.
+            replaced = self._transfers.pop(message.transfer_uuid, None)
+            full = len(self._transfers) >= MAX_UPLOADS_AT_ONCE
+            if not full:
+                self._transfers[message.transfer_uuid] = transfer
+                if self._watcher is None and not self._closed.is_set():
+                    self._watcher = threading.Thread(target=self._watch, name="fdms-upload-idle")
+                    self._watcher.start()
+                else:
+                    self._wake.set()
+        if replaced is not None:
+            self._discard(replaced, "restarted under the same transfer id")
+        if full:
+            self._discard(transfer, "another upload is in progress")
+            return
         if transfer.part_count == 0:
             self._finish(message.transfer_uuid, transfer)
 
@@ -188,8 +198,12 @@ class UploadReceiver:
     def _abort(self, transfer_uuid: str, why: str) -> None:
         with self._lock:
             transfer = self._transfers.pop(transfer_uuid, None)
-        if transfer is None:
-            return
+        if transfer is not None:
+            self._discard(transfer, why)
+
+    @staticmethod
+    def _discard(transfer: _Transfer, why: str) -> None:
+        """A transfer no longer in the table: delete its file, tell its tab."""
         with contextlib.suppress(OSError):
             transfer.file.close()
         transfer.path.unlink(missing_ok=True)
