@@ -368,3 +368,35 @@ def test_listeners_off_loopback_warn() -> None:
         assert source_exposure_warning(parse_source_spec(spec)) is None, spec
     assert "every network interface" in (output_exposure_warning("lsl:HandTarget") or "")
     assert output_exposure_warning("udp:127.0.0.1:9001") is None
+
+
+def test_widgets_in_a_hidden_folder_are_refused(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab]
+) -> None:
+    """The Replay folder is hidden while nothing is replayed; its widgets are visible
+    themselves, so a gate that read only the widget's own flag let the controller set
+    them (scratch/review-security/gate_battery.py). Shown, they pass again."""
+    from app.dashboard.panels.timeline import ReplayPanel
+
+    controller, _ = tabs
+    session = dashboard.sessions[min(dashboard.sessions)]
+    (replay,) = [p for p in session.panels if isinstance(p, ReplayPanel)]
+    assert not replay.gui_folder.visible and replay.gui_timeline.visible
+    step = controller.widget("Step", "GuiButtonGroupMessage")["props"]["options"][-1]
+    for label, value, kind in [
+        ("Time (s)", 0.5, "GuiSliderMessage"),
+        ("Step", step, "GuiButtonGroupMessage"),
+        ("Ghost shows", "hand as recorded", "GuiDropdownMessage"),
+    ]:
+        start = controller.mark()
+        controller.set_value(label, value, kind)
+        controller.notification(f"{label}: it is hidden", start)
+    assert replay.gui_timeline.value == 0.0  # viser never stored the refused value
+    replay.gui_folder.visible = True  # what a replay does: the same widgets now pass
+    try:
+        refused = dashboard.gate.refused
+        controller.set_value("Time (s)", 0.5, "GuiSliderMessage")
+        wait_until(lambda: replay.gui_timeline.value == 0.5)
+        assert dashboard.gate.refused == refused
+    finally:
+        replay.gui_folder.visible = False

@@ -8,7 +8,8 @@ cannot live in the panels' callbacks: ``MessageGate`` sits in front of viser's
 dispatch (installed by ``viser_guard``) and lets a message through only when
 
 - its type is one a tab legitimately sends (anything else is dropped: fail closed);
-- it targets a widget of the sending tab's own GUI that is enabled and visible;
+- it targets a widget of the sending tab's own GUI that is enabled and visible, and
+  so is every folder and tab group around it;
 - the sender controls the hand, or the widget was declared a view control
   (``ClientSession.view_control``: a view choice such as the trace finger, Take
   control, Download);
@@ -198,6 +199,8 @@ class MessageGate:
     def _sender_refusal(session: ClientSession, handle: Any) -> str | None:
         if getattr(handle, "disabled", False) or not getattr(handle, "visible", True):
             return "it is disabled"
+        if viser_guard.in_hidden_container(handle):  # e.g. the Replay folder, not replaying
+            return "it is hidden"
         if not (session.is_controller() or session.is_view_control(handle)):
             return "view only: take control first"
         return None

@@ -347,6 +347,27 @@ def gui_input_handle(client: viser.ClientHandle, uuid: str) -> Any:
     return client.gui._gui_input_handle_from_uuid.get(uuid)
 
 
+def in_hidden_container(handle: Any) -> bool:
+    """Whether a folder or tab group enclosing ``handle`` is hidden: a widget's own
+    ``visible`` says nothing of its folder's (the hidden Replay folder's slider is
+    visible itself). A container that cannot be found counts as hidden: fail closed."""
+    node = handle
+    for _ in range(32):  # panels nest three deep; a cycle must not loop forever
+        if isinstance(node, viser.GuiTabHandle):
+            node = node._parent  # a tab of a tab group: the group can be hidden
+        impl = getattr(node, "_impl", None)
+        parent_id = getattr(impl, "parent_container_id", None)
+        if parent_id == "root":
+            return False
+        try:
+            node = impl.gui_api._resolve_container_handle(parent_id)  # type: ignore[union-attr]
+        except (AttributeError, KeyError):
+            return True
+        if not getattr(node, "visible", True):
+            return True
+    return True
+
+
 def command_handle(client: viser.ClientHandle, uuid: str) -> Any:
     return client.gui._command_handle_from_uuid.get(uuid)
 
@@ -382,6 +403,7 @@ def check_handle_internals(client: viser.ClientHandle) -> None:
     for owner, name in (
         (client.gui, "_gui_input_handle_from_uuid"),
         (client.gui, "_command_handle_from_uuid"),
+        (client.gui, "_resolve_container_handle"),
         (client.scene, "_handle_from_transform_controls_name"),
         (client, "_websock_connection"),
     ):
