@@ -230,3 +230,38 @@ def test_the_server_uses_thread_safe_events_for_every_tab() -> None:
             assert all(type(b.message_event) is ThreadSafeEvent for b in buffers)
     finally:
         app.stop()
+
+
+def test_undecodable_messages_are_one_capped_line_not_a_traceback_each(served: Served) -> None:
+    """Messages viser cannot decode (an unknown type, bad msgpack, wrong fields) fail in
+    viser's reader, before the gate: each connection used to print a ~13-line
+    "connection handler failed" traceback (scratch/review-security/log_flood.py: 30
+    connections, 390 lines). Now each such tab is closed with one line, five at most,
+    then one line saying the rest are not logged."""
+    import websockets
+    from raw_tab import connect
+
+    from app.dashboard.viser_tabs import MAX_LOGGED, UNSUPPORTED_DATA
+    from app.dashboard.viser_wire import encode_message
+
+    url = f"ws://127.0.0.1:{served.port}"
+    before = len(served.stderr)
+    bad = [
+        encode_message({"type": "NoSuchMessage"}),
+        b"\xc1",  # never valid msgpack
+        encode_message({"type": "GuiUpdateMessage", "uuid": "x"}),  # a field missing
+    ]
+    for i in range(4 * MAX_LOGGED):
+        socket = connect(url)
+        socket.send(bad[i % len(bad)])
+        with pytest.raises(websockets.ConnectionClosed) as closed:
+            while True:
+                socket.recv(GUARD_SECONDS)  # whatever was queued, then the close
+        assert closed.value.rcvd is not None and closed.value.rcvd.code == UNSUPPORTED_DATA
+    wait_until(lambda: len(served.stderr) >= before + MAX_LOGGED + 1)
+    new = served.stderr[before:]
+    assert len(new) == MAX_LOGGED + 1, new
+    assert all(line.startswith("fdms: ") for line in new), new
+    assert "not logged" in new[-1]
+    with RawTab(url) as tab:  # the server serves on
+        tab.widget("Take control")

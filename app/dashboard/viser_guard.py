@@ -215,6 +215,7 @@ def _guarded_serve(guard: _HttpGuard) -> Iterator[None]:
         if getattr(inner, "__name__", None) == _VISER_HTTP_HANDLER:
             kwargs["process_request"] = guard.wrap(inner)  # type: ignore[arg-type]
             kwargs["max_size"] = MAX_MESSAGE_BYTES
+            handler = guard.tabs.quiet(handler)  # undecodable messages: one line, capped
         return original(handler, *args, **kwargs)
 
     with _SERVE_LOCK:

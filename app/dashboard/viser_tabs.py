@@ -15,6 +15,12 @@ needs is checked, and a changed viser refuses to start):
   is sent), plus the frame being written. A tab whose write has not completed while
   ``MAX_BACKLOG_MESSAGES`` newer messages were queued for it (a few seconds of
   scene) is closed: it frees its slot instead of holding it.
+- **log**: a message viser cannot decode (an unknown type, bad msgpack, wrong
+  fields) raises in viser's reader before the gate sees it and ends the tab's
+  handler; websockets then printed a ~13-line "connection handler failed" traceback
+  per connection. The handler is wrapped: such a tab is closed (1003) with one line
+  on the operator's terminal, the first ``MAX_LOGGED`` times, then one line that
+  says the rest are not logged (as for the gate's errors and the backlog resets).
 - **wake-up**: viser sets its buffers' ``asyncio.Event`` from whatever thread queues
   a message (the dashboard's view loop); ``asyncio.Event`` is not thread-safe, and
   under many tabs that raised ``RuntimeError: deque mutated during iteration`` in the
@@ -25,12 +31,14 @@ needs is checked, and a changed viser refuses to start):
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import http
 import itertools
 import socket
 import struct
 import sys
 import threading
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 # ~8 s of a moving scene (~1,300 pose messages a second); a tab that reads takes each
@@ -46,6 +54,8 @@ SEND_BUFFER_BYTES = 64 * 1024
 # see them soon, and a silent tab must not cost the view loop what a watching one does.
 BEHIND_MESSAGES = 500
 _PAGE_PATHS = ("/", "/index.html")
+MAX_LOGGED = 5  # lines a hostile page can put on the operator's terminal, per kind
+UNSUPPORTED_DATA = 1003  # websocket close code: a message this server cannot take
 
 
 class ThreadSafeEvent(asyncio.Event):
@@ -123,6 +133,7 @@ class TabLimit:
         self.open = 0
         self.refused = 0  # tabs refused at the limit
         self.dropped = 0  # tabs closed for their backlog
+        self.undecodable = 0  # tabs closed for a message viser could not decode
         self._watches: dict[int, _Watch] = {}
         self._lock = threading.Lock()  # the count is read by tests from other threads
 
@@ -177,6 +188,32 @@ class TabLimit:
 
     def start_checks(self, loop: asyncio.AbstractEventLoop) -> None:
         loop.call_soon_threadsafe(self._check, loop)
+
+    # ---- tabs that send what viser cannot decode ------------------------------------------
+    def quiet(self, handler: Callable[[Any], Awaitable[None]]) -> Callable[[Any], Awaitable[None]]:
+        """viser's connection handler with its errors one capped line each, not a
+        traceback from websockets (see the module text)."""
+
+        async def handle(connection: Any) -> None:
+            try:
+                await handler(connection)
+            except Exception as err:  # viser has run its own teardown (its finally)
+                self.undecodable += 1
+                if self.undecodable <= MAX_LOGGED:
+                    why = f"{type(err).__name__}: {err}".splitlines()[0][:120]
+                    print(
+                        f"fdms: tab closed: it sent a message that is not viser's ({why})",
+                        file=sys.stderr,
+                    )
+                elif self.undecodable == MAX_LOGGED + 1:
+                    print(
+                        "fdms: more tabs closed for undecodable messages; not logged",
+                        file=sys.stderr,
+                    )
+                with contextlib.suppress(Exception):
+                    await connection.close(UNSUPPORTED_DATA, "undecodable message")
+
+        return handle
 
     def _check(self, loop: asyncio.AbstractEventLoop) -> None:
         """Close every tab past the backlog bound; again every ``CHECK_PERIOD_S``
