@@ -193,6 +193,10 @@ class SilentTab:
             body += chunk
         return body.decode(errors="replace")
 
+    def send(self, message: dict[str, Any]) -> None:
+        """Send a message as a tab does (a masked frame); still reading nothing."""
+        self.socket.sendall(Frame(Opcode.BINARY, encode_message(message)).serialize(mask=True))
+
     def closed_by_server(self) -> bool:
         """Whether the server has closed or reset this connection, read from the
         kernel's TCP state (Linux ``TCP_INFO``), so the tab still reads nothing: unread

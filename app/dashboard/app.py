@@ -48,6 +48,7 @@ from app.dashboard.setup import LoadedInputs, load_inputs
 from app.dashboard.shared import SharedViews
 from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices, without_panel
 from app.dashboard.uploads import UploadReceiver
+from app.dashboard.viser_downloads import DownloadSender
 from app.recording.feed import Feeds
 from app.recording.live_foxglove import FoxgloveLive
 from app.sim.grasp import analyzer_for
@@ -76,6 +77,7 @@ class Dashboard:
         self.token = config.token or (None if is_loopback_host(config.host) else new_token())
         self.policy = access_policy(config.host, self.token, config.allowed_origins)
         self.uploads = UploadReceiver(config.recordings_dir, config.max_upload_mb * 1024**2)
+        self.downloads = DownloadSender()  # one download per tab, a budget for all
         self.gate = MessageGate(self._session_of, self.uploads)
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
@@ -207,6 +209,7 @@ class Dashboard:
             self.server.stop()
             self.server = None
         self.uploads.close()
+        self.downloads.close()
 
     @property
     def url(self) -> str:
@@ -250,6 +253,7 @@ class Dashboard:
             more_recording_dirs=self.config.allow_recordings_from,
             grasp=self.grasp,
             presets_dir=self.config.presets_dir,
+            downloads=self.downloads,
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:

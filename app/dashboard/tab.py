@@ -22,7 +22,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
@@ -33,6 +33,7 @@ from app.dashboard.control import ControlLock, ControlState
 from app.dashboard.core import SourceView, TeleopCore
 from app.dashboard.opener import tab_source
 from app.dashboard.shared import NOT_SHARED, SharedViews
+from app.dashboard.viser_downloads import DownloadSender
 from synergies.errors import FdmsError, FdmsRuntimeError
 
 if TYPE_CHECKING:
@@ -121,6 +122,9 @@ class TabServices:
     grasp: GraspMonitor | None = None  # the live grasp analysis; None: no held object
     more_recording_dirs: tuple[Path, ...] = ()  # fdms serve --allow-recordings-from
     presets_dir: Path = Path("presets")  # the Presets panel's folder
+    # The server's downloads in flight (one per tab, a budget for all); a tab built
+    # without one gets its own.
+    downloads: DownloadSender = field(default_factory=DownloadSender)
 
     @property
     def recording_dirs(self) -> tuple[Path, ...]:

@@ -12,6 +12,7 @@ import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 from app.mcapfile.errors import CorruptRecordingError, RecordingError, RecordingRefusedError
 from app.mcapfile.reader import recording_info
@@ -122,13 +123,14 @@ def save_upload(
     return store_upload(Path(name), filename, folder)
 
 
-def read_listed_session(
+def open_listed_session(
     directory: str | os.PathLike[str], name: str, max_bytes: int = MAX_UPLOAD_BYTES
-) -> bytes:
-    """The bytes of session ``name`` for a download, only if it is one of the listed
-    sessions: a plain ``*.mcap`` name in ``directory`` (no path, not hidden) whose real
-    path, links resolved, is still in ``directory``, a regular file of at most
-    ``max_bytes``. Anything else is refused with ``RecordingError``."""
+) -> tuple[BinaryIO, int]:
+    """Session ``name`` opened for a download, and its size, only if it is one of the
+    listed sessions: a plain ``*.mcap`` name in ``directory`` (no path, not hidden)
+    whose real path, links resolved, is still in ``directory``, a regular file of at
+    most ``max_bytes``. Anything else is refused with ``RecordingError``. The caller
+    reads it part by part (a download never holds the whole file) and closes it."""
     folder = Path(directory).resolve()
     if (
         "\0" in name
@@ -149,8 +151,7 @@ def read_listed_session(
         stream, size = open_regular(path)
     except CorruptRecordingError as err:
         raise RecordingError(str(err)) from None
-    with stream:
-        data = stream.read(max_bytes + 1) if size <= max_bytes else b""
-    if size > max_bytes or len(data) > max_bytes:
+    if size > max_bytes:
+        stream.close()
         raise RecordingError(f"{name} is larger than the {max_bytes // 1024**2} MB download limit")
-    return data
+    return stream, size

@@ -2,7 +2,8 @@
 sessions in ``recordings/``, replay or download one, upload one to replay.
 
 Any tab may pick a session and download it (that changes nothing); only a listed
-session, inside the recordings directory, a regular file under the size cap, is sent.
+session, inside the recordings directory, a regular file under the size cap, is sent,
+one download per tab at a time, part by part as the tab takes them.
 Uploads are the controller's: streamed to disk by ``app.dashboard.uploads``, then
 validated and stored under a new name (``app.recording.listing.store_upload``)."""
 
@@ -93,12 +94,15 @@ class RecordingPanel:
         self.session.services.refresh_all()
 
     def _download(self) -> None:
-        from app.recording.listing import read_listed_session
+        from app.recording.listing import open_listed_session
 
         name = self.gui_sessions.value
         limit = self.session.services.max_file_bytes
-        data = read_listed_session(self.directory, name, limit)
-        self.session.client.send_file_download(name, data)
+        # Part by part, one download per tab, within a budget for all tabs
+        # (app.dashboard.viser_downloads): a tab that does not read holds two parts.
+        self.session.services.downloads.send(
+            self.session.client, name, lambda: open_listed_session(self.directory, name, limit)
+        )
 
     def _store_upload(self, received: Path, filename: str) -> None:
         """``received``: the streamed upload, a temporary file in the recordings dir."""
