@@ -103,7 +103,7 @@ def test_viewers_that_never_read_hold_two_parts_each_within_the_budget(
     app, _ = served
     first = RawTab(_url(app))  # the controller, reading
     wait_until(lambda: len(app.sessions) == 1)
-    viewers = [_silent_viewer(app) for _ in range(MAX_DOWNLOADS + 1)]
+    viewers = [_silent_viewer(app) for _ in range(MAX_DOWNLOADS)]
     try:
         tab, client_id = viewers[0]
         for _ in range(CLICKS):  # one download starts, the other clicks are refused
@@ -116,20 +116,20 @@ def test_viewers_that_never_read_hold_two_parts_each_within_the_budget(
         # Each refused click is a notification in that tab (it will read it later).
         assert _answered_clicks(app, client_id) == (1, CLICKS - 1)
         assert app.downloads.in_flight == 1
-        # The budget for all tabs: MAX_DOWNLOADS viewers get one each, the next none.
-        refused = app.downloads.refused
+        # The budget for all tabs: MAX_DOWNLOADS viewers get one each...
         for tab, client_id in viewers[1:]:
             _click_download(app, tab, client_id)
-        wait_until(lambda: app.downloads.refused == refused + 1)
         wait_until(lambda: app.downloads.in_flight == MAX_DOWNLOADS)
         held = sum(_held_download_bytes(app, c) for _, c in viewers)
         assert held <= MAX_DOWNLOADS * PARTS_HELD * PART_BYTES, held
-        bodies = [
-            m.props.body  # type: ignore[attr-defined]
-            for m in _queued(app, viewers[-1][1])
-            if type(m).__name__ == "NotificationShowMessage"
-        ]
-        assert any("downloads; try again soon" in b for b in bodies), bodies
+        # ... and the next tab's click is refused, told in that tab (one that reads).
+        refused = app.downloads.refused
+        first.set_value("Sessions", "big.mcap")
+        start = first.mark()
+        first.click("Download session")
+        first.notification("downloads; try again soon", start)
+        assert app.downloads.refused == refused + 1
+        assert app.downloads.in_flight == MAX_DOWNLOADS
     finally:
         for tab, _ in viewers:
             tab.close()
