@@ -301,7 +301,7 @@ def test_tabs_that_close_at_once_leave_no_ghost_session_or_controller(
 
 
 def test_access_policy_rules() -> None:
-    from app.dashboard.viser_guard import AccessPolicy
+    from app.dashboard.access import AccessPolicy
 
     class Headers(dict):
         def get_all(self, name: str) -> list[str]:

@@ -18,8 +18,9 @@ from typing import Any
 
 import viser
 
+from app.dashboard.access import AccessPolicy
 from app.dashboard.config import DEFAULT_MAX_TABS
-from app.dashboard.viser_guard import AccessPolicy, Gate, start_guarded_viser
+from app.dashboard.viser_guard import Gate, start_guarded_viser
 from app.streams.exposure import is_loopback_host
 from synergies.errors import FdmsError, FdmsRuntimeError
 
