@@ -109,3 +109,37 @@ def test_registry_does_not_import_app_recording():
     imported = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     imported += [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
     assert not any(m and m.startswith("app.recording") for m in imported)
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("synthetic:grasps?seed=-1", "option seed=-1 of synthetic out of range [0, 4294967295]"),
+        ("synthetic:grasps?seed=" + "9" * 30, "out of range [0, 4294967295]"),
+        ("camera:0?width=8", "option width=8 of camera out of range [16, 3840]"),
+        ("camera:0?height=99999", "option height=99999 of camera out of range [16, 2160]"),
+    ],
+)
+def test_integer_options_out_of_range_exit_2_with_one_line(spec, message):
+    from fdms_cli import run_fdms
+
+    result = run_fdms("project", "--source", spec, "--seconds", "0.2", timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == f"fdms project: error: {message}\n" or (
+        result.stderr.count("\n") == 1 and message in result.stderr
+    ), result.stderr
+
+
+def test_a_valid_seed_still_opens_and_serve_refuses_a_negative_one():
+    from fdms_cli import run_fdms
+
+    source = registry.open_source("synthetic:grasps?seed=4294967295&realtime=0")
+    try:
+        assert source.read(timeout=10.0) is not None
+    finally:
+        source.close()
+    served = run_fdms("serve", "--port", "0", "--source", "synthetic:grasps?seed=-1", timeout=120)
+    assert served.returncode == 2 and "Traceback" not in served.stderr
+    assert served.stderr.strip().endswith(
+        "option seed=-1 of synthetic out of range [0, 4294967295]"
+    )

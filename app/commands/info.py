@@ -74,4 +74,9 @@ def run(args: argparse.Namespace) -> int:
         print("  " + "  ".join(f"{k}={session[k]}" for k in shown_keys if session.get(k)))
     if raw.attachment_names:
         print("  attachments: " + ", ".join(raw.attachment_names))
+    if raw.metadata_skipped or raw.attachments_skipped:  # bounded: app/mcapfile/scan.py
+        print(
+            f"  not read: {raw.metadata_skipped} metadata records, "
+            f"{raw.attachments_skipped} attachments (past the limits, or repeated)"
+        )
     return 0

@@ -12,7 +12,14 @@ chunks of a file together at most ``MAX_RATIO`` times the file's size (at least
 ``MIN_BUDGET_BYTES``, so small files are not held to a ratio, at most
 ``MAX_TOTAL_BYTES``), checked before a chunk is inflated. fdms chunks are at most
 32 KiB and its recordings inflate 4x (a hand held still for minutes, /tf every frame:
-16.5x); foreign writers use chunks of 1-4 MB. A refusal is ``DecompressionBombError``
+16.5x); foreign writers use chunks of 1-4 MB.
+
+The records inside the chunks are bounded too: at most one per ``BYTES_PER_RECORD``
+bytes of the file (at least ``MIN_RECORDS``), counted while a chunk's framing is
+checked, before any is handled. Each record costs a reader microseconds of Python
+however small it is, so without it 1.6 MB of zstd could hold 2.8 M empty records
+within the byte budget (seconds to scan, where a recording of that size takes a tenth);
+fdms recordings hold one record per 175 bytes (25 for a hand held still). A refusal is ``DecompressionBombError``
 (an ``FdmsError``: one line, exit 2; the dashboard shows it in the tab).
 """
 
@@ -28,6 +35,8 @@ MAX_CHUNK_BYTES = 64 * 1024**2
 MAX_RATIO = 64
 MIN_BUDGET_BYTES = 8 * 1024**2
 MAX_TOTAL_BYTES = 16 * 1024**3
+BYTES_PER_RECORD = 4
+MIN_RECORDS = 1_000_000
 
 
 class Damaged(Exception):
@@ -46,11 +55,28 @@ class InflateBudget:
     file_bytes: int
     limit: int
     used: int = 0
+    records_limit: int = MIN_RECORDS
+    records: int = 0
 
     @classmethod
     def for_file(cls, file_bytes: int) -> InflateBudget:
         limit = min(MAX_TOTAL_BYTES, max(MIN_BUDGET_BYTES, MAX_RATIO * file_bytes))
-        return cls(file_bytes, limit)
+        return cls(
+            file_bytes, limit, records_limit=max(MIN_RECORDS, file_bytes // BYTES_PER_RECORD)
+        )
+
+    @property
+    def records_left(self) -> int:
+        return self.records_limit - self.records
+
+    def take_records(self, n: int) -> None:
+        """Count a chunk's records before they are handled, or refuse the file."""
+        self.records += n
+        if self.records > self.records_limit:
+            raise DecompressionBombError(
+                f"its chunks hold more than {self.records_limit} records (limit: one per "
+                f"{BYTES_PER_RECORD} bytes of the file's {self.file_bytes}, at least {MIN_RECORDS})"
+            )
 
     def take(self, declared: int) -> None:
         """Reserve a chunk's declared size before it is inflated, or refuse the file."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -25,6 +26,58 @@ from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError
+
+# How deep a message's JSON may nest. fdms's deepest is 4 (/scene's entities, /tf's
+# transforms); a payload nested 100,000 deep makes json.loads raise RecursionError, one
+# 985 deep passes it and fails json.dumps in an export, and both blow the stack of any
+# recursive walk after. Deeper is refused before it is parsed.
+MAX_JSON_DEPTH = 32
+_JSON_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
+_BRACKET_STEP = np.zeros(256, dtype=np.int8)
+_BRACKET_STEP[[ord("["), ord("{")]] = 1
+_BRACKET_STEP[[ord("]"), ord("}")]] = -1
+
+
+def json_depth_bound(data: bytes) -> int:
+    """At least how deep JSON text nests, exactly when that is over ``MAX_JSON_DEPTH``
+    (below, the count of its opening brackets may be answered instead). Brackets inside
+    strings do not count; all of it is done in C (bytes.count, numpy, a regular
+    expression only for text with backslashes), never a Python loop per byte: /tf's
+    6 kB messages cost a tenth of their json.loads."""
+    openers = data.count(b"[") + data.count(b"{")
+    if openers <= MAX_JSON_DEPTH:
+        return openers
+    if b"\\" in data:  # escaped quotes: strings found by the expression
+        data = _JSON_STRING.sub(b"", data)
+    text = np.frombuffer(data, dtype=np.uint8)
+    # Outside strings, every quote before a byte is matched: an even count.
+    inside = np.cumsum(text == ord('"'), dtype=np.int32) & 1
+    steps = _BRACKET_STEP[text] * (1 - inside)
+    return int(np.cumsum(steps, dtype=np.int32).max(initial=0))
+
+
+def _payloads(raw: RawRecording, topic: str, messages: list[Any]) -> list[Any]:
+    """The decoded payloads of one channel; refused whole (one line) when one is not
+    JSON or nests deeper than ``MAX_JSON_DEPTH``."""
+    payloads = []
+    for i, message in enumerate(messages):
+        depth = json_depth_bound(message.data)
+        if depth > MAX_JSON_DEPTH:
+            raise CorruptRecordingError(
+                f"{raw.path}: channel {topic} message {i} nests {depth} deep, over the "
+                f"{MAX_JSON_DEPTH} levels of a recording's JSON"
+            )
+        try:
+            payloads.append(json.loads(message.data))
+        except (ValueError, UnicodeDecodeError, RecursionError) as err:
+            raise CorruptRecordingError(
+                f"{raw.path}: channel {topic} holds invalid JSON ({_first_line(err)})"
+            ) from None
+    return payloads
+
+
+def _first_line(err: Exception) -> str:
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
 def _flatten(payload: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -227,12 +280,7 @@ def decode_recording(raw: RawRecording) -> Recording:
     for channel in raw.channels.values():
         schema = raw.schemas.get(channel.schema_id)
         messages = by_topic[channel.topic]
-        try:
-            payloads = [json.loads(m.data) for m in messages]
-        except (ValueError, UnicodeDecodeError) as err:
-            raise CorruptRecordingError(
-                f"{raw.path}: channel {channel.topic} holds invalid JSON ({err})"
-            ) from None
+        payloads = _payloads(raw, channel.topic, messages)
         if not all(isinstance(p, dict) for p in payloads):
             raise CorruptRecordingError(
                 f"{raw.path}: channel {channel.topic} holds JSON that is not an object"

@@ -10,6 +10,17 @@ refused whole with ``DecompressionBombError``, whatever the walk had read before
 counts and first/last times per channel, so ``fdms info`` and the dashboard's
 sessions list stay flat in memory on an hour-long recording.
 
+What is kept besides the messages is bounded whatever the file holds: a record costs
+its bytes once inflated, but a parsed one is tens of Python objects, so millions of
+tiny Metadata records (2.8 M fit in 1.6 MB of zstd within the inflate budget) would be
+gigabytes. Kept: the first ``MAX_METADATA`` metadata names (and ``fdms.*`` ones beyond
+them, up to ``MAX_FDMS_METADATA``), the first record of each name, at most
+``MAX_METADATA_BYTES`` in all; ``MAX_ATTACHMENTS`` attachments (their names, cut to
+``MAX_NAME_CHARS`` by a scan, and their data for ``read_mcap``).
+The rest are only counted (``metadata_skipped``, ``attachments_skipped``); a skipped
+record's name is the only part read. More than ``MAX_CHANNELS`` channels or schemas is
+not a recording: refused.
+
 A finished file ends with a footer and the magic. A file whose process was killed has
 neither and usually ends inside a record: it is read up to its last complete record
 and marked ``recovered``. A damaged chunk (CRC mismatch, undecodable data) ends the
@@ -25,7 +36,7 @@ import os
 import stat
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, TypeVar
@@ -39,12 +50,21 @@ from app.mcapfile.chunks import InflateBudget, inflate
 from app.mcapfile.errors import CorruptRecordingError, DecompressionBombError
 
 MAGIC = b"\x89MCAP0\r\n"
+_CHUNK, _MESSAGE = int(Opcode.CHUNK), int(Opcode.MESSAGE)  # plain ints: faster to compare
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, record length
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
 # A record larger than this is damage, not data: the writer's chunks are 32 KiB and an
 # attachment is a config file. Bounds what one damaged length field can make us read.
 MAX_RECORD_BYTES = 256 * 1024**2
+# fdms writes two metadata records (fdms.session, fdms.synergy_database), a few
+# attachments (calibrations, retarget maps, a database) and ~15 channels.
+MAX_METADATA = 64
+MAX_FDMS_METADATA = 16  # fdms.* names kept beyond MAX_METADATA: what the project reads
+MAX_METADATA_BYTES = 256 * 1024  # all kept metadata records together (fdms's: ~2 KB)
+MAX_ATTACHMENTS = 1024
+MAX_NAME_CHARS = 1024  # of an attachment name a scan keeps
+MAX_CHANNELS = 4096  # and as many schemas
 
 
 @dataclass
@@ -71,6 +91,8 @@ class RawRecording:
     attachments: list[Attachment] = field(default_factory=list)
     counts: dict[int, list[int]] = field(default_factory=dict)  # channel: [n, first, last]
     attachment_names: list[str] = field(default_factory=list)
+    metadata_skipped: int = 0  # metadata records counted, not kept (see MAX_METADATA)
+    attachments_skipped: int = 0  # attachments past MAX_ATTACHMENTS, counted
 
     def topics(self) -> list[str]:
         return [channel.topic for channel in self.channels.values()]
@@ -173,7 +195,7 @@ def _walk_records(stream: BinaryIO, size: int, sink: _Sink) -> tuple[int, bool]:
 def _guarded(visit: Callable[[int, memoryview], None], opcode: int, body: memoryview) -> None:
     try:
         visit(opcode, body)
-    except (_Damaged, DecompressionBombError):
+    except (_Damaged, CorruptRecordingError):  # a bomb, too many channels: refused
         raise
     except Exception as err:  # parsing damaged bytes: struct, unicode, zstd, ... errors
         raise _Damaged(_why(err)) from None
@@ -187,34 +209,83 @@ class _Sink:
         self.keep_messages = keep_messages
         self.budget = budget
         self.n_messages = 0
+        self._fdms_beyond = 0  # fdms.* metadata kept past MAX_METADATA
+        self._metadata_bytes = 0  # of the metadata records kept
 
     def record(self, opcode: int, body: memoryview) -> None:
-        raw = self.raw
-        if opcode == Opcode.CHUNK:
-            for inner_opcode, inner in _chunk_records(body, self.budget):
-                self.record(inner_opcode, inner)
-        elif opcode == Opcode.MESSAGE:
+        if opcode == _CHUNK:
+            self._chunk(body)
+        elif opcode == _MESSAGE:
             self._message(body)
+        else:
+            self._other(opcode, body)
+
+    def _chunk(self, body: memoryview) -> None:
+        """The records of a chunk: slices of the inflated chunk, not copies (a chunk of
+        tiny records must not become millions of objects), in a loop kept tight, since a
+        chunk may hold millions of them."""
+        records = _inflated_chunk(body, self.budget)
+        view, size, offset = memoryview(records), len(records), 0
+        unpack, message, other = _RECORD_HEAD.unpack_from, self._message, self._other
+        while offset < size:
+            opcode, length = unpack(records, offset)
+            start = offset + _RECORD_HEAD.size
+            offset = start + length
+            if opcode == _MESSAGE:
+                message(view[start:offset])
+            else:
+                other(opcode, view[start:offset])
+
+    def _other(self, opcode: int, body: memoryview) -> None:
+        raw = self.raw
+        if opcode == Opcode.METADATA:
+            if self._keeps_metadata(body):
+                metadata = _parse(Metadata, body)
+                raw.metadata[metadata.name] = dict(metadata.metadata)
+            else:
+                raw.metadata_skipped += 1
         elif opcode == Opcode.HEADER:
             raw.library = _parse(Header, body).library or "unknown"
         elif opcode == Opcode.SCHEMA:
             schema = _parse(Schema, body)
             raw.schemas[schema.id] = schema
+            self._bounded(len(raw.schemas), "schemas")
         elif opcode == Opcode.CHANNEL:
             channel = _parse(Channel, body)
             raw.channels[channel.id] = channel
             raw.counts.setdefault(channel.id, [0, -1, -1])
-        elif opcode == Opcode.METADATA:
-            metadata = _parse(Metadata, body)
-            raw.metadata[metadata.name] = dict(metadata.metadata)
+            self._bounded(len(raw.channels), "channels")
         elif opcode == Opcode.ATTACHMENT:
-            if self.keep_messages:
+            if len(raw.attachment_names) >= MAX_ATTACHMENTS:
+                raw.attachments_skipped += 1
+            elif self.keep_messages:
                 attachment = _parse(Attachment, body)
                 raw.attachments.append(attachment)
                 raw.attachment_names.append(attachment.name)
             else:  # log time, create time, then the name: read no further
                 (name_length,) = struct.unpack_from("<I", body, 16)
-                raw.attachment_names.append(bytes(body[20 : 20 + name_length]).decode())
+                name = bytes(body[20 : 20 + min(name_length, MAX_NAME_CHARS)])
+                raw.attachment_names.append(name.decode(errors="replace"))
+
+    def _keeps_metadata(self, body: memoryview) -> bool:
+        """Whether to parse and keep this Metadata record: read from its name only."""
+        kept = self.raw.metadata
+        full = len(kept) >= MAX_METADATA
+        if full and (self._fdms_beyond >= MAX_FDMS_METADATA or body[4:9] != b"fdms."):
+            return False  # the common case of a flood: decided without a Python string
+        (name_length,) = struct.unpack_from("<I", body, 0)
+        name = bytes(body[4 : 4 + name_length]).decode()
+        if name in kept or self._metadata_bytes + len(body) > MAX_METADATA_BYTES:
+            return False  # (the first record of a name wins)
+        self._fdms_beyond += full
+        self._metadata_bytes += len(body)
+        return True
+
+    def _bounded(self, n: int, what: str) -> None:
+        if n > MAX_CHANNELS:
+            raise CorruptRecordingError(
+                f"{self.raw.path}: more than {MAX_CHANNELS} {what}, not a recording"
+            )
 
     def _message(self, body: memoryview) -> None:
         channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(body)
@@ -233,10 +304,9 @@ class _Sink:
             )
 
 
-def _chunk_records(body: memoryview, budget: InflateBudget) -> Iterator[tuple[int, memoryview]]:
+def _inflated_chunk(body: memoryview, budget: InflateBudget) -> bytes:
     """The records inside a chunk, after checking its CRC and framing (all or none: a
-    damaged chunk contributes nothing). Slices of the inflated chunk, not copies: a
-    chunk of tiny records must not become a list of millions of objects."""
+    damaged chunk contributes nothing)."""
     _start, _end, uncompressed_size, crc = _CHUNK_HEAD.unpack_from(body)
     at = _CHUNK_HEAD.size
     (compression_length,) = struct.unpack_from("<I", body, at)
@@ -252,19 +322,15 @@ def _chunk_records(body: memoryview, budget: InflateBudget) -> Iterator[tuple[in
     records = inflate(compression, data, uncompressed_size)
     if crc != 0 and zlib.crc32(records) != crc:
         raise _Damaged("chunk CRC mismatch")
-    offset = 0
-    while offset < len(records):  # framing first, so that a bad chunk yields nothing
-        _opcode, length = _RECORD_HEAD.unpack_from(records, offset)
-        offset += _RECORD_HEAD.size + length
-        if offset > len(records):
-            raise _Damaged("record runs past the end of its chunk")
-    view = memoryview(records)
-    offset = 0
-    while offset < len(records):
-        opcode, length = _RECORD_HEAD.unpack_from(records, offset)
-        start = offset + _RECORD_HEAD.size
-        offset = start + length
-        yield opcode, view[start:offset]
+    offset, size, unpack = 0, len(records), _RECORD_HEAD.unpack_from
+    n, left = 0, budget.records_left
+    while offset < size and n <= left:  # framing first, so that a bad chunk yields nothing
+        offset += _RECORD_HEAD.size + unpack(records, offset)[1]
+        n += 1
+    budget.take_records(n)  # (stopped at one past what is left: refused)
+    if offset > size:
+        raise _Damaged("record runs past the end of its chunk")
+    return records
 
 
 _Record = TypeVar("_Record", Attachment, Channel, Header, Metadata, Schema)

@@ -201,7 +201,16 @@ def parse_source_spec(text: str) -> SourceSpec:
     return SourceSpec("cyberglove-wifi", host=host, port=port, options=options, text=spec)
 
 
-def option_int(spec: SourceSpec, key: str, default: int, valid: tuple[int, ...] = ()) -> int:
+def option_int(
+    spec: SourceSpec,
+    key: str,
+    default: int,
+    valid: tuple[int, ...] = (),
+    *,
+    lo: int | None = None,
+    hi: int | None = None,
+) -> int:
+    """An integer option: one of ``valid`` if given, else within ``lo..hi``."""
     raw = spec.options.get(key)
     if raw is None:
         return default
@@ -213,6 +222,8 @@ def option_int(spec: SourceSpec, key: str, default: int, valid: tuple[int, ...] 
         raise SourceSpecError(
             f"option {key}={value} of {spec.kind}; valid: {', '.join(map(str, valid))}"
         )
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise SourceSpecError(f"option {key}={value} of {spec.kind} out of range [{lo}, {hi}]")
     return value
 
 

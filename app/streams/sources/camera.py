@@ -294,10 +294,8 @@ def _detector(spec: SourceSpec, options: DetectorOptions) -> MediaPipeHands:
 
 def open_camera(spec: SourceSpec) -> CameraSource:
     settings, options = camera_settings(spec)
-    width = option_int(spec, "width", 640)
-    height = option_int(spec, "height", 480)
-    if not (16 <= width <= 3840 and 16 <= height <= 2160):
-        raise StreamError(f"{spec}: width and height must be within 16..3840 x 16..2160")
+    width = option_int(spec, "width", 640, lo=16, hi=3840)
+    height = option_int(spec, "height", 480, lo=16, hi=2160)
     import_cv2(spec)
     import_hands(spec)  # a missing extra is named before the camera is looked for
     reader = OpenCvReader(spec, int(spec.target or 0), width, height)

@@ -58,6 +58,7 @@ from synergies.glove import glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
 
 BATCH = 256
+MAX_SEED = 2**32 - 1  # numpy takes any non-negative seed; a negative one raises
 POSES: tuple[str, ...] = ("flat", "fist")  # what the ``pose`` option can hold
 
 # Where flexion leaks: each abduction / arch sensor picks up the MCP flexion of the
@@ -286,7 +287,7 @@ def open_synthetic(spec: SourceSpec) -> SyntheticGlove:
         sensors=option_int(spec, "sensors", 22, (18, 22)),
         rate_hz=option_float(spec, "rate", RATE_HZ, 1.0, 100000.0),
         realtime=option_bool(spec, "realtime", True),
-        seed=option_int(spec, "seed", 0),
+        seed=option_int(spec, "seed", 0, lo=0, hi=MAX_SEED),
         noise=option_float(spec, "noise", 0.002, 0.0, 0.2),
         invalid_rate=option_float(spec, "invalid", 0.002, 0.0, 1.0),
         crosstalk=option_float(spec, "crosstalk", 0.05, 0.0, 0.5),
