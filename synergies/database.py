@@ -38,6 +38,7 @@ from synergies.synergy import (
     fit_grasp_synergy,
     fit_task_synergy,
 )
+from synergies.textfile import read_text_file
 from synergies.units import FunctionUnit, parse_unit, standard_units
 
 FORMAT = "fdms-synergy-database"
@@ -246,8 +247,9 @@ class SynergyDatabase:
         yaml_path = Path(path)
         if not yaml_path.is_file():
             raise DatabaseError(f"{yaml_path}: no such synergy database file")
+        text = read_text_file(yaml_path)  # not /dev/zero, nor a FIFO
         try:
-            document = yaml.safe_load(yaml_path.read_text())
+            document = yaml.safe_load(text)
         except yaml.YAMLError as err:
             raise DatabaseError(f"{yaml_path}: not valid YAML ({err.__class__.__name__})") from None
         if not isinstance(document, dict) or document.get("format") != FORMAT:

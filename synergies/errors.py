@@ -71,3 +71,8 @@ class DataError(FdmsError):
 
 class DatabaseError(FdmsError):
     """A synergy database or task file cannot be read or does not check out."""
+
+
+class InputFileError(FdmsError):
+    """A file named as input cannot be read as one: not a regular file (a device, a FIFO,
+    a directory), larger than its kind of file can be, not UTF-8 text, or not openable."""

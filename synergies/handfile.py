@@ -43,6 +43,7 @@ import numpy as np
 
 from synergies.errors import FdmsError
 from synergies.hand import HAND, HUMAN_FINGERS, HUMAN_JOINTS, HandDescription, HandMapping
+from synergies.textfile import read_text_file
 
 KEYS = ("name", "description", "mjcf", "scene", "palm", "fingers", "mapping", "flat", "actuators")
 FINGER_KEYS = ("name", "human", "joints", "coupled")
@@ -301,7 +302,7 @@ def parse_hand_file(path: str | Path) -> HandSpec:
     import yaml  # here: most commands read no hand file (start-up time)
 
     try:
-        document = yaml.safe_load(file.read_text(encoding="utf-8"))
+        document = yaml.safe_load(read_text_file(file, MAX_FILE_BYTES))
     except (yaml.YAMLError, UnicodeDecodeError) as err:
         raise HandFileError(file, None, f"not valid YAML ({err.__class__.__name__})") from None
     if not isinstance(document, dict):

@@ -28,6 +28,7 @@ import numpy as np
 from synergies.errors import DataError
 from synergies.glove import GLOVE_22, default_retarget_matrix
 from synergies.hand import HAND
+from synergies.textfile import read_text_file
 
 TIME_COLUMNS = ("t", "time", "timestamp", "stamp")
 
@@ -45,8 +46,9 @@ class ColumnMap:
             raise DataError(str(file), "no such column map file")
         import yaml  # here: most commands read no column map (start-up time)
 
+        text = read_text_file(file)  # not /dev/zero, nor a FIFO
         try:
-            document = yaml.safe_load(file.read_text())
+            document = yaml.safe_load(text)
         except yaml.YAMLError:
             raise DataError(str(file), "column map is not valid YAML") from None
         if not isinstance(document, dict) or not isinstance(document.get("columns"), dict):

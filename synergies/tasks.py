@@ -21,6 +21,7 @@ from pathlib import Path
 import yaml
 
 from synergies.errors import DatabaseError, UnknownNameError
+from synergies.textfile import read_text_file
 from synergies.units import parse_unit
 
 
@@ -73,8 +74,9 @@ class TaskPlan:
         file = Path(path)
         if not file.is_file():
             raise DatabaseError(f"{file}: no such task file")
+        text = read_text_file(file)  # not /dev/zero, nor a FIFO
         try:
-            document = yaml.safe_load(file.read_text())
+            document = yaml.safe_load(text)
         except yaml.YAMLError:
             raise DatabaseError(f"{file}: not valid YAML") from None
         return cls.from_dict(document, str(file))

@@ -117,3 +117,36 @@ def test_ragged_vectors_and_changing_labels_are_kept_as_json(tmp_path: Path) -> 
             p["position"] for p in payloads
         ]
         assert "glove.raw.name.labels" not in npz.files
+
+
+def test_export_replaces_no_existing_file_without_overwrite(tmp_path: Path) -> None:
+    """As ``fdms record``: an existing .npz, .csv or a topic's CSV in the output
+    directory is refused in one line (exit 2, nothing written), replaced with
+    --overwrite."""
+    from fdms_cli import run_fdms
+
+    sample = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
+    npz, one, folder = tmp_path / "out.npz", tmp_path / "target.csv", tmp_path / "csv"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")  # not a file the export writes
+    (folder / "hand.target.csv").write_text("mine")
+    for path in (npz, one):
+        path.write_text("mine")
+    cases = [
+        (["--to", "npz", "-o", str(npz)], npz, npz),
+        (["--to", "csv", "--topic", "/hand/target", "-o", str(one)], one, one),
+        (["--to", "csv", "-o", str(folder)], folder / "hand.target.csv", folder / "glove.raw.csv"),
+    ]
+    for args, existing, written in cases:
+        refused = run_fdms("export", str(sample), *args, timeout=120)
+        assert refused.returncode == 2, refused.stderr
+        assert refused.stderr == (
+            f"fdms export: error: output {existing} already exists; pass --overwrite to "
+            "replace it\n"
+        ), refused.stderr
+        assert existing.read_text() == "mine"
+        assert written == existing or not written.exists()  # nothing else written either
+        replaced = run_fdms("export", str(sample), *args, "--overwrite", timeout=120)
+        assert replaced.returncode == 0, replaced.stderr
+        assert existing.read_bytes() != b"mine" and written.exists()
+    assert (folder / "notes.txt").read_text() == "mine"

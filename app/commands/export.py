@@ -20,8 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "or a name without a file suffix) with one CSV per topic, or, for a single topic, "
         "a .csv file; npz: OUT is one .npz archive with <topic>.<field> arrays. Without "
         "--topic every channel that has messages is exported; a channel without messages "
-        "is an error. A truncated recording is exported up to its last complete chunk, "
-        "with a warning.",
+        "is an error. A file the export would write that exists already is replaced only "
+        "with --overwrite. A truncated recording is exported up to its last complete "
+        "chunk, with a warning.",
     )
     parser.add_argument("recording", metavar="REC", help="an .mcap recording")
     parser.add_argument(
@@ -38,12 +39,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--topic", action="append", metavar="TOPIC", help="export only this topic (repeatable)"
     )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace output files that exist already"
+    )
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     recording = load_recording(args.recording)
-    written = export_recording(recording, args.output, args.to, args.topic)
+    written = export_recording(
+        recording, args.output, args.to, args.topic, overwrite=args.overwrite
+    )
     if recording.recovered:  # after the export: a refused export stays one line
         print(f"fdms export: warning: {recording.path}: {recording.problem}", file=sys.stderr)
     for path in written:

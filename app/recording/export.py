@@ -154,14 +154,26 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+def _targets(out: Path, fmt: str, topics: list[str]) -> list[Path]:
+    """The files an export of ``topics`` to ``out`` writes."""
+    if fmt == "npz" or out.suffix.lower() == ".csv":
+        return [out]
+    return [out / f"{topic_key(t)}.csv" for t in topics]
+
+
 def export_recording(
-    recording: Recording, out: str | os.PathLike[str], fmt: str, topics: list[str] | None = None
+    recording: Recording,
+    out: str | os.PathLike[str],
+    fmt: str,
+    topics: list[str] | None = None,
+    *,
+    overwrite: bool = False,
 ) -> list[Path]:
     """Write ``recording`` as ``fmt``; ``topics`` defaults to every non-empty channel.
 
     Bad input (unknown format or topic, an empty channel, an output name that does not
-    fit the format, the recording itself as output) raises ``FdmsError`` before
-    anything is written.
+    fit the format, the recording itself as output, a file it would write that exists
+    already and ``overwrite`` not given) raises ``FdmsError`` before anything is written.
     """
     if fmt not in EXPORT_FORMATS:
         raise FdmsError(f"unknown export format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}")
@@ -170,6 +182,12 @@ def export_recording(
     check_output(out_path, fmt, len(chosen))
     if _same_file(out_path, Path(recording.path)):
         raise FdmsError(f"output {out_path} is the recording being exported")
+    existing = [t for t in _targets(out_path, fmt, chosen) if t.exists() or t.is_symlink()]
+    if existing and not overwrite:  # as fdms record: nothing is replaced unless asked
+        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+        raise FdmsError(
+            f"output {existing[0]}{more} already exists; pass --overwrite to replace it"
+        )
     try:
         if fmt == "csv":
             return export_csv(recording, out_path, chosen)

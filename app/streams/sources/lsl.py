@@ -34,8 +34,10 @@ import numpy as np
 from app.streams.base import QueueSource, Sample, StreamError
 from app.streams.drops import DropReason
 from app.streams.spec import SourceSpec, option_float
+from synergies.errors import InputFileError
 from synergies.glove import GLOVE_18, GLOVE_22, GLOVE_LAYOUTS
 from synergies.hand import JOINTS
+from synergies.textfile import read_text_file
 
 RESOLVE_WAIT_S = 0.5
 PULL_WAIT_S = 0.05  # longest wait for a sample before checking for close
@@ -44,6 +46,7 @@ LOG_SECTION = "[log]\nlevel = -1\n"  # warnings and errors only (liblsl's loguru
 # Where liblsl looks for its configuration when LSLAPICFG is not set, in its order.
 CONFIG_FILES: tuple[str, ...] = ("lsl_api.cfg", "~/lsl_api/lsl_api.cfg", "/etc/lsl_api/lsl_api.cfg")
 _configured = False
+LSL_CONFIG_BYTES = 64 * 1024
 
 
 def _user_config() -> str | None:
@@ -53,8 +56,8 @@ def _user_config() -> str | None:
     for name in candidates:
         path = Path(name).expanduser()
         try:
-            return path.read_text()
-        except (OSError, UnicodeDecodeError):
+            return read_text_file(path, LSL_CONFIG_BYTES)  # not /dev/zero, nor a FIFO
+        except InputFileError:
             continue
     return None
 

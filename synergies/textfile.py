@@ -1,0 +1,47 @@
+"""Reading a small input file the user named (YAML configs, task plans, hand files).
+
+A path on the command line can be anything: ``/dev/zero`` (``read_text`` grows until
+memory runs out), a FIFO (the open waits for a writer forever), a huge file. So the file
+is opened non-blocking (a FIFO's open returns at once), its type and size are checked
+on the open descriptor (``fstat``: a path swapped after a check cannot slip by), and at
+most the limit plus one byte is read. Anything else is ``InputFileError``: one line,
+exit 2. Standard library only (``synergies`` imports nothing of the app).
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+from synergies.errors import InputFileError
+
+MAX_INPUT_FILE_BYTES = 4 * 1024**2  # a calibration, retarget map, task plan: a few kB
+
+
+def read_text_file(path: str | os.PathLike[str], max_bytes: int = MAX_INPUT_FILE_BYTES) -> str:
+    """The UTF-8 text of ``path``, a regular file of at most ``max_bytes``."""
+    name = Path(path)
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except ValueError:  # a NUL in the name
+        raise InputFileError(f"{path!r}: not a valid file name") from None
+    except OSError as err:
+        raise InputFileError(f"{name}: cannot open ({err.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise InputFileError(f"{name}: not a regular file")
+        if info.st_size > max_bytes:
+            raise InputFileError(f"{name}: {info.st_size} bytes, larger than {max_bytes}")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as stream:
+            data = stream.read(max_bytes + 1)  # the file may have grown since fstat
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise InputFileError(f"{name}: larger than {max_bytes} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputFileError(f"{name}: not UTF-8 text (byte {err.start})") from None

@@ -1,0 +1,88 @@
+"""Option files the user names (calibration, retarget map, task plan, database, column
+map, hand file) are read only if they are small regular files: ``/dev/zero`` is not
+read until memory runs out, a FIFO does not hang the open, a huge file is not read.
+One line from ``InputFileError``, exit 2 (``synergies/textfile.py``)."""
+
+from __future__ import annotations
+
+import os
+import resource
+from pathlib import Path
+
+import pytest
+from fdms_cli import run_fdms
+
+from synergies.database import SynergyDatabase
+from synergies.errors import FdmsError, InputFileError
+from synergies.handfile import parse_hand_file
+from synergies.io import ColumnMap
+from synergies.tasks import TaskPlan
+from synergies.textfile import MAX_INPUT_FILE_BYTES, read_text_file
+
+# Without the check, /dev/zero would grow the process until the machine kills it: the
+# child gets an address-space limit, so it fails with MemoryError instead (exit 1).
+LIMIT = 4 * 1024**3
+
+
+def _limited() -> None:
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = LIMIT if hard == resource.RLIM_INFINITY else min(LIMIT, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
+@pytest.fixture
+def hostile(tmp_path: Path) -> dict[str, Path]:
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # nobody writes: a blocking open would wait forever
+    huge = tmp_path / "huge.yaml"
+    with huge.open("wb") as stream:  # sparse: costs no disk
+        stream.truncate(MAX_INPUT_FILE_BYTES + 1)
+    return {"/dev/zero": Path("/dev/zero"), "fifo": fifo, "huge": huge, "directory": tmp_path}
+
+
+WHY = {
+    "/dev/zero": "not a regular file",
+    "fifo": "not a regular file",
+    "directory": "not a regular file",
+    "huge": f"{MAX_INPUT_FILE_BYTES + 1} bytes, larger than {MAX_INPUT_FILE_BYTES}",
+}
+
+
+@pytest.mark.parametrize("option", ["--calibration", "--retarget"])
+@pytest.mark.parametrize("kind", list(WHY))
+def test_fdms_project_refuses_a_hostile_option_file_in_one_line(
+    hostile: dict[str, Path], option: str, kind: str
+) -> None:
+    path = hostile[kind]
+    result = run_fdms(
+        "project", option, str(path), "--seconds", "0.2", timeout=120, preexec_fn=_limited
+    )
+    assert result.returncode == 2, result.stderr[-500:]
+    assert result.stderr == f"fdms project: error: {path}: {WHY[kind]}\n", result.stderr[-500:]
+    assert result.stderr.count("\n") == 1
+
+
+def test_fdms_serve_refuses_a_task_plan_that_is_a_fifo(hostile: dict[str, Path]) -> None:
+    result = run_fdms("serve", "--port", "0", "--task", str(hostile["fifo"]), timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1 and str(hostile["fifo"]) in result.stderr
+
+
+@pytest.mark.parametrize(
+    "load", [TaskPlan.load, SynergyDatabase.load, ColumnMap.load, parse_hand_file, read_text_file]
+)
+def test_every_loader_of_a_named_file_uses_the_bounded_reader(
+    hostile: dict[str, Path], load, tmp_path: Path
+) -> None:
+    # (a FIFO may be refused by a loader's own is_file() first; the read checks again)
+    for kind in ("huge", "fifo", "/dev/zero"):
+        with pytest.raises(FdmsError) as caught:
+            load(hostile[kind])
+        assert str(hostile[kind]) in str(caught.value) and "\n" not in str(caught.value)
+    with pytest.raises(InputFileError, match="larger than"):
+        (TaskPlan.load if load is parse_hand_file else load)(hostile["huge"])
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(b"name: caf\xe9\n")
+    with pytest.raises(InputFileError, match="not UTF-8"):
+        read_text_file(latin)
+    assert read_text_file(Path(__file__)).startswith('"""Option files')
