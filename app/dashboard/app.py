@@ -326,9 +326,22 @@ class Dashboard:
         assert self.core is not None
         replay = self.core.replay
         if self.ghost_as_recorded and replay is not None:
-            frame = replay.recorded_frame()
+            assert self.sim is not None
+            frame = replay.recorded_frame(joints=len(self.sim.hand.joints))
+            if frame is not None and frame.problem is not None:
+                self._tell_controller_once(replay, f"{frame.problem} (the file is malformed)")
             return None if frame is None else frame.target
         return self.core.input_posture
+
+    def _tell_controller_once(self, about: object, body: str) -> None:
+        """A source's bad data, told to the controlling tab once per source."""
+        if getattr(self, "_told_about", None) is about:
+            return
+        self._told_about = about
+        controller = self.lock.state.controller_id
+        session = None if controller is None else self._session_of(controller)
+        if session is not None:
+            session.notify("Ghost hand", body, error=True)
 
     def set_ghost_wanted(self, wanted: bool) -> None:
         self._ghost_wanted = bool(wanted)
@@ -419,7 +432,11 @@ class Dashboard:
             self.ghost.sync.invalidate()
             return
         self.scene_sync.update(state.xpos, state.xquat)
-        ghost_input = self._ghost_posture()
+        try:  # one source's bad data costs its ghost, never the scene or the panels
+            ghost_input = self._ghost_posture()
+        except Exception as err:
+            ghost_input = None
+            self._tell_controller_once(self.core and self.core.replay, f"not shown: {err}")
         show_ghost = self._ghost_wanted and ghost_input is not None
         if show_ghost != self.ghost.visible:
             self.ghost.set_visible(show_ghost)

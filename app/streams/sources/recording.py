@@ -61,6 +61,23 @@ class RecordedFrame:
     coords: np.ndarray | None
     synergy: str | None
     pcs: int | None
+    problem: str | None = None  # a recorded vector here is malformed: left out (None)
+
+
+def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np.ndarray | None:
+    """``message[key]`` as a vector, or None unless it is a list of ``length`` finite
+    numbers (``length`` None: as many as the message's ``name`` list, if it has one).
+    The file is untrusted: a string, a short list or NaN must not reach the ghost hand."""
+    value = message.get(key)
+    names = message.get("name")
+    if length is None and isinstance(names, list):
+        length = len(names)
+    if not isinstance(value, list) or not value or (length is not None and len(value) != length):
+        return None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return None
+    vector = np.array(value, dtype=float)
+    return vector if np.isfinite(vector).all() else None
 
 
 def _recorded_config(recording: Recording, stem: str, names: tuple[str, ...]) -> object | None:
@@ -156,6 +173,7 @@ class ReplaySource(PlaybackControls, QueueSource):
         self._t_offset = 0.0
         self._last_t: float | None = None
         self._last_index = -1
+        self.bad_frames = 0  # recorded frames asked for with a malformed vector
         note = " (recovered from a truncated file)" if self.recording.recovered else ""
         self._set_status(f"replaying {Path(path).name}{note}")
 
@@ -209,24 +227,51 @@ class ReplaySource(PlaybackControls, QueueSource):
             self._control.notify_all()
 
     # -- ghost hand ----------------------------------------------------------------------
-    def recorded_frame(self, index: int | None = None) -> RecordedFrame | None:
-        """The recorded hand at sample ``index`` (default: the last emitted one)."""
+    def recorded_frame(
+        self, index: int | None = None, joints: int | None = None
+    ) -> RecordedFrame | None:
+        """The recorded hand at sample ``index`` (default: the last emitted one). Each
+        recorded vector is checked (``recorded_vector``; targets and postures against
+        ``joints``, the hand's joint count, when given): a malformed one is None and
+        named in ``problem``, and counted in ``bad_frames``."""
         i = self._last_index if index is None else index
         if not 0 <= i < self.n_samples:
             return None
-        target = posture = coords = None
+        vectors: dict[str, np.ndarray | None] = {}
+        bad: list[str] = []
         synergy = pcs = None
-        if self._targets[i] >= 0:
-            msg = self.recording[HAND_TARGET].messages[self._targets[i]]
-            target = np.asarray(msg["position"], dtype=float)
-            synergy, pcs = msg.get("synergy"), msg.get("pcs")
-        if self._postures[i] >= 0:
-            posture = self.recording[HAND_POSTURE]["position"][self._postures[i]]
-        if self._coords[i] >= 0:
-            coords = np.asarray(
-                self.recording[SYNERGY_COORDS].messages[self._coords[i]]["coords"], dtype=float
-            )
-        return RecordedFrame(i, self._samples[i].t, target, posture, coords, synergy, pcs)
+        for topic, rows, key, length in (
+            (HAND_TARGET, self._targets, "position", joints),
+            (HAND_POSTURE, self._postures, "position", joints),
+            (SYNERGY_COORDS, self._coords, "coords", None),
+        ):
+            vectors[topic] = None
+            if rows[i] < 0:
+                continue
+            message = self.recording[topic].messages[rows[i]]
+            vectors[topic] = recorded_vector(message, key, length)
+            if vectors[topic] is None:
+                bad.append(f"{topic} {key}")
+            if topic == HAND_TARGET:
+                synergy = (
+                    message.get("synergy") if isinstance(message.get("synergy"), str) else None
+                )
+                pcs = message.get("pcs") if type(message.get("pcs")) is int else None
+        problem = None
+        if bad:
+            self.bad_frames += 1
+            shape = f"{joints} finite numbers" if joints is not None else "finite numbers"
+            problem = f"sample {i}: recorded {', '.join(bad)} is not {shape}; left out"
+        return RecordedFrame(
+            i,
+            self._samples[i].t,
+            vectors[HAND_TARGET],
+            vectors[HAND_POSTURE],
+            vectors[SYNERGY_COORDS],
+            synergy,
+            pcs,
+            problem,
+        )
 
     def timeline_events(self) -> list[tuple[float, dict[str, Any]]]:
         """(position s, event) of every recorded event, for markers on the slider."""
