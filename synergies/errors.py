@@ -83,3 +83,8 @@ class UnsupportedHandError(FdmsError):
         self.supported = tuple(supported)
         names = ", ".join(repr(name) for name in self.supported)
         super().__init__(f"{what} supports hand {names} only, not hand {hand!r}")
+
+
+class InputFileError(FdmsError):
+    """A file named as input cannot be read as one: not a regular file (a device, a FIFO,
+    a directory), larger than its kind of file can be, not UTF-8 text, or not openable."""
