@@ -61,17 +61,6 @@ def _held_download_bytes(app: Dashboard, client_id: int) -> int:
     return sum(len(m.content) for m in parts)  # type: ignore[attr-defined]
 
 
-def _answered_clicks(app: Dashboard, client_id: int) -> tuple[int, int]:
-    """(downloads started, clicks refused with "still being sent") for a tab."""
-    queued = _queued(app, client_id)
-    started = sum(type(m).__name__ == "FileTransferStartDownload" for m in queued)
-    refused = sum(
-        type(m).__name__ == "NotificationShowMessage" and "still being sent" in m.props.body  # type: ignore[attr-defined]
-        for m in queued
-    )
-    return started, refused
-
-
 def _silent_viewer(app: Dashboard) -> tuple[SilentTab, int]:
     """A viewer that never reads, with big.mcap chosen in its Sessions list (the
     widget ids are the server's: the tab reads nothing to learn them)."""
@@ -106,16 +95,17 @@ def test_viewers_that_never_read_hold_two_parts_each_within_the_budget(
     viewers = [_silent_viewer(app) for _ in range(MAX_DOWNLOADS)]
     try:
         tab, client_id = viewers[0]
+        # Counted by the server: what reaches a silent tab's queue and what its kernel
+        # socket buffer has already taken is a race, so the queue cannot count answers.
+        refused = app.downloads.refused
         for _ in range(CLICKS):  # one download starts, the other clicks are refused
             _click_download(app, tab, client_id)
-        wait_until(lambda: sum(_answered_clicks(app, client_id)) == CLICKS)
+        wait_until(lambda: app.downloads.refused - refused == CLICKS - 1)
+        assert app.downloads.in_flight == 1
         # What is queued for it: at most two parts; before, CLICKS whole files (~50 MB).
         assert _held_download_bytes(app, client_id) <= PARTS_HELD * PART_BYTES, (
             _held_download_bytes(app, client_id)
         )
-        # Each refused click is a notification in that tab (it will read it later).
-        assert _answered_clicks(app, client_id) == (1, CLICKS - 1)
-        assert app.downloads.in_flight == 1
         # The budget for all tabs: MAX_DOWNLOADS viewers get one each...
         for tab, client_id in viewers[1:]:
             _click_download(app, tab, client_id)

@@ -14,6 +14,7 @@ from dashboard_fixtures import wait_until
 from mcap.writer import CompressionType, Writer
 
 from app.dashboard.app import Dashboard
+from app.dashboard.panels.timeline import ReplayPanel
 from app.mcapfile.scan import read_mcap
 from app.mcapfile.schemas import HAND_TARGET
 from app.streams.sources.recording import ReplaySource
@@ -91,6 +92,11 @@ def test_the_view_loop_goes_on_for_every_tab_and_the_controller_is_told_once(
     controller.set_value("Custom", f"recording:{recordings / 'bad-text.mcap'}?loop=1")
     controller.click("Open custom source")
     wait_until(lambda: dashboard.core.replay is not None)  # type: ignore[union-attr]
+    # "Ghost shows" sits in the Replay folder, which the gate keeps closed until the
+    # panel shows it for the replay (a tick later): set it only then.
+    session = dashboard.sessions[min(dashboard.sessions)]
+    (panel,) = [p for p in session.panels if isinstance(p, ReplayPanel)]
+    wait_until(lambda: panel.gui_folder.visible)
     controller.set_value("Ghost hand", True, "GuiCheckboxMessage")
     controller.set_value("Ghost shows", "hand as recorded", "GuiDropdownMessage")
     replay = dashboard.core.replay  # type: ignore[union-attr]
