@@ -19,22 +19,40 @@ from synergies.errors import InputFileError
 MAX_INPUT_FILE_BYTES = 4 * 1024**2  # a calibration, retarget map, task plan: a few kB
 
 
-def read_text_file(path: str | os.PathLike[str], max_bytes: int = MAX_INPUT_FILE_BYTES) -> str:
-    """The UTF-8 text of ``path``, a regular file of at most ``max_bytes``."""
-    name = Path(path)
+def open_regular_file(
+    path: str | os.PathLike[str],
+    error: type[Exception] = InputFileError,
+    not_regular: str = "not a regular file",
+) -> tuple[int, os.stat_result]:
+    """A descriptor of ``path`` (blocking again) and its ``fstat``, if it is a regular
+    file; else ``error`` with one line (``not_regular`` for a device, FIFO, directory).
+    O_NONBLOCK so that opening a FIFO does not wait for a writer; the type is checked
+    on the open descriptor, so a path swapped after a check cannot slip by. The caller
+    closes the descriptor."""
     try:
         fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except ValueError:  # a NUL in the name
-        raise InputFileError(f"{path!r}: not a valid file name") from None
+        raise error(f"{path!r}: not a valid file name") from None
     except OSError as err:
-        raise InputFileError(f"{name}: cannot open ({err.strerror})") from None
+        raise error(f"{os.fspath(path)}: cannot open ({err.strerror})") from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise InputFileError(f"{name}: not a regular file")
+            raise error(f"{os.fspath(path)}: {not_regular}")
+        os.set_blocking(fd, True)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, info
+
+
+def read_text_file(path: str | os.PathLike[str], max_bytes: int = MAX_INPUT_FILE_BYTES) -> str:
+    """The UTF-8 text of ``path``, a regular file of at most ``max_bytes``."""
+    name = Path(path)
+    fd, info = open_regular_file(path)
+    try:
         if info.st_size > max_bytes:
             raise InputFileError(f"{name}: {info.st_size} bytes, larger than {max_bytes}")
-        os.set_blocking(fd, True)
         with os.fdopen(fd, "rb", closefd=False) as stream:
             data = stream.read(max_bytes + 1)  # the file may have grown since fstat
     finally:

@@ -93,6 +93,23 @@ class RawTab:
                 assert not self._closed, "the server closed the connection"
                 assert self._changed.wait(GUARD_SECONDS), "nothing arrived (hung test guard)"
 
+    def download(self, start: int = 0) -> tuple[dict[str, Any], bytes]:
+        """The first file download after message ``start``: its start message (name,
+        declared size) and the bytes of its parts, in order."""
+        begin = self.wait_for(lambda m: m["type"] == "FileTransferStartDownload", start)
+        parts = [
+            self.wait_for(
+                lambda m, i=i: (
+                    m["type"] == "FileTransferPart"
+                    and m["transfer_uuid"] == begin["transfer_uuid"]
+                    and m["part_index"] == i
+                ),
+                start,
+            )["content"]
+            for i in range(begin["part_count"])
+        ]
+        return begin, b"".join(parts)
+
     def scene_rate(self, frames: int) -> float:
         """Scene frames a second over the next ``frames`` frames (a measurement, not
         a limit: it waits as long as they take)."""

@@ -129,20 +129,9 @@ def test_viewers_that_never_read_hold_two_parts_each_within_the_budget(
 
 
 def _download(tab: RawTab, start: int) -> bytes:
-    begin = tab.wait_for(lambda m: m["type"] == "FileTransferStartDownload", start)
-    parts = [
-        tab.wait_for(
-            lambda m, i=i: (
-                m["type"] == "FileTransferPart"
-                and m["transfer_uuid"] == begin["transfer_uuid"]
-                and m["part_index"] == i
-            ),
-            start,
-        )["content"]
-        for i in range(begin["part_count"])
-    ]
-    assert begin["size_bytes"] == sum(map(len, parts))
-    return b"".join(parts)
+    begin, data = tab.download(start)
+    assert begin["size_bytes"] == len(data)
+    return data
 
 
 def test_a_tab_that_reads_gets_the_whole_file_and_can_download_again(

@@ -18,22 +18,6 @@ from app.dashboard.uploads import MAX_UPLOADS_AT_ONCE
 pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
 
 
-def _download(tab: RawTab, start: int) -> tuple[str, bytes]:
-    begin = tab.wait_for(lambda m: m["type"] == "FileTransferStartDownload", start)
-    parts = [
-        tab.wait_for(
-            lambda m, i=i: (
-                m["type"] == "FileTransferPart"
-                and m["transfer_uuid"] == begin["transfer_uuid"]
-                and m["part_index"] == i
-            ),
-            start,
-        )["content"]
-        for i in range(begin["part_count"])
-    ]
-    return begin["filename"], b"".join(parts)
-
-
 @pytest.mark.parametrize("value", ["/etc/passwd", "../../../../proc/self/environ", "good.mcap/.."])
 def test_download_of_a_path_that_is_not_listed_sends_only_the_listed_session(
     dashboard: Dashboard, tabs: tuple[RawTab, RawTab], recordings: Path, value: str
@@ -44,7 +28,8 @@ def test_download_of_a_path_that_is_not_listed_sends_only_the_listed_session(
         tab.set_value("Sessions", value)
         tab.notification("not one of its options", start)
         tab.click("Download session")
-        name, data = _download(tab, start)
+        begin, data = tab.download(start)
+        name = begin["filename"]
         assert (name, data) == ("good.mcap", (recordings / "good.mcap").read_bytes())
 
 

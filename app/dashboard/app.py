@@ -78,6 +78,7 @@ class Dashboard:
         self.policy = access_policy(config.host, self.token, config.allowed_origins)
         self.uploads = UploadReceiver(config.recordings_dir, config.max_upload_mb * 1024**2)
         self.downloads = DownloadSender()  # one download per tab, a budget for all
+        self._told_about: object = None  # the source whose bad data the controller was told
         self.gate = MessageGate(self._session_of, self.uploads)
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
@@ -339,7 +340,7 @@ class Dashboard:
 
     def _tell_controller_once(self, about: object, body: str) -> None:
         """A source's bad data, told to the controlling tab once per source."""
-        if getattr(self, "_told_about", None) is about:
+        if self._told_about is about:
             return
         self._told_about = about
         controller = self.lock.state.controller_id

@@ -72,11 +72,6 @@ class DownloadSender:
         with self._lock:
             return len(self._active)
 
-    @property
-    def held_bytes_bound(self) -> int:
-        """The most that the downloads in flight may hold."""
-        return self.in_flight * PARTS_HELD * PART_BYTES
-
     def send(self, client: viser.ClientHandle, name: str, open_file: Opener) -> None:
         """Start sending ``name`` to ``client``; a refusal is ``FdmsError`` (the tab's
         notification). ``open_file`` runs only when the download may start."""

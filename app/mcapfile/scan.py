@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import io
 import os
-import stat
 import struct
 import zlib
 from collections.abc import Callable
@@ -48,6 +47,7 @@ from mcap.records import Attachment, Channel, Header, Metadata, Schema
 from app.mcapfile.chunks import Damaged as _Damaged
 from app.mcapfile.chunks import InflateBudget, inflate
 from app.mcapfile.errors import CorruptRecordingError, DecompressionBombError
+from synergies.textfile import open_regular_file
 
 MAGIC = b"\x89MCAP0\r\n"
 _CHUNK, _MESSAGE = int(Opcode.CHUNK), int(Opcode.MESSAGE)  # plain ints: faster to compare
@@ -103,22 +103,10 @@ class RawRecording:
 
 
 def open_regular(path: str | os.PathLike[str]) -> tuple[BinaryIO, int]:
-    """Open ``path`` for reading if it is a regular file; (stream, size).
-
-    O_NONBLOCK so that opening a FIFO does not wait for a writer; the type is checked
-    on the open descriptor (fstat), so a path swapped after a check cannot slip by.
-    """
+    """Open ``path`` for reading if it is a regular file (``open_regular_file``: not a
+    FIFO, a device, a directory); (stream, size)."""
+    fd, info = open_regular_file(path, CorruptRecordingError, "not a regular file, not a recording")
     try:
-        fd = os.open(os.fspath(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except ValueError:  # a NUL byte in the name
-        raise CorruptRecordingError(f"{path!r}: not a valid file name") from None
-    except OSError as err:
-        raise CorruptRecordingError(f"{path}: cannot open ({err.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise CorruptRecordingError(f"{path}: not a regular file, not a recording")
-        os.set_blocking(fd, True)
         return os.fdopen(fd, "rb"), info.st_size
     except BaseException:
         os.close(fd)

@@ -59,7 +59,7 @@ def parse_release(spec: str, demo: Demo, hand: HandDescription) -> Release:
         fingers, joints = hand.fingers, tuple(range(hand.n_joints))
         default_phase = LIFTED
     elif fingers_spec == "holding":
-        if hand is not HAND:  # the tasks' holding digits are the paper's hand's joints
+        if not hand.is_paper:  # the tasks' holding digits are the paper's hand's joints
             raise UnsupportedHandError("release:holding (the task's holding fingers)",
                                        hand.name, (HAND.name,))  # fmt: skip
         joints = holding_joints(demo.task)
