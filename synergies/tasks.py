@@ -9,13 +9,14 @@ A phase names the synergy to use and its number of PCs. Task files are YAML::
       - {name: press, synergy: "fdms:MFFFF", pcs: 2}
 
 The built-in plans follow the paper (switch, scissors) and its demonstrations
-(spray, pen).
+(spray, pen). A scene's dashboard starts on :meth:`TaskPlan.for_scene`: the built-in
+plan, with more PCs for the grasp where the paper's two fail this simulation's task.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
@@ -114,6 +115,17 @@ class TaskPlan:
         except KeyError:
             raise UnknownNameError("task", task, BUILTIN_PLANS) from None
 
+    @classmethod
+    def for_scene(cls, task: str) -> TaskPlan:
+        """The plan a scene's demonstration plays under in the dashboard: the built-in
+        plan, its grasp phase at :data:`SCENE_GRASP_PCS` where that is given."""
+        plan = cls.builtin(task)
+        pcs = SCENE_GRASP_PCS.get(task)
+        if pcs is None:
+            return plan
+        phases = tuple(replace(p, pcs=pcs) if p.synergy == "grasp" else p for p in plan.phases)
+        return replace(plan, phases=phases)
+
 
 # The paper: switch = grasp synergy (2 PCs) then FDMS MFFFF (2 PCs); scissors =
 # grasp then FDMS over thumb, index, middle (MMMFF, 4 PCs gave 90%); spray = 2-PC
@@ -152,3 +164,13 @@ BUILTIN_PLANS: dict[str, dict[str, object]] = {
         ],
     },
 }
+
+# At the paper's 2 PCs the grasp fails two of this simulation's tasks on every evaluation
+# demo but one (docs/results/auto.md, "scripted task plan": scissors 0 %, pen 10 %): the
+# scissors slip in the two-PC fingers within 0.2 s of the first cycle, and the pen, held,
+# is not clicked by the thumb (``not_actuated``). Measured on the 10
+# evaluation demos, grasp k -> the plan's FDMS: scissors k = 2 / 4 / 6 -> 0 / 1 / 9
+# successes, pen k = 2 / 3 / 4 -> 1 / 2 / 10; a scene's dashboard starts on the smallest
+# of these k that succeeds (the paper's plan stays the built-in one, which ``fdms
+# evaluate`` compares; ``--task`` with its YAML plays it in the dashboard).
+SCENE_GRASP_PCS: dict[str, int] = {"scissors": 6, "pen": 4}

@@ -21,7 +21,6 @@ from core_fixtures import RING_PINKY
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
 from app.dashboard.headless import chromium_executable, launch_chromium_context
-from app.dashboard.panels.arm import ArmPanel
 from synergies.errors import FdmsRuntimeError
 from synergies.hand import HAND
 
@@ -223,19 +222,14 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     page.get_by_text("You control the hand").wait_for()
 
     # The arm: hotkey L jogs the palm 1 cm along +x, solved by the IK worker. Its hotkeys
-    # come alive with control, in a message after the line above: press L once the
-    # server has enabled them for this tab (a press before is refused, and waited on
-    # for ever).
-    (arm_panel,) = [
-        p
-        for s in dashboard.sessions.values()
-        if s.lock.is_controller(s.client_id)
-        for p in s.panels
-        if isinstance(p, ArmPanel)
-    ]
-    wait_until(
-        lambda: not any(c.disabled for c in arm_panel.gui_commands), "the arm's hotkeys", page
-    )
+    # come alive with control, in a message after the line above, and a key pressed
+    # before the tab has applied it is dropped by the tab itself (never sent). The arm
+    # panel enables its hotkeys before its Home button, so the tab showing Home enabled
+    # has them registered: press L then (the server saying so is not enough: its
+    # message may still be on the way, as a slow host showed).
+    open_tab(page, "Task")
+    page.get_by_text("Arm", exact=True).first.click()  # the folder opens (a tab shows it)
+    expect(page.get_by_role("button", name="Home", exact=True)).to_be_enabled(timeout=GUARD_MS)
     palm = dashboard.arm.ee_pose().position
     page.mouse.click(60, 540)  # focus the 3D view, away from the panel
     page.keyboard.press("l")

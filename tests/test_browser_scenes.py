@@ -2,7 +2,7 @@
 
 - ``fdms serve --scene S`` (a real process per scene, one browser for all): the scene's
   own demonstration plays — the Arm panel's palm position moves, the Task panel reaches
-  S's manipulation phase with the object ``held``.
+  S's manipulation phase with the object ``held``, and the run ends ``ok``.
 - On the default dashboard (in this process, so the test can look at the simulation):
   Ring and Pinky set to F during the reach wait for the replay's next start, visibly,
   and the run in progress still holds the object; Reset scene restores the start in
@@ -96,6 +96,8 @@ def test_each_scene_plays_its_own_demonstration(browser: object, scene: str, tmp
             raise AssertionError("the palm did not move")
         manipulation = MANIPULATION[scene]
         page.get_by_text(re.compile(rf"Phase: {manipulation}[\s\S]*Object: held")).first.wait_for()
+        # ...and the run succeeds: the task's outcome once the demonstration loops.
+        page.get_by_text(re.compile(r"Last run: ok · \d+ of \d+ runs ok")).wait_for()
         page.close()
 
 

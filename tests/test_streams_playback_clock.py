@@ -67,6 +67,26 @@ def test_start_now_lets_the_time_before_not_count(wall: FakeWall) -> None:
     assert clock.position() == pytest.approx(1.0)
 
 
+def test_following_another_time_goes_on_from_where_it_was_at_that_time(wall: FakeWall) -> None:
+    physics = FakeWall()  # e.g. a simulation's physics seconds, behind the wall clock
+    clock = PlaybackClock(per_second=100.0)
+    assert clock.follows_wall_clock
+    wall.now += 1.0
+    clock.follow(physics)
+    assert not clock.follows_wall_clock
+    assert clock.position() == pytest.approx(100.0)  # no jump
+    wall.now += 5.0  # the wall clock runs on, the physics stands still: so does the clock
+    assert clock.position() == pytest.approx(100.0)
+    physics.now += 0.5
+    assert clock.position() == pytest.approx(150.0)
+    clock.set_speed(2.0)  # a speed is per second of the followed time
+    physics.now += 0.5
+    assert clock.position() == pytest.approx(250.0)
+    clock.pause()
+    physics.now += 1.0
+    assert clock.position() == pytest.approx(250.0)
+
+
 @pytest.mark.parametrize("speed", [0.1, 4.5, float("nan")])
 def test_a_speed_out_of_range_names_it(speed: float) -> None:
     with pytest.raises(FdmsError, match=r"replay speed .* out of range 0\.25\.\.4\.0"):

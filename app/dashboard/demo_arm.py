@@ -28,6 +28,8 @@ import numpy as np
 from app.dashboard.phases import RETURN_PHASE
 from app.dashboard.recorded_scene import RecordedScene, recorded_scene
 
+MAX_RUNS = 100  # the runs' outcomes kept: a replay left looping for days stays small
+
 
 class DemoArmFollower:
     def __init__(self, sim: Any) -> None:
@@ -41,6 +43,9 @@ class DemoArmFollower:
         # The hand posture of the replay's last start (where F fingers lock again).
         self.start_posture: np.ndarray | None = None
         self.starts = 0  # how many times a replay started (over) here
+        # The task's outcome of each run the replay played to its end (it looped), for
+        # the source followed now: what a looping demonstration shows once it is gone.
+        self.run_causes: list[str] = []
 
     # ---- what the current source is ------------------------------------------------------
     def drives(self, source: object | None) -> bool:
@@ -105,6 +110,9 @@ class DemoArmFollower:
         index = max(int(source.index), 0) if recorded else int(source.motion_index(t))  # type: ignore[attr-defined]
         started_over = index < self._last_index
         if started_over:
+            task = getattr(self.sim, "task", None)
+            if task is not None and task.name != "none":
+                self.run_causes = [*self.run_causes[-(MAX_RUNS - 1) :], task.cause]
             self._reset_scene(index)
             self.start_posture = self._posture_at(index)
             self.starts += 1
@@ -145,6 +153,7 @@ class DemoArmFollower:
     def _bind(self, source: object | None) -> None:
 
         self._source, self._path, self._recorded = source, None, None
+        self.run_causes = []
         self._last_index, self.phase = -1, None
         if source is None:
             return

@@ -202,7 +202,14 @@ class SceneControl:
                 source.play()
         if pausable and getattr(self.sim, "paused", False):
             self.paused = True  # the physics is paused: so is the new replay
-        if hasattr(source, "speed") and getattr(self.sim, "speed", 1.0) != 1.0:
+        if hasattr(source, "follow") and getattr(self.sim, "running", False):
+            # A replay runs on the physics' time, not the wall clock's: a machine too
+            # slow for real time would otherwise play the demonstration faster than its
+            # physics (the scissors' cycles then outrun the fingers); the physics' speed
+            # (x0.25..x2) is then the replay's too. (Physics stepped by hand, with no
+            # real-time loop, leaves the replay on the wall clock.)
+            source.follow(self.sim.physics_seconds)
+        elif hasattr(source, "speed") and getattr(self.sim, "speed", 1.0) != 1.0:
             source.speed = self.sim.speed  # the replay keeps pace with the physics
         if posture is None and source is not None and hasattr(source, "seek"):
             self.sim.reset()  # a recording of elsewhere: from the scene's own start
@@ -283,6 +290,9 @@ class SceneControl:
         played faster than its physics would not be the demonstration)."""
         self.sim.set_speed(speed)
         with self.lock:
-            if self.source is not None and hasattr(self.source, "speed"):
-                self.source.speed = float(speed)
+            source = self.source
+            # A replay on the physics' time has the physics' speed already.
+            on_wall_clock = getattr(source, "follows_wall_clock", True)
+            if source is not None and hasattr(source, "speed") and on_wall_clock:
+                source.speed = float(speed)
         self._changed("source")  # type: ignore[attr-defined]

@@ -40,7 +40,7 @@ class LoadedInputs:
 
 def default_plan(scene: str) -> TaskPlan:
     """The scene's own task plan (switch, scissors, ...), else the paper's switch task."""
-    return TaskPlan.builtin(scene if scene in BUILTIN_PLANS else "switch")
+    return TaskPlan.for_scene(scene if scene in BUILTIN_PLANS else "switch")
 
 
 def load_inputs(config: DashboardConfig) -> LoadedInputs:

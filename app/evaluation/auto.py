@@ -150,9 +150,9 @@ def sequence_choices(model: SelectorModel, t: np.ndarray, postures: np.ndarray) 
 
 
 # -- task success in simulation --------------------------------------------------------
-def plan_schedule(task: str, pcs: int | None) -> Callable[[str], tuple[ScheduleEntry, ...]]:
-    """The hand-scripted plan as a schedule: each plan phase from its demo phase's start."""
-    plan = TaskPlan.builtin(task)
+def plan_schedule(plan: TaskPlan, pcs: int | None) -> Callable[[str], tuple[ScheduleEntry, ...]]:
+    """The hand-scripted plan as a schedule: each plan phase from its demo phase's start
+    (with ``pcs``, every phase at that many)."""
 
     def schedule(demo_name: str) -> tuple[ScheduleEntry, ...]:
         demo = load_demo(demo_name)
@@ -190,7 +190,7 @@ def _targets(job: Job) -> np.ndarray:
     if condition == "scripted task plan":
         schedule = tuple(
             ScheduleEntry(e.start_index, e.synergy, _capped(db, e.synergy, e.pcs))
-            for e in plan_schedule(task, pcs)(demo_name)
+            for e in plan_schedule(TaskPlan.builtin(task), pcs)(demo_name)
         )
         return approximate_sequence(db, demo.t, demo.postures, schedule, blend_seconds=blend)
     schedule = (ScheduleEntry(0, "grasp", _capped(db, "grasp", grasp_pcs)),)

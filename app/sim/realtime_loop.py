@@ -37,6 +37,14 @@ class RealtimeLoop:
         self._paused = False
         self._speed = 1.0
         self._repace = threading.Event()
+        self._physics_seconds = 0.0  # simulated seconds stepped, resets included
+
+    def physics_seconds(self) -> float:
+        """Simulated seconds stepped since this simulation was made: a clock that never
+        goes back (a reset starts the data's time over, not this) and stands still
+        while the physics is paused or behind, so a replay paced by it keeps pace with
+        its physics on a machine too slow for real time."""
+        return self._physics_seconds
 
     def step(self, n: int = 1) -> None:
         raise NotImplementedError

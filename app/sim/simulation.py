@@ -421,6 +421,7 @@ class Simulation(RealtimeLoop):
                 self.detector.update(self.data)
                 for observe in self.observers:
                     observe(self.data)
+            self._physics_seconds += n * self.model.opt.timestep
             self._publish()
 
     def run_for(self, seconds: float) -> None:

@@ -6,6 +6,10 @@ The position runs ``speed × per_second`` units per wall-clock second while play
 It is re-anchored (position and wall time taken together) whenever the speed or the
 playing state changes, so a change never makes it jump.
 
+Its time need not be the wall clock's: :meth:`PlaybackClock.follow` gives it another
+(a dashboard gives the simulation's physics time, so a replay keeps pace with its
+physics on a machine too slow for real time; ``speed`` is then per physics second).
+
 The clock has no lock of its own: each source changes it together with its own sample
 index under the source's Condition, and must hold that Condition when it calls here.
 """
@@ -15,10 +19,15 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 
 from synergies.errors import FdmsError
 
 MIN_SPEED, MAX_SPEED = 0.25, 4.0
+
+
+def _wall() -> float:
+    return time.perf_counter()
 
 
 def checked_speed(value: float, what: str, error: type[FdmsError] = FdmsError) -> float:
@@ -37,23 +46,35 @@ class PlaybackClock:
         end: float = math.inf,
         speed: float = 1.0,
         playing: bool = True,
+        now: Callable[[], float] = _wall,
     ) -> None:
         self.per_second = per_second
         self.end = end
         self.speed = speed
         self.playing = playing
+        self._now = now  # seconds, never decreasing
         self._anchor = 0.0  # the position at _anchor_wall
-        self._anchor_wall = time.perf_counter()
+        self._anchor_wall = now()
+
+    @property
+    def follows_wall_clock(self) -> bool:
+        return self._now is _wall
 
     def position(self) -> float:
         if not self.playing:
             return self._anchor
-        elapsed = (time.perf_counter() - self._anchor_wall) * self.speed * self.per_second
+        elapsed = (self._now() - self._anchor_wall) * self.speed * self.per_second
         return min(self._anchor + elapsed, self.end)
 
     def move_to(self, position: float) -> None:
         """Go on from ``position`` now, playing or not as before."""
-        self._anchor, self._anchor_wall = position, time.perf_counter()
+        self._anchor, self._anchor_wall = position, self._now()
+
+    def follow(self, now: Callable[[], float]) -> None:
+        """Run on ``now``'s time from here (seconds, never decreasing), without a jump."""
+        position = self.position()
+        self._now = now
+        self.move_to(position)
 
     def set_speed(self, speed: float) -> None:
         self.move_to(self.position())
@@ -74,7 +95,8 @@ class PlaybackClock:
         self.move_to(self._anchor)
 
     def wall_seconds(self, span: float) -> float:
-        """Wall seconds the clock takes to run ``span`` at its speed."""
+        """Wall seconds the clock takes to run ``span`` at its speed (on another time
+        than the wall clock's, an estimate: callers wait this long at most, then look)."""
         return span / (self.speed * self.per_second)
 
 
@@ -106,4 +128,14 @@ class PlaybackControls:
     def pause(self) -> None:
         with self._control:
             self._clock.pause()
+            self._control.notify_all()
+
+    @property
+    def follows_wall_clock(self) -> bool:
+        return self._clock.follows_wall_clock
+
+    def follow(self, now: Callable[[], float]) -> None:
+        """Pace the timeline by ``now`` (e.g. a simulation's physics time) from here."""
+        with self._control:
+            self._clock.follow(now)
             self._control.notify_all()

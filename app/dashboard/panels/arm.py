@@ -121,10 +121,12 @@ class ArmPanel:
         set_content(self.gui_status, f"Palm at x {x:.3f} · y {y:.3f} · z {z:.3f} m · {ik}")
 
     def set_enabled(self, enabled: bool) -> None:
-        self.gui_jog.visible = enabled  # button groups cannot be disabled
-        self.gui_home.disabled = not enabled
+        # The hotkeys first: a tab applies messages in order, so a Home button it shows
+        # enabled means its hotkeys are live too (what a test, or a user, can see).
         for command in (*self.gui_commands, self.gui_home_command):
             command.disabled = not enabled
+        self.gui_jog.visible = enabled  # button groups cannot be disabled
+        self.gui_home.disabled = not enabled
         if enabled and self.gui_gizmo is None:
             self._make_gizmo()
         elif not enabled and self.gui_gizmo is not None:

@@ -107,6 +107,10 @@ class TaskPanel:
                 f"{detail['object_drift_mm']:.0f} mm / {detail['object_drift_deg']:.0f}° "
                 f"· outcome so far: `{task.cause}`"
             )
+        runs = core.demo_arm.run_causes if core.demo_arm.drives(core.source) else []
+        if runs:
+            ok = runs.count("ok")
+            lines.append(f"Last run: `{runs[-1]}` · {ok} of {len(runs)} runs `ok`")
         return "  \n".join(lines)
 
     def set_enabled(self, enabled: bool) -> None:
