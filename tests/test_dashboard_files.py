@@ -13,7 +13,7 @@ from dashboard_fixtures import wait_until
 from raw_tab import RawTab
 
 from app.dashboard.app import Dashboard
-from app.dashboard.uploads import MAX_UPLOADS_AT_ONCE
+from app.dashboard.uploads import MAX_UPLOADS_AT_ONCE, sweep_orphaned_parts
 
 pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
 
@@ -303,3 +303,20 @@ def test_a_device_that_is_no_glove_is_one_line_in_the_tab(
         for m in controller.messages[start:]
     )
     assert str(dashboard.core.source_spec) == before  # type: ignore[union-attr]
+
+
+def test_a_live_uploads_part_files_are_locked_so_no_sweep_takes_them(
+    dashboard: Dashboard, tabs: tuple[RawTab, RawTab], recordings: Path
+) -> None:
+    """Another server starting on this folder sweeps part files of killed servers only
+    (tests/test_upload_sweep.py): this server's stalled transfers hold their locks."""
+    controller, _ = tabs
+    _stall_all_slots(dashboard, controller)
+    parts = _hidden_leftovers(recordings)
+    assert len(parts) == MAX_UPLOADS_AT_ONCE
+    for name in parts:  # written to just now: made old, so only the lock protects them
+        os.utime(recordings / name, (0, 0))
+    assert sweep_orphaned_parts(recordings) == 0
+    assert _hidden_leftovers(recordings) == parts
+    dashboard.uploads.drop_all_but(None)  # (the tab is told; the slots are free again)
+    assert _hidden_leftovers(recordings) == []

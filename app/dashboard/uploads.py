@@ -14,12 +14,20 @@ keeps sending: it is dropped when the tab loses control (``drop_all_but``) or
 disconnects, and after ``idle_seconds`` without a part (a watcher thread that runs
 while transfers are open), so a former controller's stalled uploads cannot block the
 next controller's.
+
+A server killed mid-upload (SIGKILL, power loss) cannot delete its part file. Each
+server holds an exclusive ``flock`` on every part file it has, from its creation to its
+deletion; the kernel drops the lock with the process. A receiver starting on a folder
+deletes the part files nobody holds a lock on and nobody has written to for
+ORPHAN_AGE_SECONDS (another server sharing the folder holds the locks of its own).
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
+import stat
 import tempfile
 import threading
 import time
@@ -36,6 +44,38 @@ if TYPE_CHECKING:
 MAX_PARTS_PER_MB = 64  # the browser sends 512 KiB parts; refuse absurd part counts
 MAX_UPLOADS_AT_ONCE = 2
 IDLE_SECONDS = 60.0  # a transfer with no part for this long is dropped
+# An unlocked part file untouched this long is a dead server's (its own server would
+# have dropped it after IDLE_SECONDS).
+ORPHAN_AGE_SECONDS = 600.0
+PART_GLOB = ".upload-*.part"
+
+
+def sweep_orphaned_parts(directory: Path, min_age: float = ORPHAN_AGE_SECONDS) -> int:
+    """Delete the part files in ``directory`` of servers that died mid-upload: regular
+    files no process holds a lock on, not written to for ``min_age`` seconds. How many."""
+    try:
+        candidates = list(directory.glob(PART_GLOB))
+    except OSError:
+        return 0
+    removed = 0
+    for path in candidates:
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        except OSError:  # gone meanwhile, a link, unreadable: not ours to judge
+            continue
+        try:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode) or time.time() - info.st_mtime < min_age:
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue  # a live server's transfer
+            path.unlink(missing_ok=True)
+            removed += 1
+        finally:
+            os.close(fd)
+    return removed
 
 
 @dataclass
@@ -65,6 +105,7 @@ class UploadReceiver:
         # Set when a transfer starts or the receiver closes: the watcher then works out
         # its next deadline again instead of sleeping to the one it had.
         self._wake = threading.Event()
+        self.swept = sweep_orphaned_parts(directory)  # part files of a killed server
 
     @property
     def in_progress(self) -> int:
@@ -102,6 +143,9 @@ class UploadReceiver:
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             fd, temp = tempfile.mkstemp(dir=self.directory, prefix=".upload-", suffix=".part")
+            # Held while this server has the file (see sweep_orphaned_parts): a new,
+            # unique file, so nobody else can hold it.
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as err:
             session.notify(
                 "Upload failed", f"cannot write to {self.directory}: {err.strerror}", error=True
@@ -181,10 +225,16 @@ class UploadReceiver:
         with self._lock:
             if self._transfers.pop(transfer_uuid, None) is not transfer:
                 return  # dropped meanwhile (its file is gone)
-        transfer.file.close()
+        # Flushed, kept open (and so locked) until the file is stored or refused.
+        try:
+            transfer.file.flush()
+        except OSError as err:
+            self._discard(transfer, f"cannot write it ({err.strerror})")
+            return
         callback = transfer.session.upload_callback(transfer.button_uuid)
         if callback is None:
             transfer.path.unlink(missing_ok=True)
+            transfer.file.close()
             return
 
         def store() -> None:
@@ -192,6 +242,7 @@ class UploadReceiver:
                 transfer.session.guarded(lambda _: callback(transfer.path, transfer.filename))(None)
             finally:
                 transfer.path.unlink(missing_ok=True)  # stored under its name, or refused
+                transfer.file.close()
 
         self._workers.submit(store)
 
