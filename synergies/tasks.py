@@ -165,11 +165,12 @@ BUILTIN_PLANS: dict[str, dict[str, object]] = {
     },
 }
 
-# At the paper's 2 PCs the grasp fails two of this simulation's tasks on every evaluation
-# demo but one (docs/results/auto.md, "scripted task plan": scissors 0 %, pen 10 %): the
-# scissors slip in the two-PC fingers within 0.2 s of the first cycle, and the pen, held,
-# is not clicked by the thumb (``not_actuated``). Measured on the 10
-# evaluation demos, grasp k -> the plan's FDMS: scissors k = 2 / 4 / 6 -> 0 / 1 / 9
+# At the paper's 2 PCs the grasp fails two of this simulation's tasks (docs/results/
+# auto.md, "scripted task plan": scissors 0 of 10 evaluation demos, pen 1 of 10): the
+# scissors slip or drop in the two-PC fingers within 0.2 s of the first cycle, and the
+# pen, held, is not clicked by the thumb (``not_actuated``). Measured on the 10
+# evaluation demos (each replayed as ``fdms evaluate`` does, ``run_demos``), grasp k then
+# the plan's FDMS at its PCs: scissors k = 2 / 4 / 6 / 8 / 10 -> 0 / 1 / 9 / 6 / 10
 # successes, pen k = 2 / 3 / 4 -> 1 / 2 / 10; a scene's dashboard starts on the smallest
 # of these k that succeeds (the paper's plan stays the built-in one, which ``fdms
 # evaluate`` compares; ``--task`` with its YAML plays it in the dashboard).

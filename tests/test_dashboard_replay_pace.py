@@ -59,6 +59,8 @@ def test_a_replay_waits_for_its_stalled_physics(core: TeleopCore) -> None:
         drain(core)
         # At 100 Hz the wall clock would make ~50 samples meanwhile: none comes.
         assert core.wait_for_sample(0.5) is None
+        # ...and the glove, still playing, waits for its physics: it is not lost.
+        assert glove.playing and glove.waiting and not glove.lost
         core.sim.set_paused(False)
         assert core.wait_for_sample(GUARD_S) is not None  # and plays on with the physics
         # The physics' speed is the replay's: the glove's own speed stays 1.

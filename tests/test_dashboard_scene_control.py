@@ -18,6 +18,7 @@ from core_fixtures import RING_PINKY, teleop_core
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE, TeleopCore
+from app.sim.hold import CAUSES
 from app.sim.simulation import Simulation
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
@@ -271,3 +272,12 @@ def test_the_simulation_pauses_steps_and_changes_speed_with_its_replay(core) -> 
     assert not core.sim.paused and core.source.playing
     with pytest.raises(FdmsError, match="pause the simulation first"):
         core.step_sim()
+
+
+def test_each_looped_run_leaves_its_outcome(core) -> None:
+    core.set_source(DEMO)
+    stream_until(core, lambda: core.demo_arm.starts >= 3)  # two whole loops at least
+    causes = core.demo_arm.run_causes
+    assert len(causes) >= 1 and set(causes) <= set(CAUSES)
+    core.set_source("sliders")  # another source: its runs are its own
+    assert core.demo_arm.run_causes == []

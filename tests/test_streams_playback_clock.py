@@ -82,6 +82,11 @@ def test_following_another_time_goes_on_from_where_it_was_at_that_time(wall: Fak
     clock.set_speed(2.0)  # a speed is per second of the followed time
     physics.now += 0.5
     assert clock.position() == pytest.approx(250.0)
+    # The followed time moves in steps: a wait for it is never ~0 s (a busy loop).
+    assert clock.wall_seconds(1e-9) == playback_clock.MIN_FOLLOWED_WAIT_S
+    assert not clock.stalled()  # it moved just now
+    wall.now += 1.0
+    assert clock.stalled()  # a second of wall time, the followed time still
     clock.pause()
     physics.now += 1.0
     assert clock.position() == pytest.approx(250.0)

@@ -71,12 +71,16 @@ class DemoArmFollower:
         """Replay seconds until ``source`` starts over (None: not until asked to)."""
         if not self.drives(source) or self._path is None:
             return None
+        # A replay on the physics' time runs at its own speed times the physics'.
+        speed = float(source.speed)  # type: ignore[union-attr]
+        if not getattr(source, "follows_wall_clock", True):
+            speed *= float(getattr(self.sim, "speed", 1.0))
         if self._recorded is None:
-            rate = float(source.config.rate_hz) * float(source.speed)  # type: ignore[union-attr]
+            rate = float(source.config.rate_hz) * speed  # type: ignore[union-attr]
             return (len(self._path) - max(self._last_index, 0)) / rate
         if getattr(source, "loop", False) and getattr(source, "playing", False):
             left = float(source.duration) - float(source.position)  # type: ignore[union-attr]
-            return left / float(source.speed)  # type: ignore[union-attr]
+            return left / speed
         return None
 
     # ---- following ------------------------------------------------------------------------
@@ -110,8 +114,11 @@ class DemoArmFollower:
         index = max(int(source.index), 0) if recorded else int(source.motion_index(t))  # type: ignore[attr-defined]
         started_over = index < self._last_index
         if started_over:
+            # A run ends when the replay loops: a demonstration only loops, a
+            # recording also steps or seeks back (no run ended there).
+            looped = not recorded or self._last_index >= len(self._path) - 1
             task = getattr(self.sim, "task", None)
-            if task is not None and task.name != "none":
+            if looped and task is not None and task.name != "none":
                 self.run_causes = [*self.run_causes[-(MAX_RUNS - 1) :], task.cause]
             self._reset_scene(index)
             self.start_posture = self._posture_at(index)

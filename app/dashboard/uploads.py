@@ -143,14 +143,16 @@ class UploadReceiver:
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             fd, temp = tempfile.mkstemp(dir=self.directory, prefix=".upload-", suffix=".part")
-            # Held while this server has the file (see sweep_orphaned_parts): a new,
-            # unique file, so nobody else can hold it.
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as err:
             session.notify(
                 "Upload failed", f"cannot write to {self.directory}: {err.strerror}", error=True
             )
             return
+        # Held while this server has the file (see sweep_orphaned_parts): a new, unique
+        # file, so nobody else holds it. A folder without locks (some network file
+        # systems) goes on without: a sweep there cannot lock a file, so deletes none.
+        with contextlib.suppress(OSError):
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         transfer = _Transfer(
             session,
             message.source_component_uuid,
@@ -244,7 +246,11 @@ class UploadReceiver:
                 transfer.path.unlink(missing_ok=True)  # stored under its name, or refused
                 transfer.file.close()
 
-        self._workers.submit(store)
+        try:
+            self._workers.submit(store)
+        except RuntimeError:  # the receiver closed meanwhile: nothing is stored
+            transfer.path.unlink(missing_ok=True)
+            transfer.file.close()
 
     def _abort(self, transfer_uuid: str, why: str) -> None:
         with self._lock:

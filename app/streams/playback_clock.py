@@ -24,6 +24,13 @@ from collections.abc import Callable
 from synergies.errors import FdmsError
 
 MIN_SPEED, MAX_SPEED = 0.25, 4.0
+# Another time than the wall clock's moves in steps (the physics' 10 ms slices): a
+# source waiting for it waits at least this long between looks, not ~0 s over and over
+# when a sample is due a rounding error after the last step.
+MIN_FOLLOWED_WAIT_S = 1e-3
+# Following another time that has stood still this long (wall seconds), the timeline
+# waits for it (the physics paused or stalled): not a lost stream.
+STALLED_AFTER_S = 0.1
 
 
 def _wall() -> float:
@@ -55,20 +62,28 @@ class PlaybackClock:
         self._now = now  # seconds, never decreasing
         self._anchor = 0.0  # the position at _anchor_wall
         self._anchor_wall = now()
+        # The followed time when last seen to move, and the wall time then.
+        self._seen = (self._anchor_wall, time.perf_counter())
 
     @property
     def follows_wall_clock(self) -> bool:
         return self._now is _wall
 
+    def _time(self) -> float:
+        value = self._now()
+        if value != self._seen[0]:  # (its source looks at least every 0.1 s)
+            self._seen = (value, time.perf_counter())
+        return value
+
     def position(self) -> float:
         if not self.playing:
             return self._anchor
-        elapsed = (self._now() - self._anchor_wall) * self.speed * self.per_second
+        elapsed = (self._time() - self._anchor_wall) * self.speed * self.per_second
         return min(self._anchor + elapsed, self.end)
 
     def move_to(self, position: float) -> None:
         """Go on from ``position`` now, playing or not as before."""
-        self._anchor, self._anchor_wall = position, self._now()
+        self._anchor, self._anchor_wall = position, self._time()
 
     def follow(self, now: Callable[[], float]) -> None:
         """Run on ``now``'s time from here (seconds, never decreasing), without a jump."""
@@ -97,7 +112,15 @@ class PlaybackClock:
     def wall_seconds(self, span: float) -> float:
         """Wall seconds the clock takes to run ``span`` at its speed (on another time
         than the wall clock's, an estimate: callers wait this long at most, then look)."""
-        return span / (self.speed * self.per_second)
+        seconds = span / (self.speed * self.per_second)
+        return seconds if self.follows_wall_clock else max(seconds, MIN_FOLLOWED_WAIT_S)
+
+    def stalled(self) -> bool:
+        """Following another time, has it stood still for STALLED_AFTER_S (wall)?"""
+        if self.follows_wall_clock:
+            return False
+        self._time()
+        return time.perf_counter() - self._seen[1] >= STALLED_AFTER_S
 
 
 class PlaybackControls:
@@ -139,3 +162,10 @@ class PlaybackControls:
         with self._control:
             self._clock.follow(now)
             self._control.notify_all()
+
+    @property
+    def waiting(self) -> bool:
+        """Playing on a followed time that stands still (the physics paused): the
+        stream waits for it, it is not lost."""
+        with self._control:
+            return self._clock.playing and self._clock.stalled()

@@ -318,8 +318,8 @@ class ReplaySource(PlaybackControls, QueueSource):
 
     @property
     def lost(self) -> bool:
-        """A paused or finished replay is not a lost stream."""
-        return self.playing and super().lost
+        """A paused or finished replay is not a lost stream (nor one waiting for its physics)."""
+        return self.playing and not self.waiting and super().lost
 
     def _on_close(self) -> None:
         with self._control:

@@ -180,8 +180,8 @@ class SyntheticGlove(PlaybackControls, QueueSource):
 
     @property
     def lost(self) -> bool:
-        """A paused glove is not a lost stream."""
-        return self.playing and super().lost
+        """A paused glove is not a lost stream (nor one waiting for its physics)."""
+        return self.playing and not self.waiting and super().lost
 
     def clean_readings(self, postures: np.ndarray) -> np.ndarray:
         """Noise-free readings (n, s) this glove gives for hand postures (n, 10)."""
