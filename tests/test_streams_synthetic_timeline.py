@@ -5,12 +5,18 @@ paused glove emits nothing but what it is stepped by."""
 
 from __future__ import annotations
 
+import threading
+import time
+from pathlib import Path
+
 import pytest
 
+from app.streams.sources.recording import ReplaySource
 from app.streams.sources.synthetic import SyntheticConfig, SyntheticGlove
 from app.streams.spec import SourceSpecError
 
 GUARD_S = 30.0
+SAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
 
 
 def glove() -> SyntheticGlove:
@@ -62,3 +68,33 @@ def test_speed_is_bounded() -> None:
         with pytest.raises(SourceSpecError):
             source.speed = 10.0
         assert source.speed == 2.0
+
+
+@pytest.mark.parametrize("kind", ["synthetic", "recording"])
+def test_a_source_on_a_followed_clock_and_its_stats_never_deadlock(kind: str) -> None:
+    """``stats()`` reads ``lost`` under the queue's lock while the source thread emits
+    under its timeline's Condition into that queue: ``lost`` must not take the
+    Condition (it did, and a dashboard's replay stopped for good in a CI run)."""
+    if kind == "synthetic":
+        source = SyntheticGlove(SyntheticConfig(scenario="switch", rate_hz=2000.0))
+    else:
+        source = ReplaySource(SAMPLE, speed=4.0, loop=True)
+    source.follow(lambda: time.perf_counter())  # another clock than the wall's
+    source.start()
+    done = threading.Event()
+
+    def read_stats() -> None:
+        for _ in range(20_000):
+            source.stats()
+        done.set()
+
+    reader = threading.Thread(target=read_stats, daemon=True)
+    reader.start()
+    reader.join(GUARD_S)  # a hang guard: it deadlocked within a few hundred calls
+    # Deadlocked, the (daemon) threads are left as they are: closing would hang too.
+    assert done.is_set(), "stats() and the source thread deadlocked"
+    try:
+        source.drain()
+        assert source.read(timeout=GUARD_S) is not None  # and it goes on emitting
+    finally:
+        source.close()

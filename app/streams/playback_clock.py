@@ -166,6 +166,11 @@ class PlaybackControls:
     @property
     def waiting(self) -> bool:
         """Playing on a followed time that stands still (the physics paused): the
-        stream waits for it, it is not lost."""
-        with self._control:
-            return self._clock.playing and self._clock.stalled()
+        stream waits for it, it is not lost.
+
+        Without the Condition: ``lost`` is read under the queue's lock (``stats``) while
+        the source thread emits under the Condition into that queue, so taking it here
+        would deadlock them. It reads two fields, and the clock's stall mark (a tuple
+        swapped whole) may be set by either thread: at worst a look 0.1 s late."""
+        clock = self._clock
+        return clock.playing and clock.stalled()
