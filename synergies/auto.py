@@ -7,7 +7,7 @@ like a manual one (F fingers lock at the current target, the blend hides the res
 
 PCs per unit: a number K (each unit gets ``min(K, its PCs)``), or by default the
 paper's choices (:data:`PAPER_PCS`: the PCs each unit has in the built-in task plans;
-2 for a unit no plan uses).
+2 for a unit no plan uses); a dashboard gives those of its plan (:func:`plan_pcs`).
 """
 
 from __future__ import annotations
@@ -36,6 +36,13 @@ def _paper_pcs() -> dict[str, int]:
 
 # MMMMM 2 (the grasp phases), MFFFF 2 (switch, pen), MMMFF 4 (scissors), FMFFF 1 (spray).
 PAPER_PCS: dict[str, int] = _paper_pcs()
+
+
+def plan_pcs(plan: TaskPlan) -> dict[str, int]:
+    """PCs per unit for automatic selection beside ``plan``: the plan's own for the units
+    it uses (a scene's plan may grasp with more PCs than the paper's, see
+    ``TaskPlan.for_scene``), the paper's choices for the rest."""
+    return {**PAPER_PCS, **{phase_unit(phase.synergy): phase.pcs for phase in plan.phases}}
 
 
 class AutoSwitcher:

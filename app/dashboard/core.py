@@ -31,6 +31,7 @@ from app.streams.base import QueueSource, Sample, SampleBatch, SourceStats
 from app.streams.pipeline import Pipeline, PipelineOutput
 from app.streams.registry import open_source
 from app.streams.spec import SourceSpec, parse_source_spec
+from synergies.auto import plan_pcs
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError
 from synergies.hand import HAND
@@ -260,7 +261,8 @@ class TeleopCore(SceneControl):
         self._after_switch()
 
     def _start_auto(self, t: float) -> None:
-        self.auto_mode = AutoMode(self.switcher, self.db.auto_selector(), t)
+        # Each unit at the PCs the scene's plan gives it (the scissors scene grasps with 6).
+        self.auto_mode = AutoMode(self.switcher, self.db.auto_selector(), t, plan_pcs(self.plan))
         self.auto_mode.attach(self.pipeline)
 
     def _stop_auto(self) -> None:
