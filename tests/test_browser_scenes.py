@@ -1,8 +1,8 @@
 """What a newcomer sees, in a real headless Chromium (issue 23).
 
 - ``fdms serve --scene S`` (a real process per scene, one browser for all): the scene's
-  own demonstration plays — the Arm panel's palm position moves, the Task panel reaches
-  S's manipulation phase with the object ``held``, and the run ends ``ok``.
+  own demonstration plays — the Arm panel's palm position moves and each run ends ``ok``
+  in the Task panel (the task done, the object held through it).
 - On the default dashboard (in this process, so the test can look at the simulation):
   Ring and Pinky set to F during the reach wait for the replay's next start, visibly,
   and the run in progress still holds the object; Reset scene restores the start in
@@ -94,9 +94,10 @@ def test_each_scene_plays_its_own_demonstration(browser: object, scene: str, tmp
             page.wait_for_timeout(100)
         else:
             raise AssertionError("the palm did not move")
-        manipulation = MANIPULATION[scene]
-        page.get_by_text(re.compile(rf"Phase: {manipulation}[\s\S]*Object: held")).first.wait_for()
-        # ...and the run succeeds: the task's outcome once the demonstration loops.
+        # The run succeeds (the task's signal, pressed, cut or clicked in its manipulation
+        # phase, with the object held through the hold after it): the outcome the Task
+        # panel keeps once the demonstration loops. (Waiting for the manipulation phase
+        # itself raced: it lasts a fraction of a second a loop for some tasks.)
         page.get_by_text(re.compile(r"Last run: ok · \d+ of \d+ runs ok")).wait_for()
         page.close()
 
