@@ -15,13 +15,16 @@ RING_PINKY = [HAND.joint_index(j) for j in ("ring_mcp", "ring_pip", "pinky_mcp",
 
 
 @contextmanager
-def teleop_core(scene: str, database: SynergyDatabase | None = None) -> Iterator[TeleopCore]:
-    """A core on ``scene`` with the switch task's plan, starting at the scene's posture."""
+def teleop_core(
+    scene: str, database: SynergyDatabase | None = None, plan: TaskPlan | None = None
+) -> Iterator[TeleopCore]:
+    """A core on ``scene`` with ``plan`` (default: the switch task's), starting at the
+    scene's posture."""
     sim = Simulation(scene)
     core = TeleopCore(
         database or SynergyDatabase.build_default(),
         sim,
-        TaskPlan.builtin("switch"),
+        plan or TaskPlan.builtin("switch"),
         start_posture=sim.snapshot().hand_q,
     )
     try:

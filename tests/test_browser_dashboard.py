@@ -109,6 +109,12 @@ _SETTLED = """() => {
 }"""
 
 
+def expand(page: object, folder: str) -> None:
+    """Open a collapsed folder by its title, as a user does."""
+    title = page.get_by_text(folder, exact=True).first  # type: ignore[attr-defined]
+    title.click()
+
+
 def open_tab(page: object, name: str) -> None:
     """Show one tab of the panel's tab strip (Synergy, Task, Recording, Source, Help).
     The browser mounts a tab's widgets anew when it is shown: this returns once they
@@ -228,7 +234,7 @@ def test_dashboard_in_browser(dashboard: Dashboard, browser_context: object) -> 
     # has them registered: press L then (the server saying so is not enough: its
     # message may still be on the way, as a slow host showed).
     open_tab(page, "Task")
-    page.get_by_text("Arm", exact=True).first.click()  # the folder opens (a tab shows it)
+    expand(page, "Arm")  # (a tab shows a folder's widgets only while it is open)
     expect(page.get_by_role("button", name="Home", exact=True)).to_be_enabled(timeout=GUARD_MS)
     palm = dashboard.arm.ee_pose().position
     page.mouse.click(60, 540)  # focus the 3D view, away from the panel

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fdms_cli import fdms_serve
-from test_browser_dashboard import GUARD_MS, _chromium, choose, open_tab, wait_until
+from test_browser_dashboard import GUARD_MS, _chromium, choose, expand, open_tab, wait_until
 
 from app.dashboard.auto import AUTO
 from app.dashboard.core import BY_PHASE
@@ -51,12 +51,6 @@ def new_page(browser: object, width: int = 1280, height: int = 720) -> object:
     page = browser.new_page(viewport={"width": width, "height": height})  # type: ignore[attr-defined]
     page.set_default_timeout(GUARD_MS)
     return page
-
-
-def expand(page: object, folder: str) -> None:
-    """Open a collapsed folder by its title, as a user does."""
-    title = page.get_by_text(folder, exact=True).first  # type: ignore[attr-defined]
-    title.click()
 
 
 def text_input(page: object, label: str) -> object:

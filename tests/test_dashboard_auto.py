@@ -11,6 +11,7 @@ from core_fixtures import teleop_core
 from app.dashboard.auto import AUTO
 from app.dashboard.core import TeleopCore
 from synergies.errors import FdmsError
+from synergies.tasks import TaskPlan
 
 
 @pytest.fixture()
@@ -89,20 +90,7 @@ def test_the_posterior_plot_keeps_a_units_line_while_the_ranking_changes(
 def test_auto_takes_each_units_pcs_from_the_scene_plan() -> None:
     """In the scissors scene the plan grasps with 6 PCs (the paper's 2 drop the scissors
     here): automatic selection grasps with as many, and keeps the FDMS's 4."""
-    from app.sim.simulation import Simulation
-    from synergies.database import SynergyDatabase
-    from synergies.tasks import TaskPlan
-
-    sim = Simulation("scissors")
-    core = TeleopCore(
-        SynergyDatabase.build_default(),
-        sim,
-        TaskPlan.for_scene("scissors"),
-        start_posture=sim.snapshot().hand_q,
-    )
-    try:
+    with teleop_core("scissors", plan=TaskPlan.for_scene("scissors")) as core:
         core.select_synergy(AUTO)
         assert core.switcher.unit.code == "MMMMM" and core.switcher.pcs == 6
         assert core.auto_mode.auto.pcs_for("MMMFF") == 4
-    finally:
-        core.close()

@@ -6,6 +6,12 @@ recorded session starts where its recording did.
 The glove plays at 1000 Hz (``rate=1000``): the switch demonstration's 665 samples loop
 in 0.67 s, so a test sees several starts without waiting for real seconds; the
 physics is stepped by hand where a test needs it (the sim thread is not started).
+
+A replay keeps pace with its physics, not with the wall clock (the last tests, which
+start the physics' real-time loop): on a machine too slow for real time the physics
+falls behind, and a demonstration played on the wall clock would run faster than its
+physics (the scissors' cycles outrun the fingers and every run fails, which it does not
+at real time). The physics stalls, the replay waits.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from synergies.hand import HAND
 DEMO = "synthetic:switch?rate=1000"
 
 GUARD_TICKS = 5_000  # a hung stream only
+PACED_DEMO = "synthetic:switch"  # at its own 100 Hz
+GUARD_S = 60.0  # a hung stream only
 
 
 @pytest.fixture(scope="module")
@@ -281,3 +289,50 @@ def test_each_looped_run_leaves_its_outcome(core) -> None:
     assert len(causes) >= 1 and set(causes) <= set(CAUSES)
     core.set_source("sliders")  # another source: its runs are its own
     assert core.demo_arm.run_causes == []
+
+
+def drain(core: TeleopCore) -> None:
+    """Take what the glove has made (a sample in flight too)."""
+    while core.wait_for_sample(0.2) is not None:
+        core.source.drain()
+
+
+def stalled(core: TeleopCore) -> None:
+    """Pause the physics behind the replay's back, as an overloaded machine stalls it,
+    and wait until it has stopped (a slice may be in flight)."""
+    core.sim.set_paused(True)
+    last = -1.0
+    while core.sim.physics_seconds() != last:
+        last = core.sim.physics_seconds()
+        core.wait_for_sample(0.05)
+
+
+def test_a_replay_waits_for_its_stalled_physics(core: TeleopCore) -> None:
+    core.sim.start(realtime=True)
+    try:
+        core.set_source(PACED_DEMO)
+        glove = core.source
+        assert not glove.follows_wall_clock
+        assert core.wait_for_sample(GUARD_S) is not None  # it plays
+        stalled(core)
+        drain(core)
+        # At 100 Hz the wall clock would make ~50 samples meanwhile: none comes.
+        assert core.wait_for_sample(0.5) is None
+        # ...and the glove, still playing, waits for its physics: it is not lost.
+        assert glove.playing and glove.waiting and not glove.lost
+        core.sim.set_paused(False)
+        assert core.wait_for_sample(GUARD_S) is not None  # and plays on with the physics
+        # The physics' speed is the replay's: the glove's own speed stays 1.
+        core.set_sim_speed(0.5)
+        assert core.sim.speed == 0.5 and glove.speed == 1.0
+    finally:
+        core.sim.stop()
+
+
+def test_without_a_real_time_loop_a_replay_stays_on_the_wall_clock(core: TeleopCore) -> None:
+    # The negative control: physics stepped by hand (none here), the glove plays on.
+    core.set_source(PACED_DEMO)
+    assert core.source.follows_wall_clock
+    assert core.wait_for_sample(GUARD_S) is not None
+    core.source.drain()
+    assert core.wait_for_sample(GUARD_S) is not None  # no physics stepped, samples come

@@ -174,3 +174,8 @@ class PlaybackControls:
         swapped whole) may be set by either thread: at worst a look 0.1 s late."""
         clock = self._clock
         return clock.playing and clock.stalled()
+
+    @property
+    def lost(self) -> bool:
+        """A paused replay is not a lost stream, nor one waiting for its physics."""
+        return self.playing and not self.waiting and super().lost  # type: ignore[misc]

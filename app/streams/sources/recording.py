@@ -316,11 +316,6 @@ class ReplaySource(PlaybackControls, QueueSource):
                 due = self._clock.wall_seconds(self._offsets[self._next] - pos)
                 self._control.wait(min(max(due, 0.0), 0.05))
 
-    @property
-    def lost(self) -> bool:
-        """A paused or finished replay is not a lost stream (nor one waiting for its physics)."""
-        return self.playing and not self.waiting and super().lost
-
     def _on_close(self) -> None:
         with self._control:
             self._control.notify_all()

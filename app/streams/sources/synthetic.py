@@ -178,11 +178,6 @@ class SyntheticGlove(PlaybackControls, QueueSource):
         with self._control:
             self._control.notify_all()
 
-    @property
-    def lost(self) -> bool:
-        """A paused glove is not a lost stream (nor one waiting for its physics)."""
-        return self.playing and not self.waiting and super().lost
-
     def clean_readings(self, postures: np.ndarray) -> np.ndarray:
         """Noise-free readings (n, s) this glove gives for hand postures (n, 10)."""
         angles = glove_angles_from_hand(np.atleast_2d(postures), self.layout)
