@@ -76,7 +76,7 @@ def grasp_trial(job: Job) -> dict[str, Any]:
             worker_database(), demo.t, demo.postures, line.schedule(demo)
         )
     start, stop = manipulation_window(demo)
-    with Simulation(task) as sim:
+    with Simulation(task, visuals=False) as sim:
         analyzer = analyzer_for(sim)
         assert analyzer is not None, f"{task} has no held object"
         series = GraspSeries(analyzer, start=float(sim.data.time))

@@ -339,7 +339,7 @@ def replay_trial(
     Returns (status, simulated s, perturbation JSON); the status carries the trial's
     cause and the held object's drift relative to the palm.
     """
-    with Simulation(scene) as sim:
+    with Simulation(scene, visuals=False) as sim:
         # The simulation's hand sizes the perturbation (the task scenes hold the
         # paper's, and so do the demonstrations and the worker's database).
         pert = perturbation(trial, sim.hand)

@@ -6,7 +6,8 @@ compiled body tree, ``app.sim.touch_sensors``; most of it is the builtin texture
 MuJoCo builds at every compile, hence the scenes' small skybox), a copy ~0.5-1 ms,
 and an evaluation builds a simulation per replay.
 The cache is keyed by the MJCF's content (:func:`mjcf_digest`), so an edited scene is
-compiled again.
+compiled again. A replay that is never drawn asks for the scene without its visual
+geoms (``visuals=False``, ``app.sim.physics_model``): the same physics, stepped faster.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import mujoco
 
 import hand_assets
 from app.sim.engine import legacy
+from app.sim.physics_model import drop_visual_geoms
 from hand_assets.scenes import SCENE_SPECS
 from synergies.errors import UnknownNameError
 
@@ -29,7 +31,7 @@ ASSET_DIR = Path(hand_assets.__file__).resolve().parent
 SCENES: dict[str, str] = {spec.name: spec.description for spec in SCENE_SPECS}
 START_KEY = "start"
 _INCLUDE = re.compile(rb"<include\s+file\s*=\s*\"([^\"]+)\"")
-_compiled: dict[str, tuple[str, mujoco.MjModel]] = {}
+_compiled: dict[tuple[str, bool], tuple[str, mujoco.MjModel]] = {}
 _compile_lock = threading.Lock()
 
 
@@ -73,21 +75,23 @@ def mjcf_digest(path: Path) -> str:
     return digest.hexdigest()
 
 
-def load_model(name: str) -> mujoco.MjModel:
-    """A fresh model of scene ``name`` (the caller may change it)."""
+def load_model(name: str, *, visuals: bool = True) -> mujoco.MjModel:
+    """A fresh model of scene ``name`` (the caller may change it). ``visuals=False``:
+    the geoms only a renderer reads left out, the physics the same to the bit
+    (``app.sim.physics_model``), for a replay that is never drawn."""
     path = scene_path(name)
     if legacy():
         return mujoco.MjModel.from_xml_path(str(path))
     key = mjcf_digest(path)
     with _compile_lock:
-        hit = _compiled.get(name)
+        hit = _compiled.get((name, visuals))
         if hit is None or hit[0] != key:
-            hit = (key, _compile(name, path))
-            _compiled[name] = hit
+            hit = (key, _compile(name, path, visuals))
+            _compiled[(name, visuals)] = hit
         return copy.copy(hit[1])
 
 
-def _compile(name: str, path: Path) -> mujoco.MjModel:
+def _compile(name: str, path: Path, visuals: bool) -> mujoco.MjModel:
     """The scene with the touch sensors of its task's held object (``touch_sensors``):
     the rollout replays read the hold monitor's contacts from them."""
     # Here, not at the top: the detectors import the task objects' modules.
@@ -98,7 +102,10 @@ def _compile(name: str, path: Path) -> mujoco.MjModel:
     held = detector.held_object if detector is not None else None
     spec = mujoco.MjSpec.from_file(str(path))
     model = spec.compile()
-    if held is None:
+    if held is None and visuals:
         return model
-    add_touch_sensors(spec, model, held)
+    if held is not None:
+        add_touch_sensors(spec, model, held)
+    if not visuals:
+        drop_visual_geoms(spec, model)
     return spec.compile()

@@ -155,7 +155,7 @@ def run_demo(
     """Fresh ``scene`` from its keyframe, replay ``demo`` (its arm path, ``postures`` or its
     own hand postures), return the status. ``adjust`` changes the model first (in memory:
     a sensitivity variant, ``app.evaluation.sensitivity``)."""
-    with Simulation(scene) as sim:
+    with Simulation(scene, visuals=False) as sim:
         if adjust is not None:
             adjust(sim.model, sim.hand_actuators)
         # No grip probe: only the status is returned.
@@ -175,7 +175,7 @@ def run_demos(
     engine (``FDMS_REPLAY=loop``) replays them one by one."""
     if replay_engine() == "loop":
         return [run_demo(scene, demo, p, adjust) for p in postures]
-    with Simulation(scene) as sim:
+    with Simulation(scene, visuals=False) as sim:
         if adjust is not None:
             adjust(sim.model, sim.hand_actuators)
         replays = [prepare_demo(sim, demo, p) for p in postures]

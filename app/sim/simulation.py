@@ -76,14 +76,16 @@ class SimPoses:
 class Simulation(RealtimeLoop):
     """One scene. ``hand`` (a loaded hand file) puts another hand in: its bare scene
     only (the task scenes are built around the paper's hand), with or without an arm;
-    the paper's own hand file is the paper's hand, in every scene."""
+    the paper's own hand file is the paper's hand, in every scene. ``visuals=False``
+    (a replay never drawn): the paper's scenes without their visual-only geoms, the
+    same physics to the bit, a few per cent faster (``app.sim.physics_model``)."""
 
-    def __init__(self, scene: str, hand: LoadedHand | None = None) -> None:
+    def __init__(self, scene: str, hand: LoadedHand | None = None, *, visuals: bool = True) -> None:
         self.scene = scene
         self.hand_file = hand
         self.hand = HAND if hand is None else hand.description
         if hand is None or hand.is_paper:
-            self.model = load_model(scene)
+            self.model = load_model(scene, visuals=visuals)
             actuators: tuple[str, ...] = tuple(f"act_{n}" for n in HAND.joints)
         else:
             # Here, not at the top: the paper's hand (every replay) reads no hand file.
