@@ -5,9 +5,9 @@ demonstration replay and random controls step to the same states and sensor valu
 from __future__ import annotations
 
 import mujoco
-import mujoco.rollout
 import numpy as np
 import pytest
+from test_touch_sensors import random_rollout
 
 from app.sim.model import SCENES, load_model
 from app.sim.physics_model import drop_visual_geoms
@@ -68,17 +68,10 @@ def test_a_demonstration_replay_steps_to_the_same_bits(scene: str) -> None:
 
 @pytest.mark.parametrize("scene", TASKS)
 def test_random_controls_step_to_the_same_bits(scene: str) -> None:
-    out = []
-    for model in (load_model(scene), load_model(scene, visuals=False)):
-        data = mujoco.MjData(model)
-        mujoco.mj_resetDataKeyframe(model, data, model.key("start").id)
-        mujoco.mj_forward(model, data)
-        state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-        mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        low, high = model.actuator_ctrlrange.T
-        ctrl = low + (high - low) * np.random.default_rng(11).random((600, model.nu))
-        out.append(mujoco.rollout.rollout(model, data, state[None], ctrl[None]))
-    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+    full, physics = (
+        random_rollout(m, 11, 600) for m in (load_model(scene), load_model(scene, visuals=False))
+    )
+    assert np.array_equal(full[0], physics[0]) and np.array_equal(full[1], physics[1])
 
 
 _HEAVY_LOOK = """

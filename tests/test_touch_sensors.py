@@ -64,20 +64,23 @@ def test_the_sensors_read_what_the_contacts_say_at_every_look(scene: str, demo_n
     assert min(digits for (_, digits), _ in seen) == 0
 
 
+def random_rollout(model: mujoco.MjModel, seed: int, steps: int) -> tuple[np.ndarray, ...]:
+    """(states, sensor values) of ``steps`` uniformly random controls from the start
+    keyframe: a model change meant to leave the physics alone must give the same."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("start").id)
+    mujoco.mj_forward(model, data)
+    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    low, high = model.actuator_ctrlrange.T
+    ctrl = low + (high - low) * np.random.default_rng(seed).random((steps, model.nu))
+    return mujoco.rollout.rollout(model, data, state[None], ctrl[None])
+
+
 @pytest.mark.parametrize("scene", TASKS)
 def test_a_model_with_touch_sensors_steps_to_the_same_bits(scene: str) -> None:
     plain = mujoco.MjModel.from_xml_path(str(scene_path(scene)))
     sensed = load_model(scene)
     assert plain.nsensor == 0 and sensed.nsensor > 0
-    states = []
-    for model in (plain, sensed):
-        data = mujoco.MjData(model)
-        mujoco.mj_resetDataKeyframe(model, data, model.key("start").id)
-        mujoco.mj_forward(model, data)
-        state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-        mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        low, high = model.actuator_ctrlrange.T
-        ctrl = low + (high - low) * np.random.default_rng(7).random((400, model.nu))
-        out, _ = mujoco.rollout.rollout(model, data, state[None], ctrl[None])
-        states.append(out)
+    states = [random_rollout(model, 7, 400)[0] for model in (plain, sensed)]
     assert np.array_equal(states[0], states[1])
