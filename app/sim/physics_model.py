@@ -1,10 +1,11 @@
 """A scene for the physics alone: the geoms nothing but a renderer reads, removed.
 
-Half of a task scene's geoms are visual only (contype and conaffinity 0: the hand's
-and arm's looks, labels, the stands' trim). They touch nothing, yet every step places
-them (``mj_kinematics``). An evaluation's replays, never drawn, step 2-7 % faster
-without them (``bench/physics_model.py``: 4.5 % over two demos of each task) and to the
-same bits, because nothing the physics reads changes:
+Half of a task scene's geoms are visual only (contype and conaffinity 0: the looks of
+the arm's links, the hand's phalanges and the objects' parts). They touch nothing, yet
+every step places them (``mj_kinematics``). An evaluation's replays, never drawn, take
+a few per cent less CPU a step without them (``bench/physics_model.py``: 2.1 % and
+4.5 % in two quiet runs over the four tasks) and step to the same bits, because
+nothing the physics reads changes:
 
 * every body keeps the mass, centre of mass and inertia the full scene compiled for it,
   written back as explicit inertials (MuJoCo would otherwise infer them from the geoms
