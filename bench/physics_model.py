@@ -2,8 +2,8 @@
 scenes: the same control sequences stepped in both, CPU time and bits.
 
 Prints ONE JSON line. For each task scene and each of its first ``--demos`` evaluation
-demonstrations, the control sequence a replay applies (``step_plan``, from the scene's
-start) is rolled out with ``mujoco.rollout`` on the full model and on the physics
+demonstrations, the control sequence a replay applies (``bench/sim.py``'s
+``control_sequence``, from the scene's start) is rolled out with ``mujoco.rollout`` on the full model and on the physics
 model, in turn, ``--repeat`` times each (each sequence's best CPU time counts: other
 processes' load hits both alike). ``speedup`` is full CPU / physics CPU over all
 sequences (the baseline is the full model, measured in the same run); ``same_bits``
@@ -21,22 +21,12 @@ import time
 
 import mujoco
 import numpy as np
+from sim import control_sequence
 
-from app.sim.posture_sequence import prepare_replay
-from app.sim.rollout_replay import get_state, roll, step_plan
-from app.sim.simulation import Simulation
-from synergies.datasets.demos import load_demo
+from app.sim.model import load_model
+from app.sim.rollout_replay import roll
 
 TASKS = ("switch", "scissors", "pen", "spray")
-
-
-def _sequence(scene: str, demo_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(start state, solver warm start, per-step controls) of the demo's replay."""
-    demo = load_demo(demo_name)
-    with Simulation(scene) as sim:
-        replay = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset)
-        plan = step_plan(sim, replay)
-        return get_state(sim.model, sim.data), sim.data.qacc_warmstart.copy(), plan.ctrl
 
 
 def _cpu(model: mujoco.MjModel, start: tuple[np.ndarray, ...]) -> float:
@@ -47,12 +37,11 @@ def _cpu(model: mujoco.MjModel, start: tuple[np.ndarray, ...]) -> float:
 
 
 def bench_scene(scene: str, demos: int, repeat: int) -> dict[str, object]:
-    with Simulation(scene) as full_sim, Simulation(scene, visuals=False) as physics_sim:
-        full, physics = full_sim.model, physics_sim.model
+    full, physics = load_model(scene), load_model(scene, visuals=False)
     cpu = {"full": 0.0, "physics": 0.0}
     steps, same = 0, True
     for i in range(demos):
-        start = _sequence(scene, f"{scene}-eval-{i}")
+        start = control_sequence(scene, f"{scene}-eval-{i}")
         a = roll(full, mujoco.MjData(full), *start)
         b = roll(physics, mujoco.MjData(physics), *start)
         same = same and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))

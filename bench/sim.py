@@ -29,6 +29,7 @@ import os
 import time
 
 import mujoco
+import numpy as np
 
 from app.sim.arm_path import arm_joint_path
 from app.sim.model import SCENES, load_model
@@ -66,17 +67,24 @@ def _replay(scene: str, demo_name: str, engine: str) -> tuple[float, float, obje
         return time.perf_counter() - start, time.process_time() - cpu, result
 
 
-def _rollout(scene: str, demo_name: str) -> tuple[float, float, int]:
-    """The replay's control sequence (what it applies at each step), rolled out."""
+def control_sequence(scene: str, demo_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(start state, solver warm start, the control of every step) of the demo's replay
+    from the scene's start: what ``roll`` needs to step it as the replay does."""
     demo = load_demo(demo_name)
     with Simulation(scene) as sim:
         replay = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset)
         plan = step_plan(sim, replay)
-        state, warmstart = get_state(sim.model, sim.data), sim.data.qacc_warmstart.copy()
-        data = mujoco.MjData(sim.model)
-        start, cpu = time.perf_counter(), time.process_time()
-        roll(sim.model, data, state, warmstart, plan.ctrl)  # in this thread (nthread 0)
-        return time.perf_counter() - start, time.process_time() - cpu, plan.total
+        return get_state(sim.model, sim.data), sim.data.qacc_warmstart.copy(), plan.ctrl
+
+
+def _rollout(scene: str, demo_name: str) -> tuple[float, float, int]:
+    """The replay's control sequence (what it applies at each step), rolled out."""
+    model = load_model(scene)
+    state, warmstart, ctrl = control_sequence(scene, demo_name)
+    data = mujoco.MjData(model)
+    start, cpu = time.perf_counter(), time.process_time()
+    roll(model, data, state, warmstart, ctrl)  # in this thread (nthread 0)
+    return time.perf_counter() - start, time.process_time() - cpu, len(ctrl)
 
 
 def bench_demo(scene: str, repeat: int) -> dict[str, object] | None:

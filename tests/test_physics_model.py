@@ -45,15 +45,11 @@ def test_the_physics_model_keeps_what_the_physics_reads(scene: str) -> None:
     assert _colliding(bare) == _colliding(full)  # the same geoms, in the same order
 
 
-def _same_start(scene: str) -> tuple[Simulation, Simulation]:
-    return Simulation(scene), Simulation(scene, visuals=False)
-
-
 @pytest.mark.parametrize("scene", TASKS)
 def test_a_demonstration_replay_steps_to_the_same_bits(scene: str) -> None:
     demo = load_demo(f"{scene}-eval-0")
     rolled = []
-    for sim in _same_start(scene):
+    for sim in (Simulation(scene), Simulation(scene, visuals=False)):
         with sim:
             replay = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset)
             plan = step_plan(sim, replay)
