@@ -5,28 +5,26 @@ the stream pipeline and the physics thread can share a ``Simulation``. The physi
 thread is a normal (non-daemon) thread joined by ``stop()``: a daemon thread still
 inside ``mj_step`` at interpreter exit crashes the process.
 
-The dashboard's live loop must never wait for that lock: a physics thread that is
-behind real time steps back to back, releasing the lock only between slices, and a
-waiting thread rarely wins it (0.2-0.7 s waits with eight tabs, bench/load.py). So
-targets (and the grasp mark) are put in an inbox, applied at once when the lock is
-free and otherwise by the next step; and ``poses`` / ``task`` return what the last
-step published when a step is running.
+The dashboard's live loop must never wait for that lock: targets and the task marks
+go through an inbox (``app.sim.inbox``), and ``poses`` / ``task`` return what the
+last step published when a step is running.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from app.sim.grip import GripForce
+from app.sim.inbox import Inbox
 from app.sim.model import START_KEY, load_model
 from app.sim.realtime_loop import RealtimeLoop
 from app.sim.scene_start import SceneStart, free_bodies, free_joint
+from app.sim.sim_state import SimPoses, SimState
 from app.sim.tasks import TaskDetector, TaskStatus, make_detector
 from hand_assets.ur3e import ARM_JOINTS
 from synergies.errors import FdmsError
@@ -40,37 +38,6 @@ if TYPE_CHECKING:
 # after the last step of every ``step()`` call, not after every 2 ms step: they cost
 # as much as the physics, and a drop, slip or press lasts far longer than 10 ms.
 DETECT_PERIOD = 0.01
-
-
-@dataclass(frozen=True)
-class SimState:
-    time: float
-    hand_q: np.ndarray  # (n,) the hand's joints (10 on the paper's hand)
-    arm_q: np.ndarray  # (6,)
-    hand_target: np.ndarray  # (n,) the hand's joints
-    arm_target: np.ndarray  # (6,)
-    xpos: np.ndarray  # (nbody, 3)
-    xquat: np.ndarray  # (nbody, 4) w x y z
-    contacts: tuple[tuple[str, str], ...]  # body-name pairs in contact
-    task: TaskStatus
-    realtime_factor: float | None
-    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
-
-
-@dataclass(frozen=True)
-class SimPoses:
-    """What a viewer draws (and records) each frame: body poses, the joint angles (the
-    dashboard's ghost hand rides on the simulated arm) and the task status. A subset of
-    ``SimState``; above all it leaves out the contacts' body names, which cost more
-    than the rest together and are neither drawn nor recorded."""
-
-    time: float
-    hand_q: np.ndarray  # (n,) the hand's joints (10 on the paper's hand)
-    arm_q: np.ndarray  # (6,)
-    xpos: np.ndarray  # (nbody, 3)
-    xquat: np.ndarray  # (nbody, 4) w x y z
-    task: TaskStatus
-    hand_joints: tuple[str, ...] = HAND.joints  # the names of hand_q (a hand file's)
 
 
 class Simulation(RealtimeLoop):
@@ -96,13 +63,7 @@ class Simulation(RealtimeLoop):
             actuators = hand.actuators
         self.data = mujoco.MjData(self.model)
         self._lock = threading.RLock()
-        # Targets and the grasp mark set while the physics holds the lock; never
-        # held across anything but an assignment.
-        self._inbox_lock = threading.Lock()
-        self._pending_hand: np.ndarray | None = None
-        self._pending_arm: np.ndarray | None = None
-        self._pending_grasp_mark = False
-        self._pending_manipulated_mark = False
+        self._inbox = Inbox()  # targets and marks set while the physics holds the lock
         self._published: SimPoses | None = None  # after each step, once poses() is used
         self._hand_ctrl = np.array([self.model.actuator(a).id for a in actuators], dtype=int)
         self._hand_qadr = np.array(
@@ -130,9 +91,7 @@ class Simulation(RealtimeLoop):
         """Back to the scene's start keyframe, servo targets at the keyframe pose; with
         ``start``, then its joint angles (targets too) and free bodies' poses."""
         with self._lock:
-            with self._inbox_lock:  # targets set before the reset are older than it
-                self._pending_hand = self._pending_arm = None
-                self._pending_grasp_mark = self._pending_manipulated_mark = False
+            self._inbox.clear()  # targets set before the reset are older than it
             try:
                 key = self.model.key(START_KEY).id
             except KeyError:  # a user's hand MJCF: its qpos0, the hand at its flat posture
@@ -176,8 +135,7 @@ class Simulation(RealtimeLoop):
     def mark_grasped(self) -> None:
         """The grasp phase ends now: the held object's drift counts from here (or from
         the end of the physics slice running now)."""
-        with self._inbox_lock:
-            self._pending_grasp_mark = True
+        self._inbox.mark_grasped()
         self._apply_if_free()
 
     # -- the inbox ---------------------------------------------------------------
@@ -191,20 +149,16 @@ class Simulation(RealtimeLoop):
 
     def _apply_pending(self) -> None:
         """Move the inbox into ``data`` (the caller holds ``_lock``)."""
-        with self._inbox_lock:
-            hand, arm = self._pending_hand, self._pending_arm
-            mark, manipulated = self._pending_grasp_mark, self._pending_manipulated_mark
-            self._pending_hand = self._pending_arm = None
-            self._pending_grasp_mark = self._pending_manipulated_mark = False
-        if hand is not None:
-            self.data.ctrl[self._hand_ctrl] = hand
-        if arm is not None:
-            self.data.ctrl[self._arm_ctrl] = arm
-        if mark:  # a grasp marked before the manipulation's end comes first
+        pending = self._inbox.take()
+        if pending.hand is not None:
+            self.data.ctrl[self._hand_ctrl] = pending.hand
+        if pending.arm is not None:
+            self.data.ctrl[self._arm_ctrl] = pending.arm
+        if pending.grasp_mark:  # a grasp marked before the manipulation's end comes first
             self.detector.mark_grasped(self.data)
-        if manipulated:
+        if pending.manipulated_mark:
             self.detector.mark_manipulated(self.data)
-        if mark or manipulated:
+        if pending.grasp_mark or pending.manipulated_mark:
             self._publish()
 
     def _publish(self) -> None:
@@ -216,8 +170,7 @@ class Simulation(RealtimeLoop):
     def mark_manipulated(self) -> None:
         """The manipulation ends now: the final hold counts from here (or from the end
         of the physics slice running now)."""
-        with self._inbox_lock:
-            self._pending_manipulated_mark = True
+        self._inbox.mark_manipulated()
         self._apply_if_free()
 
     def release_hand(self, joints: Sequence[int]) -> None:
@@ -347,9 +300,7 @@ class Simulation(RealtimeLoop):
         n = self.hand.n_joints
         if q.shape != (n,) or not np.all(np.isfinite(q)):
             raise FdmsError(f"hand target must be {n} finite angles, got shape {q.shape}")
-        clamped = self.hand.clamp(q)
-        with self._inbox_lock:
-            self._pending_hand = clamped
+        self._inbox.put_hand(self.hand.clamp(q))
         self._apply_if_free()
 
     def set_arm_target(self, q: np.ndarray) -> None:
@@ -360,9 +311,7 @@ class Simulation(RealtimeLoop):
             raise FdmsError(
                 f"arm target must be {len(ARM_JOINTS)} finite angles, got shape {q.shape}"
             )
-        clipped = np.clip(q, self._arm_lo, self._arm_hi)
-        with self._inbox_lock:
-            self._pending_arm = clipped
+        self._inbox.put_arm(np.clip(q, self._arm_lo, self._arm_hi))
         self._apply_if_free()
 
     def checked_targets(
