@@ -14,13 +14,8 @@ from collections import Counter
 from app.sim.posture_sequence import run_demo
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.database import SynergyDatabase
-from synergies.datasets.demos import (
-    EVAL_COUNT,
-    broken_demo,
-    grasp_only_demo,
-    load_demo,
-    loosened_demo,
-)
+from synergies.datasets.controls import broken_demo, grasp_only_demo, loosened_demo
+from synergies.datasets.demos import EVAL_COUNT, load_demo
 
 
 def main(tasks: list[str]) -> None:

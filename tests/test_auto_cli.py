@@ -81,7 +81,8 @@ def test_simulated_trial_with_automatic_selection_and_its_negative_control(broke
     from app.evaluation.auto import simulate_success
     from synergies.auto import approximate_with_selector
     from synergies.database import SynergyDatabase
-    from synergies.datasets.demos import broken_demo, load_demo
+    from synergies.datasets.controls import broken_demo
+    from synergies.datasets.demos import load_demo
     from synergies.switching import SynergySwitcher
 
     db = SynergyDatabase.build_default()

@@ -21,7 +21,8 @@ from app.sim.model import SCENES, load_model
 from app.sim.posture_sequence import run_demo
 from synergies.approximation import ScheduleEntry, approximate_sequence
 from synergies.database import SynergyDatabase
-from synergies.datasets.demos import grasp_only_demo, load_demo, loosened_demo
+from synergies.datasets.controls import grasp_only_demo, loosened_demo
+from synergies.datasets.demos import load_demo
 
 # The slip limits as published (README, docs/reproduction.md): literals, so raising the
 # code's threshold cannot loosen this test.

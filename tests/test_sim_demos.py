@@ -7,15 +7,8 @@ import numpy as np
 import pytest
 
 from app.sim.model import load_model
-from synergies.datasets.demos import (
-    LIFT_HEIGHT,
-    broken_demo,
-    demo_names,
-    grasp_only_demo,
-    load_demo,
-    loosened_demo,
-    manipulate_span,
-)
+from synergies.datasets.controls import broken_demo, grasp_only_demo, loosened_demo
+from synergies.datasets.demos import LIFT_HEIGHT, demo_names, load_demo, manipulate_span
 from synergies.errors import UnknownNameError
 from synergies.hand import HAND
 

@@ -14,7 +14,8 @@ from app.sim.posture_sequence import replay_postures, run_demo
 from app.sim.simulation import Simulation
 from app.sim.tasks import ScissorsDetector, SwitchDetector
 from hand_assets import scissors as scissors_asset
-from synergies.datasets.demos import EVAL_COUNT, broken_demo, load_demo
+from synergies.datasets.controls import broken_demo
+from synergies.datasets.demos import EVAL_COUNT, load_demo
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 

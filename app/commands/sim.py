@@ -21,7 +21,8 @@ from app.sim.posture_sequence import (
 )
 from app.sim.simulation import Simulation
 from app.sim.tasks import TaskStatus
-from synergies.datasets.demos import Demo, broken_demo, load_demo, loosened_demo
+from synergies.datasets.controls import broken_demo, loosened_demo
+from synergies.datasets.demos import Demo, load_demo
 from synergies.errors import FdmsError, UnknownNameError
 from synergies.hand import HAND
 

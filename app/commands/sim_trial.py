@@ -14,7 +14,8 @@ from dataclasses import asdict
 
 from app.evaluation.success import EXPERIMENTS
 from app.evaluation.trials import TrialSeed, find_line, reproduce_command, run_demo_trial
-from synergies.datasets.demos import broken_demo, load_demo
+from synergies.datasets.controls import broken_demo
+from synergies.datasets.demos import load_demo
 from synergies.errors import FdmsError, UnknownNameError
 
 

@@ -1,7 +1,7 @@
 """The negative controls of ``fdms sim --perturb``: what is taken from the grip.
 
 * ``loosen`` opens every holding (F) finger by 0.3 rad from the manipulation on
-  (``synergies.datasets.demos.loosened_demo``): a test of the grip's geometry.
+  (``synergies.datasets.controls.loosened_demo``): a test of the grip's geometry.
 * ``release[@PHASE][:FINGERS]`` takes the force away from hand servos (force range
   zero, targets unchanged) from the start of PHASE: a test of the grip's force. An
   object that survives it is held by something other than the grip (a cage, a hook).
@@ -14,7 +14,7 @@
 
 The fingers and joint indices are the given hand's (the simulation's, ``sim.hand``):
 ``release:index`` names that hand's index finger. ``holding`` reads the task's holding
-digits, which are the paper's hand's (``synergies.datasets.demos.holding_joints``); on
+digits, which are the paper's hand's (``synergies.datasets.controls.holding_joints``); on
 another hand it is refused (``UnsupportedHandError``).
 """
 
@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from synergies.datasets.demos import MANIPULATE_PHASES, Demo, holding_joints
+from synergies.datasets.controls import holding_joints
+from synergies.datasets.demos import MANIPULATE_PHASES, Demo
 from synergies.errors import FdmsError, UnknownNameError, UnsupportedHandError
 from synergies.hand import HAND, HandDescription
 

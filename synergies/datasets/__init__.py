@@ -5,6 +5,7 @@
 * :func:`grasp_set` -- the grasp posture set X^g: all trajectory frames with
   overlapping postures removed (what the grasp synergy and every FDMS are fitted on);
 * :mod:`synergies.datasets.demos` -- task demonstrations (scissors, switch, spray, pen).
+* :mod:`synergies.datasets.controls` -- their negative controls (broken, loosened, grasp-only).
 """
 
 from __future__ import annotations

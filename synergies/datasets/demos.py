@@ -28,11 +28,8 @@ world frame, from the start keyframe's palm), which the simulation follows by IK
   its post (flexing and turning further), hold. Phases
   ``reach``, ``grasp``, ``lift``, ``click`` (prepare and click), ``hold``.
 
-``broken_demo(name)`` returns the same demonstration with the manipulating digits held
-still (switch and pen: thumb; scissors: index and middle; spray: index), which the
-task must fail. ``loosened_demo`` opens the holding (F) fingers by 0.3 rad from the
-manipulation on (the hold's negative control); ``grasp_only_demo`` keeps every digit
-still from the manipulation on (free actuation must stay small).
+The negative controls (the broken, loosened and grasp-only variants of a
+demonstration) are in :mod:`synergies.datasets.controls`.
 """
 
 from __future__ import annotations
@@ -114,34 +111,14 @@ PEN_CLICK_MCP = (0.80, 0.84)
 _THUMB = HAND.finger_joint_indices("thumb")
 _INDEX = HAND.finger_joint_indices("index")
 _INDEX_MIDDLE = _INDEX + HAND.finger_joint_indices("middle")
-# Digits each broken variant holds still.
-_BROKEN_HELD: dict[str, tuple[int, ...]] = {
-    "switch": _THUMB,
-    "scissors": _INDEX_MIDDLE,
-    "spray": _INDEX,
-    "pen": _THUMB,
-}
 
-
-# The fixed (F) digits that hold the object while the others manipulate, and the
-# phases the manipulation spans (from the first up to the next phase after the last).
-_HOLDING: dict[str, tuple[int, ...]] = {
-    "switch": tuple(
-        i for f in ("index", "middle", "ring", "pinky") for i in HAND.finger_joint_indices(f)
-    ),
-    "scissors": HAND.finger_joint_indices("ring") + HAND.finger_joint_indices("pinky"),
-    "spray": tuple(i for f in ("middle", "ring", "pinky") for i in HAND.finger_joint_indices(f)),
-    "pen": tuple(
-        i for f in ("index", "middle", "ring", "pinky") for i in HAND.finger_joint_indices(f)
-    ),
-}
+# The phases the manipulation spans (from the first up to the next phase after the last).
 MANIPULATE_PHASES: dict[str, tuple[str, ...]] = {
     "switch": ("press",),
     "scissors": ("cycle1", "cycle2", "cycle3"),
     "spray": ("pull",),
     "pen": ("click",),
 }
-LOOSEN_RAD = 0.3
 
 
 @dataclass(frozen=True)
@@ -201,15 +178,6 @@ def generate_demo(name: str, task: str, seed: str, style: StyleLike | None = Non
     return _render(name, task, keyframes, rng, style)
 
 
-def broken_demo(name: str) -> Demo:
-    """The demonstration with the task's manipulating digits frozen at their start values."""
-    demo = load_demo(name)
-    held = list(_BROKEN_HELD[demo.task])
-    postures = demo.postures.copy()
-    postures[:, held] = postures[0, held]
-    return Demo(f"{name}:broken", demo.task, demo.t, postures, demo.phases, demo.palm_offset)
-
-
 def manipulate_span(demo: Demo) -> tuple[int, int]:
     """First and one-past-last sample of the demonstration's manipulate phase(s)."""
     names = [name for name, _ in demo.phases]
@@ -218,39 +186,6 @@ def manipulate_span(demo: Demo) -> tuple[int, int]:
     last = names.index(wanted[-1])
     end = demo.phases[last + 1][1] if last + 1 < len(names) else len(demo.t)
     return int(demo.phases[first][1]), int(end)
-
-
-def holding_joints(task: str) -> tuple[int, ...]:
-    """HAND indices of the fixed (F) digits that hold ``task``'s object while the others
-    manipulate."""
-    if task not in _HOLDING:
-        raise UnknownNameError("task", task, tuple(_HOLDING))
-    return _HOLDING[task]
-
-
-def loosened_demo(name: str) -> Demo:
-    """The negative control of the hold: the same demonstration with every holding (F)
-    finger opened by LOOSEN_RAD from the start of the manipulate phase on (through the
-    final hold: a loosened grip does not tighten again by itself). Its object must slip
-    or drop, or the scene could hold the object without the grip."""
-    demo = load_demo(name)
-    begin, _ = manipulate_span(demo)
-    postures = demo.postures.copy()
-    held = list(_HOLDING[demo.task])
-    postures[begin:, held] -= LOOSEN_RAD
-    return Demo(
-        f"{name}:loosened", demo.task, demo.t, HAND.clamp(postures), demo.phases, demo.palm_offset
-    )
-
-
-def grasp_only_demo(name: str) -> Demo:
-    """The grasp alone: every digit still from the manipulate phase on (the arm path
-    unchanged). The task signal it reaches is free actuation, which must stay small."""
-    demo = load_demo(name)
-    begin, _ = manipulate_span(demo)
-    postures = demo.postures.copy()
-    postures[begin:] = postures[begin]
-    return Demo(f"{name}:grasp-only", demo.task, demo.t, postures, demo.phases, demo.palm_offset)
 
 
 # A script is a list of (phase or None, duration s, target posture[, palm offset]):
