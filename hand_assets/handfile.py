@@ -1,7 +1,7 @@
 """Load a hand file: parse it (``synergies.handfile``), compile its MJCF, resolve it.
 
 The synergy core never imports MuJoCo, so the facts it needs from the model -- joint
-limits, body names -- are read here and handed to :func:`synergies.handfile.resolve_hand`.
+limits, body names -- are read here and handed to :func:`synergies.handspec.resolve_hand`.
 The MJCF may live anywhere (a path relative to the hand file, or absolute); MuJoCo
 loads it and its meshes as it always does, relative to the MJCF's own folder.
 
@@ -21,14 +21,8 @@ import numpy as np
 
 from synergies.errors import FdmsError
 from synergies.hand import HAND, HandDescription
-from synergies.handfile import (
-    HandFileError,
-    HandSpec,
-    JointFacts,
-    ModelFacts,
-    parse_hand_file,
-    resolve_hand,
-)
+from synergies.handfile import parse_hand_file
+from synergies.handspec import HandFileError, HandSpec, JointFacts, ModelFacts, resolve_hand
 
 if TYPE_CHECKING:
     import mujoco

@@ -32,6 +32,7 @@ def test_fdms_sim_loads_no_yaml_database_analysis_or_hand_file() -> None:
         "synergies.database",
         "synergies.io",
         "synergies.handfile",
+        "synergies.handspec",
         "hand_assets.handfile",
         "app.sim.grasp",
         "app.sim.grasp_series",
