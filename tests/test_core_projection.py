@@ -1,57 +1,25 @@
 """Synergies and projection with locked fingers: grasp synergy, FDMS, task synergy.
 
 M joints get c + S_k S_k^T (p_sub - c), F joints the lock values exactly, then the
-result is clamped to the joint limits.
+result is clamped to the joint limits. Here: the fits, the projection's properties on
+single postures and small batches, the coordinates, and a two-joint example computed
+by hand. The batch paths (blocks, layouts, one lock per posture) and non-finite input
+are in tests/test_core_projection_batch.py.
 """
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from projection_fixtures import MID, PROPERTY, case, hand_data, modes, seeds, units
 
-import synergies.synergy as synergy_module
 from synergies.errors import FdmsError, InvalidUnitError
 from synergies.hand import HAND
 from synergies.pca import fit_pca
-from synergies.synergy import Synergy, fit_fdms, fit_grasp_synergy, fit_task_synergy
+from synergies.synergy import fit_fdms, fit_grasp_synergy, fit_task_synergy
 from synergies.units import STANDARD_UNITS, parse_unit
-
-PROPERTY = settings(max_examples=60, deadline=None)
-MID = (HAND.lower + HAND.upper) / 2
-ALL_CODES = tuple("".join(c) for c in itertools.product("MF", repeat=5))
-
-
-def hand_data(seed: int, n: int, spread: float = 0.3) -> np.ndarray:
-    """n postures around the middle of the joint range, correlated, generic spectrum."""
-    rng = np.random.default_rng(seed)
-    scales = spread * 0.7 ** np.arange(HAND.n_joints) * rng.uniform(0.8, 1.2, HAND.n_joints)
-    rotation, _ = np.linalg.qr(rng.standard_normal((HAND.n_joints, HAND.n_joints)))
-    return MID + (rng.standard_normal((n, HAND.n_joints)) * scales) @ rotation.T
-
-
-seeds = st.integers(0, 2**32 - 1)
-units = st.sampled_from(ALL_CODES)
-modes = st.sampled_from(("centred", "paper"))
-
-
-@st.composite
-def case(draw: st.DrawFn, allow_ffff: bool = True) -> tuple[Synergy, np.ndarray, np.ndarray, int]:
-    """(synergy, postures (m, 10), lock values inside the limits, k)."""
-    code = draw(units if allow_ffff else units.filter(lambda c: "M" in c))
-    mode = draw(modes)
-    rng = np.random.default_rng(draw(seeds))
-    data = hand_data(int(rng.integers(2**32)), int(rng.integers(20, 120)))
-    syn = fit_fdms(data, code, mode)
-    k = draw(st.integers(0, syn.max_pcs))
-    # Query postures anywhere, also outside the limits.
-    postures = rng.uniform(HAND.lower - 0.5, HAND.upper + 0.5, (int(rng.integers(1, 30)), 10))
-    lock = rng.uniform(HAND.lower, HAND.upper)
-    return syn, postures, lock, k
-
 
 # -- the fitted synergies ----------------------------------------------------------------------
 
@@ -119,6 +87,32 @@ def test_fits_reject_bad_matrices_and_units() -> None:
         fit_grasp_synergy(np.ones((20, 8)))
     with pytest.raises(InvalidUnitError, match="position 2"):
         fit_fdms(hand_data(0, 20), "MXFFF")
+
+
+def test_standard_units_fit_on_any_data() -> None:
+    data = hand_data(11, 80)
+    for unit in STANDARD_UNITS:
+        syn = fit_fdms(data, unit)
+        assert syn.max_pcs == unit.n_joints
+        assert syn.project(data, syn.max_pcs, data[0]).shape == data.shape
+
+
+def test_data_hash_is_sha256_of_shape_and_bytes() -> None:
+    import hashlib
+
+    from synergies.synergy import data_hash
+
+    data = hand_data(12, 25)
+    expected = hashlib.sha256(str(data.shape).encode())
+    expected.update(data.tobytes())
+    assert data_hash(data) == expected.hexdigest()
+    assert data_hash(np.asfortranarray(data)) == data_hash(data) == data_hash(data.tolist())
+    assert data_hash(data[:24]) != data_hash(data)
+    assert data_hash(data.reshape(50, 5)) != data_hash(data)  # the shape counts
+    changed = data.copy()
+    changed[3, 4] = np.nextafter(changed[3, 4], 2.0)  # one ulp
+    assert data_hash(changed) != data_hash(data)
+    assert len(data_hash(np.zeros((0, 10)))) == 64
 
 
 # -- projection --------------------------------------------------------------------------------
@@ -301,66 +295,6 @@ def test_coord_ranges_are_three_standard_deviations(c: tuple) -> None:
     np.testing.assert_allclose(syn.coord_ranges(k), 3 * np.sqrt(syn.pca.eigenvalues[:k]))
 
 
-# -- batch == per sample -----------------------------------------------------------------------------
-
-
-@PROPERTY
-@given(case())
-def test_batch_equals_per_sample(c: tuple) -> None:
-    syn, postures, lock, k = c
-    for clamp in (True, False):
-        batch = syn.project(postures, k, lock, clamp=clamp)
-        single = np.array([syn.project(p, k, lock, clamp=clamp) for p in postures])
-        assert batch.shape == postures.shape
-        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-13)
-    z = syn.coords(postures, k)
-    np.testing.assert_allclose(z, np.array([syn.coords(p, k) for p in postures]), atol=1e-13)
-    np.testing.assert_allclose(syn.posture_from_coords(z, lock),
-                               np.array([syn.posture_from_coords(r, lock) for r in z]),
-                               atol=1e-13)  # fmt: skip
-
-
-@pytest.mark.parametrize("block", [1, 7, 64])
-def test_batch_blocks_do_not_change_the_result(block: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    syn = fit_grasp_synergy(hand_data(5, 100))
-    rng = np.random.default_rng(block)
-    postures = rng.uniform(HAND.lower - 0.3, HAND.upper + 0.3, (203, 10))
-    lock = HAND.flat_posture()
-    whole = syn.project(postures, 3, lock)
-    monkeypatch.setattr(synergy_module, "_BATCH_BLOCK", block)
-    blocked = syn.project(postures, 3, lock)
-    np.testing.assert_allclose(blocked, whole, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(
-        blocked, np.array([syn.project(p, 3, lock) for p in postures]), rtol=0, atol=1e-13
-    )
-
-
-def test_batch_accepts_lists_non_contiguous_and_float32_input() -> None:
-    syn = fit_fdms(hand_data(9, 60), "MMFFF")
-    postures = hand_data(10, 40)
-    lock = HAND.flat_posture()
-    expected = syn.project(postures, 2, lock)
-    assert np.array_equal(syn.project(postures.tolist(), 2, lock), expected)
-    fortran = np.asfortranarray(postures)
-    np.testing.assert_allclose(syn.project(fortran, 2, lock), expected, rtol=0, atol=1e-13)
-    strided = np.repeat(postures, 2, axis=0)[::2]
-    np.testing.assert_allclose(syn.project(strided, 2, lock), expected, rtol=0, atol=1e-13)
-    out32 = syn.project(postures.astype(np.float32), 2, lock)
-    assert out32.dtype == np.float64
-    # the input is not modified
-    copy = postures.copy()
-    syn.project(postures, 2, lock)
-    assert np.array_equal(postures, copy)
-
-
-def test_standard_units_fit_on_any_data() -> None:
-    data = hand_data(11, 80)
-    for unit in STANDARD_UNITS:
-        syn = fit_fdms(data, unit)
-        assert syn.max_pcs == unit.n_joints
-        assert syn.project(data, syn.max_pcs, data[0]).shape == data.shape
-
-
 # -- hand-computed two-joint example ---------------------------------------------------------------
 
 
@@ -414,99 +348,3 @@ def test_two_joint_thumb_synergy_by_hand() -> None:
         syn.project(far, 1, lock, clamp=False)[0:2], [2.792, 3.156], atol=1e-14
     )
     assert np.array_equal(syn.project(far, 1, lock)[0:2], HAND.upper[0:2])
-
-
-def test_data_hash_is_sha256_of_shape_and_bytes() -> None:
-    import hashlib
-
-    from synergies.synergy import data_hash
-
-    data = hand_data(12, 25)
-    expected = hashlib.sha256(str(data.shape).encode())
-    expected.update(data.tobytes())
-    assert data_hash(data) == expected.hexdigest()
-    assert data_hash(np.asfortranarray(data)) == data_hash(data) == data_hash(data.tolist())
-    assert data_hash(data[:24]) != data_hash(data)
-    assert data_hash(data.reshape(50, 5)) != data_hash(data)  # the shape counts
-    changed = data.copy()
-    changed[3, 4] = np.nextafter(changed[3, 4], 2.0)  # one ulp
-    assert data_hash(changed) != data_hash(data)
-    assert len(data_hash(np.zeros((0, 10)))) == 64
-
-
-def test_batch_shapes_empty_and_stacked() -> None:
-    syn = fit_fdms(hand_data(13, 40), "FMMMM")
-    lock = HAND.flat_posture()
-    assert syn.project(np.zeros((0, 10)), 3, lock).shape == (0, 10)
-    stacked = hand_data(14, 24).reshape(4, 6, 10)
-    out = syn.project(stacked, 3, lock)
-    assert out.shape == (4, 6, 10)
-    np.testing.assert_allclose(
-        out.reshape(24, 10), syn.project(stacked.reshape(24, 10), 3, lock), atol=1e-13
-    )
-
-
-@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-@pytest.mark.parametrize("bad", [np.nan, np.inf])
-def test_non_finite_input_on_an_f_joint_does_not_leak(bad: float) -> None:
-    # The projection of the M joints depends on p_sub only and the F joints are the lock
-    # values "exactly": a NaN / inf reading on a fixed finger (a glove sensor dropping
-    # out) must not turn the whole target into NaN.
-    syn = fit_fdms(hand_data(15, 60), "MFFFF")
-    lock = HAND.flat_posture() + 0.1
-    p = MID.copy()
-    expected = syn.project(p, 2, lock)
-    p[5] = bad  # middle_pip: a fixed joint of MFFFF
-    assert np.array_equal(syn.project(p, 2, lock), expected)
-    assert np.array_equal(syn.project(p[None, :], 2, lock)[0], expected)
-
-
-THUMB_FIXED_UNITS = [u.code for u in STANDARD_UNITS if u.code[0] == "F"]
-
-
-@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-@pytest.mark.parametrize("unit", THUMB_FIXED_UNITS)
-def test_non_finite_input_on_a_fixed_thumb_does_not_leak(unit: str, bad: float) -> None:
-    """Every standard unit with a fixed thumb: the first fixed joint is index 0, where
-    the guard's sentinel test (``>= 0``) is the only thing that catches the NaN."""
-    syn = fit_fdms(hand_data(17, 60), unit)
-    assert syn.unit.fixed_joint_indices[0] == 0
-    lock = HAND.flat_posture() + 0.1
-    clean = MID.copy()
-    expected = syn.project(clean, 2, lock)
-    for joint in syn.unit.fixed_joint_indices:  # thumb_rot first, and every other F joint
-        p = clean.copy()
-        p[joint] = bad
-        assert np.array_equal(syn.project(p, 2, lock), expected), (unit, joint)
-        # batches (matmul: the same values as one by one up to rounding, so compared
-        # with the batch of clean postures): one lock for all, the blocked path ...
-        batch, clean_batch = np.stack([clean, p, clean, p]), np.stack([clean] * 4)
-        assert np.array_equal(syn.project(batch, 2, lock), syn.project(clean_batch, 2, lock)), (
-            unit,
-            joint,
-        )
-        locks = np.stack([lock] * 4)  # ... and one lock per posture
-        assert np.array_equal(syn.project(batch, 2, locks), syn.project(clean_batch, 2, locks)), (
-            unit,
-            joint,
-        )
-
-
-def test_the_fixed_thumb_cases_are_the_standard_units_with_an_f_thumb() -> None:
-    assert THUMB_FIXED_UNITS == ["FMMMM", "FFMMM", "FFFMM", "FMFFF", "FFMFF", "FFMMF", "FMMMF"]
-
-
-def test_batch_with_one_lock_per_posture() -> None:
-    syn = fit_fdms(hand_data(16, 60), "MMFFF")
-    rng = np.random.default_rng(16)
-    postures = rng.uniform(HAND.lower - 0.2, HAND.upper + 0.2, (25, 10))
-    locks = rng.uniform(HAND.lower, HAND.upper, (25, 10))
-    for clamp in (True, False):
-        batch = syn.project(postures, 2, locks, clamp=clamp)
-        single = np.array(
-            [syn.project(p, 2, q, clamp=clamp) for p, q in zip(postures, locks, strict=True)]
-        )
-        np.testing.assert_allclose(batch, single, rtol=0, atol=1e-13)
-        fixed = list(syn.unit.fixed_joint_indices)
-        assert np.array_equal(batch[:, fixed], locks[:, fixed])
