@@ -22,7 +22,8 @@ from app.dashboard.arm import ArmDriver
 from app.dashboard.camera import front_view
 from app.dashboard.config import DashboardConfig
 from app.dashboard.control import ControlLock, ControlState
-from app.dashboard.core import BY_PHASE, SourceView, TeleopCore
+from app.dashboard.core import BY_PHASE, TeleopCore
+from app.dashboard.core_views import SourceView
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
 from app.dashboard.grasp import GraspMonitor

@@ -9,6 +9,8 @@ go to :class:`~synergies.switching.SynergySwitcher`, samples to
 Threads: the live loop calls :meth:`control_tick` at 100 Hz; GUI callbacks call the
 actions from viser's thread pool. Both take :attr:`lock`, which also serialises every
 use of the switcher (the pipeline projects with it, the actions switch it).
+
+The panels draw the snapshots of ``core_views.py``.
 """
 
 from __future__ import annotations
@@ -16,18 +18,18 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from app.dashboard.auto import AUTO, AutoMode, AutoView
+from app.dashboard.auto import AUTO, AutoMode
+from app.dashboard.core_views import SourceView, SynergyView
 from app.dashboard.demo_arm import DemoArmFollower
 from app.dashboard.phases import PhaseMap, phase_word
 from app.dashboard.scene_control import BY_PHASE, NO_BLEND_T, SceneControl
 from app.dashboard.traces import TraceBuffer
-from app.streams.base import QueueSource, Sample, SampleBatch, SourceStats
+from app.streams.base import QueueSource, Sample, SampleBatch
 from app.streams.pipeline import Pipeline, PipelineOutput
 from app.streams.registry import open_source
 from app.streams.spec import SourceSpec, parse_source_spec
@@ -46,43 +48,6 @@ DEFAULT_PCS = 2
 # the old one. A source change moves the hand to a new input anyway. Finite (not -inf)
 # because switch events are recorded as JSON.
 _NO_BLEND_T = NO_BLEND_T
-
-
-@dataclass(frozen=True)
-class SynergyView:
-    """What the synergy-related panels draw; a consistent snapshot."""
-
-    selection: str  # "grasp", "fdms:MMFFF", "task:scissors" or BY_PHASE
-    active: str  # the active synergy's name
-    kind: str
-    unit: str
-    n_joints: int
-    pcs: int
-    max_pcs: int
-    coord_ranges: np.ndarray  # (pcs,) = 3 sqrt(lambda)
-    contribution: np.ndarray  # (max_pcs,) contribution ratios
-    cumulative: np.ndarray
-    status: str
-    phase_text: str | None
-    phase_index: int | None
-    n_phases: int
-    auto: AutoView | None = None  # with automatic selection: unit, posterior, hold
-    pending: str = ""  # changes deferred to the replay's next start ("" none)
-    pending_unit: str | None = None  # the unit they lead to
-    pending_in_s: float | None = None  # replay seconds until they apply
-    pending_error: str | None = None
-    following: bool = False  # by task phase follows the replayed demonstration
-
-
-@dataclass(frozen=True)
-class SourceView:
-    spec: str
-    is_stream: bool
-    paused: bool
-    stats: SourceStats | None
-    latency_ms: dict[str, float | None]
-    pipeline_drops: dict[str, int]
-    error: str | None
 
 
 class TeleopCore(SceneControl):

@@ -30,7 +30,8 @@ import viser
 
 from app.dashboard import viser_guard
 from app.dashboard.control import ControlLock, ControlState
-from app.dashboard.core import SourceView, TeleopCore
+from app.dashboard.core import TeleopCore
+from app.dashboard.core_views import SourceView
 from app.dashboard.opener import tab_source
 from app.dashboard.shared import NOT_SHARED, SharedViews
 from app.dashboard.viser_downloads import DownloadSender

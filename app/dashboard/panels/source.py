@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from app.dashboard.core import SourceView
+from app.dashboard.core_views import SourceView
 from app.dashboard.tab import ClientSession, set_content, set_visible
 from app.streams.spec import SCENARIOS
 

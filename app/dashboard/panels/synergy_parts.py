@@ -13,7 +13,7 @@ import viser
 import viser.uplot as uplot
 
 from app.dashboard.auto import TOP_UNITS
-from app.dashboard.core import SynergyView
+from app.dashboard.core_views import SynergyView
 from app.dashboard.tab import ClientSession, set_content, set_visible
 
 POSTERIOR_COLOURS = ("#2f7ed8", "#e67e22", "#7f8c8d")
