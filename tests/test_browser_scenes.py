@@ -183,7 +183,7 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     # The camera presets move this tab's own camera: Top looks down on the hand.
     expand(page, "View")
     page.get_by_role("button", name="Top", exact=True).click()
-    session = dashboard._all_sessions()[0]  # type: ignore[attr-defined]
+    session = dashboard.sessions.all()[0]
     wait_until(
         lambda: session.client.camera.position[2] - session.client.camera.look_at[2] > 0.5,
         "the camera above the hand",
@@ -266,7 +266,7 @@ def test_a_newcomer_session(dashboard: object, browser: object) -> None:
     (dashboard.config.presets_dir / "broken.yaml").write_text("synergy: fdms:MMMFF\nunit: [M\n")  # type: ignore[attr-defined]
     panel = next(
         p
-        for s in dashboard._all_sessions()
+        for s in dashboard.sessions.all()
         for p in s.panels
         if isinstance(p, PresetsPanel)  # type: ignore[attr-defined]
     )

@@ -213,9 +213,7 @@ def test_a_recorded_session_replays_from_where_its_recording_began(core, tmp_pat
 def wait_until_controlling(app: object) -> None:
     from dashboard_fixtures import wait_until
 
-    wait_until(
-        lambda: any(s.controlling for s in app._all_sessions())  # type: ignore[attr-defined]
-    )
+    wait_until(lambda: any(s.controlling for s in app.sessions.all()))
 
 
 def test_a_unit_made_with_the_toggles_joins_the_fdms_units_not_the_modes() -> None:

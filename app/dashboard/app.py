@@ -45,6 +45,7 @@ from app.dashboard.panels.timeline import ReplayPanel
 from app.dashboard.panels.view import ViewPanel
 from app.dashboard.scene import BodySceneSync
 from app.dashboard.server import access_policy, is_loopback_host, new_token, start_viser
+from app.dashboard.sessions import TabSessions
 from app.dashboard.setup import LoadedInputs, load_inputs
 from app.dashboard.shared import SharedViews
 from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices, without_panel
@@ -80,15 +81,13 @@ class Dashboard:
         self.uploads = UploadReceiver(config.recordings_dir, config.max_upload_mb * 1024**2)
         self.downloads = DownloadSender()  # one download per tab, a budget for all
         self._told_about: object = None  # the source whose bad data the controller was told
-        self.gate = MessageGate(self._session_of, self.uploads)
+        self.lock = ControlLock()
+        self.sessions = TabSessions(self.lock, on_leave=self.uploads.drop_client)
+        self.gate = MessageGate(self.sessions.get, self.uploads)
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
         self.core: TeleopCore | None = None
         self.grasp: GraspMonitor | None = None
-        self.lock = ControlLock()
-        self.sessions: dict[int, ClientSession] = {}
-        self._sessions_lock = threading.Lock()
-        self._departed: set[int] = set()  # disconnected before their session was built
         # What every tab shows alike, computed once per panel tick for all tabs.
         self.shared = SharedViews(1.0 / config.panel_hz)
         self._stop = threading.Event()
@@ -259,69 +258,33 @@ class Dashboard:
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        # viser runs connect and disconnect callbacks on pool threads, so a tab that
-        # closes at once can be gone before its panels are built: then it must not
-        # be registered afterwards (a ghost session, or a ghost controller).
         assert self.core is not None
-        client_id = client.client_id
-        with self._sessions_lock:
-            if client_id in self._departed:
-                self._departed.discard(client_id)
-                return
-        self.lock.connect(client_id, f"tab {client_id}")
-        session = ClientSession(client, self.core, self.lock, self.panels, self._services())
-        with self._sessions_lock:
-            gone = client_id in self._departed
-            self._departed.discard(client_id)
-            if not gone:
-                self.sessions[client_id] = session
-        if gone:
-            self.lock.disconnect(client_id)
-            return
-        # Control may have been taken while this tab was building its panels.
-        session.apply_control(self.lock.state)
+        core = self.core
+        self.sessions.connect(
+            client.client_id,
+            lambda: ClientSession(client, core, self.lock, self.panels, self._services()),
+        )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
-        with self._sessions_lock:
-            if self.sessions.pop(client.client_id, None) is None:
-                self._departed.add(client.client_id)  # its connect is still building
-        self.uploads.drop_client(client.client_id)
-        self.lock.disconnect(client.client_id)
+        self.sessions.disconnect(client.client_id)
 
     def _shared_source_view(self) -> SourceView:
         """``core.source_view()``, computed once per panel tick however many tabs ask."""
         assert self.core is not None
         return self.shared.get("source_view", self.core.source_view)
 
-    def _session_of(self, client_id: int) -> ClientSession | None:
-        with self._sessions_lock:
-            return self.sessions.get(client_id)
-
-    def _all_sessions(self) -> list[ClientSession]:
-        with self._sessions_lock:
-            return list(self.sessions.values())
-
     def _on_control_change(self, state: ControlState) -> None:
         self.uploads.drop_all_but(state.controller_id)  # uploads are the controller's
-        for session in self._all_sessions():
-            session.apply_control(state)
+        self.sessions.apply_control(state)
 
     def _on_core_change(self, what: str) -> None:
         if threading.current_thread() is self._threads.get("control"):
             self._deferred_refresh.set()  # see _refresh_deferred
             return
-        controller = self.lock.state.controller_id
-        for session in self._all_sessions():
-            if what == "coords":
-                # The controller's sliders already show what it set.
-                if session.client_id != controller:
-                    session.refresh_live()
-            else:
-                session.refresh()
+        self.sessions.refresh_after(what)
 
     def refresh_all(self) -> None:
-        for session in self._all_sessions():
-            session.refresh()
+        self.sessions.refresh_all()
 
     def set_ghost_as_recorded(self, as_recorded: bool) -> None:
         self.ghost_as_recorded = bool(as_recorded)
@@ -344,10 +307,7 @@ class Dashboard:
         if self._told_about is about:
             return
         self._told_about = about
-        controller = self.lock.state.controller_id
-        session = None if controller is None else self._session_of(controller)
-        if session is not None:
-            session.notify("Ghost hand", body, error=True)
+        self.sessions.notify_controller("Ghost hand", body, error=True)
 
     def set_ghost_wanted(self, wanted: bool) -> None:
         self._ghost_wanted = bool(wanted)
@@ -394,7 +354,7 @@ class Dashboard:
                     self._refresh_deferred()
                     self.shared.new_tick()
                     tabs = viser_guard.tab_limit(self.server)
-                    for session in self._all_sessions():
+                    for session in self.sessions.all():
                         if not tabs.behind(session.client_id):  # it would not see them
                             session.refresh_live()
         for name, period in periods.items():
@@ -432,7 +392,7 @@ class Dashboard:
         if task.success and not self._task_done:
             recorder.record_event("task_success", text=task.text, task=task.name)
         self._task_done = task.success
-        if not self._all_sessions():
+        if not self.sessions:
             # Nobody watches: send nothing, and send everything to the next tab.
             self.scene_sync.invalidate()
             self.ghost.sync.invalidate()
