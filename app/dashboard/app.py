@@ -14,7 +14,6 @@ import gc
 import threading
 import time
 
-import numpy as np
 import viser
 
 from app.dashboard import viser_guard
@@ -26,6 +25,7 @@ from app.dashboard.core import BY_PHASE, TeleopCore
 from app.dashboard.core_views import SourceView
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
+from app.dashboard.ghost_feed import GhostFeed
 from app.dashboard.grasp import GraspMonitor
 from app.dashboard.loops import LoopThread, next_due
 from app.dashboard.opener import SourceOpener
@@ -80,7 +80,6 @@ class Dashboard:
         self.policy = access_policy(config.host, self.token, config.allowed_origins)
         self.uploads = UploadReceiver(config.recordings_dir, config.max_upload_mb * 1024**2)
         self.downloads = DownloadSender()  # one download per tab, a budget for all
-        self._told_about: object = None  # the source whose bad data the controller was told
         self.lock = ControlLock()
         self.sessions = TabSessions(self.lock, on_leave=self.uploads.drop_client)
         self.gate = MessageGate(self.sessions.get, self.uploads)
@@ -134,16 +133,19 @@ class Dashboard:
         self.feeds = Feeds(self.recorder, self.foxglove)
         core.recorder = self.feeds
         self.scene_sync = BodySceneSync(server, sim.model)
-        self.ghost = GhostHand(
-            server,
-            sim.model,
-            tuple(ARM_JOINTS) if sim.has_arm else (),
-            hand_root_body=sim.hand.palm,
-            hand_joints=sim.hand.joints,
+        self.ghost = GhostFeed(
+            GhostHand(
+                server,
+                sim.model,
+                tuple(ARM_JOINTS) if sim.has_arm else (),
+                hand_root_body=sim.hand.palm,
+                hand_joints=sim.hand.joints,
+            ),
+            core,
+            len(sim.hand.joints),
+            lambda title, body: self.sessions.notify_controller(title, body, error=True),
+            self.refresh_all,
         )
-        self.ghost.set_visible(False)
-        self._ghost_wanted = True
-        self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
         self.arm = ArmDriver(sim, sim.hand.palm) if sim.has_arm else None
         self._palm_id = sim.model.body(sim.hand.palm).id
         analyzer = analyzer_for(sim)
@@ -242,10 +244,10 @@ class Dashboard:
             recorder=self.recorder,
             inputs=self.inputs,
             recordings_dir=self.config.recordings_dir,
-            set_ghost=self.set_ghost_wanted,
-            ghost_visible=lambda: self._ghost_wanted,
-            set_ghost_as_recorded=self.set_ghost_as_recorded,
-            ghost_as_recorded=lambda: self.ghost_as_recorded,
+            set_ghost=self.ghost.set_wanted,
+            ghost_visible=lambda: self.ghost.wanted,
+            set_ghost_as_recorded=self.ghost.set_as_recorded,
+            ghost_as_recorded=lambda: self.ghost.as_recorded,
             refresh_all=self.refresh_all,
             opener=self.opener,
             source_view=self._shared_source_view,
@@ -285,33 +287,6 @@ class Dashboard:
 
     def refresh_all(self) -> None:
         self.sessions.refresh_all()
-
-    def set_ghost_as_recorded(self, as_recorded: bool) -> None:
-        self.ghost_as_recorded = bool(as_recorded)
-        self.refresh_all()
-
-    def _ghost_posture(self) -> np.ndarray | None:
-        """The unprojected input, or during a replay optionally the hand as recorded."""
-        assert self.core is not None
-        replay = self.core.replay
-        if self.ghost_as_recorded and replay is not None:
-            assert self.sim is not None
-            frame = replay.recorded_frame(joints=len(self.sim.hand.joints))
-            if frame is not None and frame.problem is not None:
-                self._tell_controller_once(replay, f"{frame.problem} (the file is malformed)")
-            return None if frame is None else frame.target
-        return self.core.input_posture
-
-    def _tell_controller_once(self, about: object, body: str) -> None:
-        """A source's bad data, told to the controlling tab once per source."""
-        if self._told_about is about:
-            return
-        self._told_about = about
-        self.sessions.notify_controller("Ghost hand", body, error=True)
-
-    def set_ghost_wanted(self, wanted: bool) -> None:
-        self._ghost_wanted = bool(wanted)
-        self.refresh_all()
 
     # ---- the live loop: control and view ----------------------------------------------
     # Two threads, so the glove's path never waits for a tab: the control loop waits
@@ -395,19 +370,8 @@ class Dashboard:
         if not self.sessions:
             # Nobody watches: send nothing, and send everything to the next tab.
             self.scene_sync.invalidate()
-            self.ghost.sync.invalidate()
+            self.ghost.invalidate()
             return
         self.scene_sync.update(state.xpos, state.xquat)
-        try:  # one source's bad data costs its ghost, never the scene or the panels
-            ghost_input = self._ghost_posture()
-        except Exception as err:
-            ghost_input = None
-            self._tell_controller_once(self.core and self.core.replay, f"not shown: {err}")
-        show_ghost = self._ghost_wanted and ghost_input is not None
-        if show_ghost != self.ghost.visible:
-            self.ghost.set_visible(show_ghost)
-        # The ghost is a reference, not the robot: a third of the scene rate (20 Hz)
-        # shows the approximation error well and saves the live loop ~2 % of a core.
-        if show_ghost and ghost_input is not None and self.frames_sent % 3 == 0:
-            self.ghost.update(state.arm_q, ghost_input)
+        self.ghost.show(state.arm_q, self.frames_sent)
         self.frames_sent += 1

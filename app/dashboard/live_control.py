@@ -24,7 +24,6 @@ from app.streams.pipeline import PipelineOutput
 class LiveControl:
     # Provided by TeleopCore.
     lock: Any
-    sim: Any
     hand: Any
     source: QueueSource | None
     pipeline: Any
