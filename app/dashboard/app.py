@@ -14,7 +14,6 @@ import gc
 import threading
 import time
 
-import numpy as np
 import viser
 
 from app.dashboard import viser_guard
@@ -22,9 +21,11 @@ from app.dashboard.arm import ArmDriver
 from app.dashboard.camera import front_view
 from app.dashboard.config import DashboardConfig
 from app.dashboard.control import ControlLock, ControlState
-from app.dashboard.core import BY_PHASE, SourceView, TeleopCore
+from app.dashboard.core import BY_PHASE, TeleopCore
+from app.dashboard.core_views import SourceView
 from app.dashboard.gate import MessageGate
 from app.dashboard.ghost import GhostHand
+from app.dashboard.ghost_feed import GhostFeed
 from app.dashboard.grasp import GraspMonitor
 from app.dashboard.loops import LoopThread, next_due
 from app.dashboard.opener import SourceOpener
@@ -44,6 +45,7 @@ from app.dashboard.panels.timeline import ReplayPanel
 from app.dashboard.panels.view import ViewPanel
 from app.dashboard.scene import BodySceneSync
 from app.dashboard.server import access_policy, is_loopback_host, new_token, start_viser
+from app.dashboard.sessions import TabSessions
 from app.dashboard.setup import LoadedInputs, load_inputs
 from app.dashboard.shared import SharedViews
 from app.dashboard.tab import ClientSession, Layout, PanelTab, TabServices, without_panel
@@ -78,16 +80,13 @@ class Dashboard:
         self.policy = access_policy(config.host, self.token, config.allowed_origins)
         self.uploads = UploadReceiver(config.recordings_dir, config.max_upload_mb * 1024**2)
         self.downloads = DownloadSender()  # one download per tab, a budget for all
-        self._told_about: object = None  # the source whose bad data the controller was told
-        self.gate = MessageGate(self._session_of, self.uploads)
+        self.lock = ControlLock()
+        self.sessions = TabSessions(self.lock, on_leave=self.uploads.drop_client)
+        self.gate = MessageGate(self.sessions.get, self.uploads)
         self.server: viser.ViserServer | None = None
         self.sim: Simulation | None = None
         self.core: TeleopCore | None = None
         self.grasp: GraspMonitor | None = None
-        self.lock = ControlLock()
-        self.sessions: dict[int, ClientSession] = {}
-        self._sessions_lock = threading.Lock()
-        self._departed: set[int] = set()  # disconnected before their session was built
         # What every tab shows alike, computed once per panel tick for all tabs.
         self.shared = SharedViews(1.0 / config.panel_hz)
         self._stop = threading.Event()
@@ -134,16 +133,19 @@ class Dashboard:
         self.feeds = Feeds(self.recorder, self.foxglove)
         core.recorder = self.feeds
         self.scene_sync = BodySceneSync(server, sim.model)
-        self.ghost = GhostHand(
-            server,
-            sim.model,
-            tuple(ARM_JOINTS) if sim.has_arm else (),
-            hand_root_body=sim.hand.palm,
-            hand_joints=sim.hand.joints,
+        self.ghost = GhostFeed(
+            GhostHand(
+                server,
+                sim.model,
+                tuple(ARM_JOINTS) if sim.has_arm else (),
+                hand_root_body=sim.hand.palm,
+                hand_joints=sim.hand.joints,
+            ),
+            core,
+            len(sim.hand.joints),
+            lambda title, body: self.sessions.notify_controller(title, body, error=True),
+            self.refresh_all,
         )
-        self.ghost.set_visible(False)
-        self._ghost_wanted = True
-        self.ghost_as_recorded = False  # replay: ghost at the recorded target, not the input
         self.arm = ArmDriver(sim, sim.hand.palm) if sim.has_arm else None
         self._palm_id = sim.model.body(sim.hand.palm).id
         analyzer = analyzer_for(sim)
@@ -242,10 +244,10 @@ class Dashboard:
             recorder=self.recorder,
             inputs=self.inputs,
             recordings_dir=self.config.recordings_dir,
-            set_ghost=self.set_ghost_wanted,
-            ghost_visible=lambda: self._ghost_wanted,
-            set_ghost_as_recorded=self.set_ghost_as_recorded,
-            ghost_as_recorded=lambda: self.ghost_as_recorded,
+            set_ghost=self.ghost.set_wanted,
+            ghost_visible=lambda: self.ghost.wanted,
+            set_ghost_as_recorded=self.ghost.set_as_recorded,
+            ghost_as_recorded=lambda: self.ghost.as_recorded,
             refresh_all=self.refresh_all,
             opener=self.opener,
             source_view=self._shared_source_view,
@@ -258,99 +260,33 @@ class Dashboard:
         )
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        # viser runs connect and disconnect callbacks on pool threads, so a tab that
-        # closes at once can be gone before its panels are built: then it must not
-        # be registered afterwards (a ghost session, or a ghost controller).
         assert self.core is not None
-        client_id = client.client_id
-        with self._sessions_lock:
-            if client_id in self._departed:
-                self._departed.discard(client_id)
-                return
-        self.lock.connect(client_id, f"tab {client_id}")
-        session = ClientSession(client, self.core, self.lock, self.panels, self._services())
-        with self._sessions_lock:
-            gone = client_id in self._departed
-            self._departed.discard(client_id)
-            if not gone:
-                self.sessions[client_id] = session
-        if gone:
-            self.lock.disconnect(client_id)
-            return
-        # Control may have been taken while this tab was building its panels.
-        session.apply_control(self.lock.state)
+        core = self.core
+        self.sessions.connect(
+            client.client_id,
+            lambda: ClientSession(client, core, self.lock, self.panels, self._services()),
+        )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
-        with self._sessions_lock:
-            if self.sessions.pop(client.client_id, None) is None:
-                self._departed.add(client.client_id)  # its connect is still building
-        self.uploads.drop_client(client.client_id)
-        self.lock.disconnect(client.client_id)
+        self.sessions.disconnect(client.client_id)
 
     def _shared_source_view(self) -> SourceView:
         """``core.source_view()``, computed once per panel tick however many tabs ask."""
         assert self.core is not None
         return self.shared.get("source_view", self.core.source_view)
 
-    def _session_of(self, client_id: int) -> ClientSession | None:
-        with self._sessions_lock:
-            return self.sessions.get(client_id)
-
-    def _all_sessions(self) -> list[ClientSession]:
-        with self._sessions_lock:
-            return list(self.sessions.values())
-
     def _on_control_change(self, state: ControlState) -> None:
         self.uploads.drop_all_but(state.controller_id)  # uploads are the controller's
-        for session in self._all_sessions():
-            session.apply_control(state)
+        self.sessions.apply_control(state)
 
     def _on_core_change(self, what: str) -> None:
         if threading.current_thread() is self._threads.get("control"):
             self._deferred_refresh.set()  # see _refresh_deferred
             return
-        controller = self.lock.state.controller_id
-        for session in self._all_sessions():
-            if what == "coords":
-                # The controller's sliders already show what it set.
-                if session.client_id != controller:
-                    session.refresh_live()
-            else:
-                session.refresh()
+        self.sessions.refresh_after(what)
 
     def refresh_all(self) -> None:
-        for session in self._all_sessions():
-            session.refresh()
-
-    def set_ghost_as_recorded(self, as_recorded: bool) -> None:
-        self.ghost_as_recorded = bool(as_recorded)
-        self.refresh_all()
-
-    def _ghost_posture(self) -> np.ndarray | None:
-        """The unprojected input, or during a replay optionally the hand as recorded."""
-        assert self.core is not None
-        replay = self.core.replay
-        if self.ghost_as_recorded and replay is not None:
-            assert self.sim is not None
-            frame = replay.recorded_frame(joints=len(self.sim.hand.joints))
-            if frame is not None and frame.problem is not None:
-                self._tell_controller_once(replay, f"{frame.problem} (the file is malformed)")
-            return None if frame is None else frame.target
-        return self.core.input_posture
-
-    def _tell_controller_once(self, about: object, body: str) -> None:
-        """A source's bad data, told to the controlling tab once per source."""
-        if self._told_about is about:
-            return
-        self._told_about = about
-        controller = self.lock.state.controller_id
-        session = None if controller is None else self._session_of(controller)
-        if session is not None:
-            session.notify("Ghost hand", body, error=True)
-
-    def set_ghost_wanted(self, wanted: bool) -> None:
-        self._ghost_wanted = bool(wanted)
-        self.refresh_all()
+        self.sessions.refresh_all()
 
     # ---- the live loop: control and view ----------------------------------------------
     # Two threads, so the glove's path never waits for a tab: the control loop waits
@@ -393,7 +329,7 @@ class Dashboard:
                     self._refresh_deferred()
                     self.shared.new_tick()
                     tabs = viser_guard.tab_limit(self.server)
-                    for session in self._all_sessions():
+                    for session in self.sessions.all():
                         if not tabs.behind(session.client_id):  # it would not see them
                             session.refresh_live()
         for name, period in periods.items():
@@ -431,22 +367,11 @@ class Dashboard:
         if task.success and not self._task_done:
             recorder.record_event("task_success", text=task.text, task=task.name)
         self._task_done = task.success
-        if not self._all_sessions():
+        if not self.sessions:
             # Nobody watches: send nothing, and send everything to the next tab.
             self.scene_sync.invalidate()
-            self.ghost.sync.invalidate()
+            self.ghost.invalidate()
             return
         self.scene_sync.update(state.xpos, state.xquat)
-        try:  # one source's bad data costs its ghost, never the scene or the panels
-            ghost_input = self._ghost_posture()
-        except Exception as err:
-            ghost_input = None
-            self._tell_controller_once(self.core and self.core.replay, f"not shown: {err}")
-        show_ghost = self._ghost_wanted and ghost_input is not None
-        if show_ghost != self.ghost.visible:
-            self.ghost.set_visible(show_ghost)
-        # The ghost is a reference, not the robot: a third of the scene rate (20 Hz)
-        # shows the approximation error well and saves the live loop ~2 % of a core.
-        if show_ghost and ghost_input is not None and self.frames_sent % 3 == 0:
-            self.ghost.update(state.arm_q, ghost_input)
+        self.ghost.show(state.arm_q, self.frames_sent)
         self.frames_sent += 1
