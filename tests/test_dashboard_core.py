@@ -103,9 +103,10 @@ def test_pause_holds_the_hand(core: TeleopCore) -> None:
     core.set_source("synthetic:grasps")
     stream_until(core, 5)
     core.set_paused(True)
+    core.control_tick()  # the samples due before the pause (queued by now, none to come)
     held = core.target.copy()
     for _ in range(5):
-        core.wait_for_sample(0.02)
+        assert core.wait_for_sample(0.02) is None
         assert core.control_tick() == 0
     np.testing.assert_array_equal(core.target, held)
     core.set_paused(False)

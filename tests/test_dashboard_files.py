@@ -206,8 +206,8 @@ def test_a_former_controllers_stalled_uploads_do_not_block_the_next_controller(
     start = first.mark()
     first.click("Release control")
     first.notification("no longer controls the hand", start)
-    wait_until(lambda: dashboard.uploads.in_progress == 0)
-    assert _hidden_leftovers(recordings) == []
+    # The transfer leaves the table before its file is deleted: wait for both.
+    wait_until(lambda: dashboard.uploads.in_progress == 0 and _hidden_leftovers(recordings) == [])
     second.click("Take control")
     wait_until(lambda: dashboard.lock.state.controller_id == max(dashboard.sessions))
     start = second.mark()
@@ -279,8 +279,8 @@ def test_a_reused_transfer_id_leaves_no_file_and_takes_no_extra_slot(
     _upload(controller, "after-reuse.mcap", (recordings / "good.mcap").read_bytes())
     controller.notification("after-reuse.mcap: choose it", start)
     controller.close()  # the tab leaves mid-upload: the last one's file goes too
-    wait_until(lambda: dashboard.uploads.in_progress == 0)
-    assert _hidden_leftovers(recordings) == []
+    # The transfer leaves the table before its file is deleted: wait for both.
+    wait_until(lambda: dashboard.uploads.in_progress == 0 and _hidden_leftovers(recordings) == [])
 
 
 def test_a_device_that_is_no_glove_is_one_line_in_the_tab(

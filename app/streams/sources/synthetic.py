@@ -250,30 +250,35 @@ class SyntheticGlove(PlaybackControls, QueueSource):
             self._clock.start_now()
         while not self._stop.is_set():
             if cfg.realtime:
-                due = self._due_index()
-                if due is None:
-                    return
-                i, n = due, 1
-            else:
-                i, n = self._next, BATCH
-            version, held, _ = self._held
-            counts, bad = self._batch(i, n, held)
-            for j in range(n):
-                if self._held[0] != version:  # a new pose: regenerate from this sample
-                    n = j
-                    break
-                if bad[j]:
-                    self._drop(DropReason.INVALID_BYTE)
-                    continue
-                values = (counts[j] - 1.0) / 254.0
-                self._emit(
-                    Sample((i + j) * period, values, self.layout, "raw", time.perf_counter())
-                )
-                if self._stop.is_set():
-                    return
-            with self._control:
-                if self._next == i:  # a restart meanwhile wins
-                    self._next = i + n
+                # Due and emitted under the timeline's lock: once pause() returns, every
+                # sample due before it is queued and none is on its way (the queue never
+                # blocks in real time).
+                with self._control:
+                    due = self._due_index()
+                    if due is None or not self._make(due, 1, period):
+                        return
+            elif not self._make(self._next, BATCH, period):
+                return
+
+    def _make(self, i: int, n: int, period: float) -> bool:
+        """Emit samples i..i+n (fewer if a new pose comes); False once closed."""
+        version, held, _ = self._held
+        counts, bad = self._batch(i, n, held)
+        for j in range(n):
+            if self._held[0] != version:  # a new pose: regenerate from this sample
+                n = j
+                break
+            if bad[j]:
+                self._drop(DropReason.INVALID_BYTE)
+                continue
+            values = (counts[j] - 1.0) / 254.0
+            self._emit(Sample((i + j) * period, values, self.layout, "raw", time.perf_counter()))
+            if self._stop.is_set():
+                return False
+        with self._control:
+            if self._next == i:  # a restart meanwhile wins
+                self._next = i + n
+        return True
 
 
 def open_synthetic(spec: SourceSpec) -> SyntheticGlove:
