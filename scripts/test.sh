@@ -60,4 +60,9 @@ echo "== ruff check";  "$PY" -m ruff check .
 echo "== ruff format"; "$PY" -m ruff format --check .
 echo "== mypy (synergies/)"; "$PY" -m mypy
 echo "== pytest"
-"$PY" -m pytest -q "$@"
+# One worker per core, at most 4 (pytest-xdist). A file's tests stay in one worker (its
+# module fixtures, a served dashboard or a simulation, are built once), and the files
+# that drive Chromium all in one (tests/conftest.py says why). Many tests wait on real
+# time, a browser or a child process, so two workers on two cores finish sooner than
+# one. `bash scripts/test.sh -n 0` runs the suite in one process.
+"$PY" -m pytest -q -n auto --maxprocesses 4 --dist loadgroup "$@"

@@ -1,4 +1,5 @@
-"""Suite-wide hygiene: signal dispositions do not leak from one test into the next.
+"""Suite-wide hygiene: signal dispositions do not leak from one test into the next;
+and, with pytest-xdist, which tests may run at the same time.
 
 A child process inherits an ignored signal across exec, and Python leaves SIGINT
 ignored when it starts that way: one test that left SIGINT at SIG_IGN in the pytest
@@ -13,6 +14,10 @@ import warnings
 from collections.abc import Iterator
 
 import pytest
+
+# Shared fixtures, loaded here before any test module imports a helper from them (so
+# pytest rewrites their asserts); a plugin's fixtures are the whole suite's anyway.
+pytest_plugins = ("dashboard_fixtures", "grasp_fixtures")
 
 _SESSION_SIGINT = signal.getsignal(signal.SIGINT)
 
@@ -44,3 +49,20 @@ def as_from_a_terminal() -> None:
     pytest process inherited or a library did to it."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+# The files whose tests drive a headless Chromium. Its WebGL is software: two at once on
+# two cores starve each other (measured here: a newcomer's session 164 s alone, 534 s
+# beside the dashboard's browser test), so they share one xdist worker, one at a time.
+BROWSER_FILES = ("test_browser_", "test_camera_mediapipe.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """With ``--dist loadgroup``: a file's tests stay in one worker (its module fixtures
+    are built once), and the browser files all in the same one."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        name = item.path.name
+        group = "browser" if name.startswith(BROWSER_FILES) else name
+        item.add_marker(pytest.mark.xdist_group(group))

@@ -24,7 +24,7 @@ from test_browser_dashboard import GUARD_MS, browser_context, open_tab, wait_unt
 from app.dashboard.app import Dashboard
 
 pytestmark = pytest.mark.browser
-pytest_plugins = ("grasp_fixtures",)  # switch_playing: the switch demonstration playing
+# From grasp_fixtures (a plugin of the whole suite, tests/conftest.py): switch_playing: the switch demonstration playing
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from raw_tab import RawTab
 from app.dashboard.app import Dashboard
 from app.dashboard.uploads import MAX_UPLOADS_AT_ONCE, sweep_orphaned_parts
 
-pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): recordings, dashboard, tabs
 
 
 @pytest.mark.parametrize("value", ["/etc/passwd", "../../../../proc/self/environ", "good.mcap/.."])

@@ -19,7 +19,7 @@ from app.mcapfile.scan import read_mcap
 from app.mcapfile.schemas import HAND_TARGET
 from app.streams.sources.recording import ReplaySource
 
-pytest_plugins = ("dashboard_fixtures",)  # tabs (over this module's dashboard)
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): tabs (over this module's dashboard)
 
 SAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
 BAD = {"text": "not numbers", "short": [0.1, 0.2, 0.3], "nan": [float("nan")] * 10}

@@ -20,7 +20,7 @@ from app.mcapfile.metadata import SessionInfo
 from app.mcapfile.scan import read_mcap
 from app.mcapfile.schemas import GRASP_QUALITY
 
-pytest_plugins = ("grasp_fixtures",)  # switch_playing: the switch demonstration playing
+# From grasp_fixtures (a plugin of the whole suite, tests/conftest.py): switch_playing: the switch demonstration playing
 
 
 def wait(seconds: float) -> None:

@@ -19,7 +19,7 @@ from raw_tab import GUARD_SECONDS
 from app.dashboard.app import Dashboard
 from app.dashboard.viser_wire import SUBPROTOCOL
 
-pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): recordings, dashboard
 
 # Names an attacker owns in DNS and can point at 127.0.0.1: each used to pass as a
 # name "starting with 127." or would pass a check by prefix or suffix.

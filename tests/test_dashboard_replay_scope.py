@@ -24,7 +24,7 @@ from test_dashboard_rebinding import page_status, upgrade_status
 from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
 
-pytest_plugins = ("dashboard_fixtures",)  # tabs (over this module's dashboard)
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): tabs (over this module's dashboard)
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_RECORDING = ROOT / "recordings" / "sample-switch.mcap"  # a valid, replayable file

@@ -21,7 +21,7 @@ from app.dashboard.app import Dashboard
 from app.dashboard.config import DashboardConfig
 from app.dashboard.viser_guard import GuardedViserServer
 
-pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): recordings, dashboard, tabs
 
 
 # ---- viewers and bogus values -----------------------------------------------------------------

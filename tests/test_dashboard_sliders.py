@@ -18,7 +18,7 @@ from raw_tab import RawTab
 
 from app.dashboard.app import Dashboard
 
-pytest_plugins = ("dashboard_fixtures",)  # recordings, dashboard, tabs
+# From dashboard_fixtures (a plugin of the whole suite, tests/conftest.py): recordings, dashboard, tabs
 
 
 def slider_state(tab: RawTab) -> dict[str, dict[str, Any]]:
