@@ -35,7 +35,9 @@ def db() -> SynergyDatabase:
     return SynergyDatabase.build(grasp_set())
 
 
-def assert_same_synergy(a: Synergy, b: Synergy) -> None:
+def assert_same_synergy(a: Synergy, b: Synergy, atol: float = 0.0) -> None:
+    """Bit-exact, or within ``atol`` for arrays computed on another machine (another
+    CPU's NumPy and OpenBLAS kernels round differently in the last bits)."""
     assert (a.name, a.kind, a.unit, a.mode, a.source_hash) == (
         b.name, b.kind, b.unit, b.mode, b.source_hash,
     )  # fmt: skip
@@ -43,6 +45,9 @@ def assert_same_synergy(a: Synergy, b: Synergy) -> None:
     for name in ARRAYS:
         x, y = getattr(a.pca, name), getattr(b.pca, name)
         assert x.dtype == y.dtype and x.shape == y.shape, name
+        if atol:
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=name)
+            continue
         assert np.array_equal(x, y), name
         assert x.tobytes() == y.tobytes(), name  # bit-exact, signed zeros included
 
@@ -263,7 +268,8 @@ def test_the_file_explains_itself_to_plain_numpy_and_yaml(
 
 
 def test_a_version_1_file_arrays_by_position_still_loads() -> None:
-    """tests/data/synergy-db-v1 was written by the version-1 code (arrays s0_mean ...)."""
+    """tests/data/synergy-db-v1 was written by the version-1 code (arrays s0_mean ...),
+    on another machine: rebuilt here, its fits agree to the last bits' rounding."""
     assert yaml.safe_load(V1_FILE.read_text())["version"] == 1
     with np.load(V1_FILE.with_suffix(".npz")) as npz:
         assert "s0_components" in npz.files
@@ -271,7 +277,7 @@ def test_a_version_1_file_arrays_by_position_still_loads() -> None:
     assert loaded.names[0] == "grasp" and "task:switch" in loaded.names
     rebuilt = SynergyDatabase.build(loaded.grasp_postures)
     for name in rebuilt.names:
-        assert_same_synergy(loaded.get(name), rebuilt.get(name))
+        assert_same_synergy(loaded.get(name), rebuilt.get(name), atol=1e-12)
 
 
 def test_joint_names_that_do_not_match_the_unit_are_refused(

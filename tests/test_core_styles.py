@@ -20,34 +20,46 @@ from synergies.datasets.styles import (
 from synergies.errors import FdmsError, UnknownNameError
 from synergies.hand import HAND
 
-# SHA-256 (first 16 hex digits) of every embedded demo of the task as generated before
-# the styles existed (names, times, postures, phases, palm path). A deliberate change
-# of a task's script or constants changes its digest: update it here with the new value.
-DEMO_DIGESTS = {
-    "switch": "7828cce68b92eb7e",
-    "scissors": "fbe49dd80deb57b6",
-    "spray": "1896ead1dbfbf7cb",
-    "pen": "5182c18a432ea420",  # the 48 g steel pen's demonstration (issue 17)
-}
+# Every embedded demo of the task as generated before the styles existed: a SHA-256
+# (first 16 hex digits) of what is exact on any machine (names, lengths, phases) and
+# sums of the numbers (times, postures, and postures and palm path weighted by sample
+# index, so a shuffle shows). The numbers are compared within rounding: another CPU's
+# NumPy kernels (AVX-512 against AVX2) and OpenBLAS's move them in the last bits
+# (app/mcapfile/database_fingerprint.py measured it), a change of a script or constant
+# by far more. A deliberate change of a task's script or constants changes them: update
+# them here with the new values.
+DEMO_FINGERPRINTS = {
+    "switch": ("1e0ff12ef1665e6e", (38559.36, 102397.446270406, 38081532.9730688, 514462.999252027)),
+    "scissors": ("51ef014a916c9713", (88664.99, 147774.924753288, 77091866.3376605, -10530.1247596594)),
+    "spray": ("27c992dc5b0af22b", (35575.05, 85852.4303355844, 30971513.8208653, 475250.544966793)),
+    # the 48 g steel pen's demonstration (issue 17)
+    "pen": ("0308c72bc75a377f", (54454.96, 136082.508912029, 58771749.0121553, 711419.962110442)),
+}  # fmt: skip
 
 
-def digest(task: str, make) -> str:
-    h = hashlib.sha256()
+def fingerprint(task: str, make) -> tuple[str, np.ndarray, str]:
+    """The exact digest, the sums, and a digest of every bit (to compare within a run)."""
+    exact, bits = hashlib.sha256(), hashlib.sha256()
+    sums = np.zeros(4)
     for name in (n for n in demos.demo_names() if n.startswith(f"{task}-")):
         demo = make(name)
-        h.update(name.encode())
-        h.update(demo.t.tobytes())
-        h.update(demo.postures.tobytes())
-        h.update(repr(demo.phases).encode())
-        h.update(b"" if demo.palm_offset is None else demo.palm_offset.tobytes())
-    return h.hexdigest()[:16]
+        exact.update(f"{name}|{len(demo.t)}|{demo.phases!r}".encode())
+        w = np.arange(1, len(demo.t) + 1)[:, None]
+        palm = 0.0 if demo.palm_offset is None else float((w * demo.palm_offset).sum())
+        sums += [demo.t.sum(), demo.postures.sum(), (w * demo.postures).sum(), palm]
+        for array in (demo.t, demo.postures, demo.palm_offset):
+            bits.update(b"" if array is None else array.tobytes())
+    return exact.hexdigest()[:16], sums, exact.hexdigest() + bits.hexdigest()
 
 
 @pytest.mark.parametrize("task", demos.TASKS)
-def test_the_default_style_reproduces_the_embedded_demos_bit_for_bit(task):
-    assert digest(task, demos.load_demo) == DEMO_DIGESTS[task]
-    styled = digest(task, lambda n: demos.generate_demo(n, task, n, Style()))
-    assert styled == DEMO_DIGESTS[task]
+def test_the_default_style_reproduces_the_embedded_demos(task):
+    exact, sums, bits = fingerprint(task, demos.load_demo)
+    assert exact == DEMO_FINGERPRINTS[task][0]
+    np.testing.assert_allclose(sums, DEMO_FINGERPRINTS[task][1], rtol=1e-12)
+    # The default style is the embedded generator itself: bit for bit, in one run.
+    styled = fingerprint(task, lambda n: demos.generate_demo(n, task, n, Style()))
+    assert styled[2] == bits
 
 
 def generated(name: str, style: Style) -> demos.Demo:

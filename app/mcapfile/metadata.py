@@ -3,8 +3,9 @@
 Written at the start of the file, before any message, so even a recording killed
 after a second carries them: the software version, scene, source and synergy as
 MCAP metadata (``fdms.session``); the calibration and retargeting map (YAML) and
-the synergy database used (a SHA-256 always; its YAML + NPZ files as attachments
-when it came from a file, since the embedded default can be rebuilt).
+the synergy database used (a SHA-256 and a fingerprint always, see
+``app.mcapfile.database_fingerprint``; its YAML + NPZ files as attachments when it came
+from a file, since the embedded default can be rebuilt).
 ``recorded_database`` gets that database back for a replay with the recorded synergy.
 """
 
@@ -21,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from app.mcapfile.database_fingerprint import database_fingerprint, fingerprints_match
 from app.mcapfile.errors import CorruptRecordingError
 from synergies.errors import FdmsError
 
@@ -118,6 +120,7 @@ def write_session_header(writer: RecordingWriter, session: SessionInfo, started_
             DATABASE_METADATA,
             {
                 "sha256": database_digest(session.database),
+                "fingerprint": database_fingerprint(session.database),
                 "file": session.database_path or EMBEDDED_DATABASE,
                 "mode": session.database.mode,
                 "synergies": ",".join(session.database.names),
@@ -161,7 +164,8 @@ def recorded_database(
     """The synergy database a recording was made with, over ``hand``'s joints.
 
     From its attachments when it travelled with the file; the embedded default is
-    rebuilt and must match the recorded hash (else the software's data changed).
+    rebuilt and must match the recorded hash, or the recorded fingerprint on a machine
+    that rounds differently (else the software's data changed).
     ``hand`` must be the hand the recording names (None: the recorded hand must be
     the paper's, which files written before hands had a name always are).
     """
@@ -193,9 +197,13 @@ def recorded_database(
     database = SynergyDatabase.build_default(info.get("mode", "centred"), hand=hand)
     for name in filter(None, info.get("synergies", "").split(",")):
         database.get(name)  # FDMS units the session had fitted beyond the default 12
-    if database_digest(database) != info.get("sha256"):
-        raise CorruptRecordingError(
-            "the embedded synergy database differs from the one this session was recorded "
-            "with (sha256 mismatch); pass the database explicitly"
-        )
-    return database
+    if database_digest(database) == info.get("sha256"):
+        return database
+    # Another CPU rounds the same fit differently (database_fingerprint says why).
+    if fingerprints_match(info.get("fingerprint", ""), database_fingerprint(database)):
+        return database
+    why = "" if "fingerprint" in info else "; an older file, no fingerprint to tell rounding apart"
+    raise CorruptRecordingError(
+        "the embedded synergy database differs from the one this session was recorded "
+        f"with (sha256 mismatch{why}); pass the database explicitly"
+    )
