@@ -14,6 +14,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app.cli import main
@@ -22,6 +23,7 @@ from app.evaluation.backends import SerialBackend
 from app.evaluation.store import ResultStore, SweepSettings
 from app.evaluation.sweep import Progress, plan, run_sweep, scene_fingerprint
 from app.evaluation.trials import Condition, TrialSeed, run_trial
+from synergies.datasets import demos
 
 ROOT = Path(__file__).resolve().parents[1]
 SPRAY_2 = SweepSettings(seed=5, trials=2, tasks=("spray",), pcs=(2,))
@@ -56,6 +58,34 @@ def test_store_keeps_records_and_refuses_a_second_sweep(tmp_path: Path) -> None:
             run_sweep(store, SweepSettings(6, 2, ("spray",), (2,)), SerialBackend(), resume=True)
         again = run_sweep(store, SPRAY_2, SerialBackend(), resume=True)
         assert (again.already, again.ran) == (8, 0)
+
+
+@pytest.mark.parametrize(
+    ("change", "same"),
+    [
+        (lambda v: np.nextafter(v, np.inf), True),  # one unit in the last place up
+        (lambda v: np.nextafter(v, -np.inf), True),  # and down
+        (lambda v: v + 2e-5, False),
+    ],
+)
+def test_the_fingerprint_holds_across_rounding_not_across_a_changed_demo(
+    monkeypatch: pytest.MonkeyPatch, change, same: bool
+) -> None:
+    """Another CPU's kernels move a demonstration's values by a unit in the last place:
+    the fingerprint stays; 2e-5 rad in one sample of one demonstration changes it."""
+    today = scene_fingerprint(("spray",))
+    load = demos.load_demo
+
+    def changed(name: str) -> demos.Demo:
+        demo = load(name)
+        if name != "spray-eval-3":
+            return demo
+        postures = demo.postures.copy()
+        postures[100, 2] = change(postures[100, 2])
+        return replace(demo, postures=postures)
+
+    monkeypatch.setattr(demos, "load_demo", changed)
+    assert (scene_fingerprint(("spray",)) == today) is same
 
 
 def test_a_sweep_is_not_resumed_on_changed_scenes(

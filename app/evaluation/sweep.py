@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+import numpy as np
+
 from app.evaluation.backends import Backend, Job
 from app.evaluation.store import ResultStore, SweepSettings
 from app.evaluation.success import EXPERIMENTS
@@ -31,7 +33,14 @@ def scene_fingerprint(tasks: tuple[str, ...]) -> str:
     hand and arm it includes, all generated), and the task's demonstrations, the
     evaluation ones replayed and the training ones its task synergy is fitted on
     (samples, arm path and phases). Not in it: the success thresholds and the Feix
-    grasp set, which are code and embedded data that a scene change does not touch."""
+    grasp set, which are code and embedded data that a scene change does not touch.
+
+    The demonstrations' numbers go in rounded to 1e-6 (radians, metres, seconds), so a
+    sweep resumes on a machine whose CPU rounds them otherwise in the last bits
+    (docs/data.md): they differ by one unit in the last place there (2.2e-16 at most
+    between two OpenBLAS kernels, in 1.6 % of the values), which crosses a rounding
+    boundary of 1e-6 with odds of ~1e-10 a value; a change of a demonstration moves
+    them by far more."""
     from synergies.datasets.demos import demo_names, load_demo
 
     digest = hashlib.sha256()
@@ -43,7 +52,7 @@ def scene_fingerprint(tasks: tuple[str, ...]) -> str:
         for name in (n for n in demo_names() if n.startswith(f"{task}-")):
             demo = load_demo(name)
             for array in (demo.t, demo.postures, demo.arm_path):
-                digest.update(array.tobytes())
+                digest.update((np.round(array, 6) + 0.0).tobytes())  # + 0.0: no -0.0
             digest.update(repr(demo.phases).encode())
     return digest.hexdigest()[:16]
 
