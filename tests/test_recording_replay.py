@@ -113,10 +113,16 @@ def test_timeline_controls(tmp_path, database):
         source.step(2)
         got = source.drain()
         assert [s.t for s in got] == [raw_t[0], raw_t[2]]
-        source.seek(source.duration / 2)
+        half = source.duration / 2
+        source.seek(half)
         source.step(1)  # emit the sample at the new position
         middle = source.drain()[0]
-        assert source.index > 2 and source.position == pytest.approx(source.duration / 2, abs=0.05)
+        # The first sample at or after it on the timeline: the log times are the wall
+        # clock of the recording's loop, where a loaded machine may leave a gap.
+        offsets = (rec[GLOVE_RAW].log_time - rec[GLOVE_RAW].log_time[0]) / 1e9
+        i = source.index
+        assert i > 2 and offsets[i - 1] < half <= offsets[i]
+        assert source.position == pytest.approx(offsets[i])
         source.step(-source.index)  # back to the first sample: the clock still increases
         first_again = source.drain()[0]
         assert first_again.t > middle.t > got[-1].t
