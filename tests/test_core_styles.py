@@ -24,9 +24,8 @@ from synergies.hand import HAND
 # (first 16 hex digits) of what is exact on any machine (names, lengths, phases) and
 # sums of the numbers (times, postures, and postures and palm path weighted by sample
 # index, so a shuffle shows). The numbers are compared within rounding: another CPU's
-# NumPy kernels (AVX-512 against AVX2) and OpenBLAS's move them in the last bits
-# (app/mcapfile/database_fingerprint.py measured it), a change of a script or constant
-# by far more. A deliberate change of a task's script or constants changes them: update
+# NumPy and OpenBLAS kernels move them in the last bits (docs/data.md, "Bits hold on
+# one kind of machine"), a change of a script or constant by far more. A deliberate change of a task's script or constants changes them: update
 # them here with the new values.
 DEMO_FINGERPRINTS = {
     "switch": ("1e0ff12ef1665e6e", (38559.36, 102397.446270406, 38081532.9730688, 514462.999252027)),

@@ -4,11 +4,11 @@ the embedded default rebuilt here is the one the session used.
 The embedded default is rebuilt from the software's own data (the Feix grasps, the
 generated demonstrations) rather than carried in every file, and a SHA-256 of its
 arrays names it exactly. That hash holds on one kind of machine only: the same build
-of NumPy and OpenBLAS picks other kernels on another CPU (AVX-512 against AVX2 SIMD
-for the element-wise maths, OpenBLAS's Haswell, Zen or SkylakeX kernels for the
-products and the eigendecomposition), and the rebuilt database differs in the last
-bits (measured: an Intel host's database against an AMD EPYC's, eigenvalues equal to
-1e-15). So the recording also keeps the fingerprint: each synergy's identity and its
+of NumPy and OpenBLAS picks other kernels on another CPU (SIMD paths for the
+element-wise maths, OpenBLAS's per-CPU kernels for the products and the
+eigendecomposition), and the rebuilt database differs in the last bits (measured: a
+database file an earlier host wrote, rebuilt on an AMD EPYC host, eigenvalues within
+7.6e-16 relative; docs/data.md). So the recording also keeps the fingerprint: each synergy's identity and its
 mean and eigenvalues, compared within ``RTOL``. Rounding moves them by ~1e-15; a change
 of the data or of the fit (another demonstration, scaling, a joint) by far more than
 ``RTOL``.
