@@ -1,6 +1,7 @@
 """The scenes' touch sensors (app/sim/touch_sensors.py) answer what the contacts answer:
 does the held object touch its support, and how many digits touch it, at every look of
-a replay; and a model with them steps to the same bits as the scene without them."""
+a replay; and a model with them (and the pose sensors, tests/test_pose_sensors.py)
+steps to the same bits as the scene without them."""
 
 from __future__ import annotations
 
@@ -78,7 +79,7 @@ def random_rollout(model: mujoco.MjModel, seed: int, steps: int) -> tuple[np.nda
 
 
 @pytest.mark.parametrize("scene", TASKS)
-def test_a_model_with_touch_sensors_steps_to_the_same_bits(scene: str) -> None:
+def test_a_model_with_touch_and_pose_sensors_steps_to_the_same_bits(scene: str) -> None:
     plain = mujoco.MjModel.from_xml_path(str(scene_path(scene)))
     sensed = load_model(scene)
     assert plain.nsensor == 0 and sensed.nsensor > 0

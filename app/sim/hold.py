@@ -23,6 +23,7 @@ the moment the task signal latched). A run that ends sooner is ``not_held``.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import mujoco
@@ -30,6 +31,7 @@ import numpy as np
 
 from app.sim.engine import legacy
 from app.sim.grip import HandObjectContacts
+from app.sim.pose_sensors import PoseSensors
 from app.sim.touch_sensors import TouchSensors
 from synergies.hand import HAND, HandDescription
 
@@ -48,6 +50,7 @@ HELD_AFTER_S = 1.0
 
 CAUSES = ("ok", "not_grasped", "dropped", "slipped", "not_actuated", "not_held")
 _Views = tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_Pose = tuple[list[float], list[float], list[float]]
 
 
 @dataclass(frozen=True)
@@ -122,9 +125,11 @@ class HoldMonitor:
         self._object_ids = frozenset(np.flatnonzero(self._object_geom).tolist())
         self._support_ids = frozenset(np.flatnonzero(self._support_geom).tolist())
         self._digit_of = {g: d for g, d in enumerate(self.contacts.digit.tolist()) if d >= 0}
-        # The scenes' models carry touch sensors (app.sim.touch_sensors): what a
-        # rollout replay records. A model without them (the baseline's) has contacts.
+        # The scenes' models carry touch and pose sensors (app.sim.touch_sensors,
+        # app.sim.pose_sensors): what a rollout replay records. A model without them
+        # (the baseline's, a test's) has contacts and body poses.
         self._sensors = TouchSensors.find(model)
+        self._poses = PoseSensors.find(model, root)
         self._views: _Views | None = None
         self._digits = 0
         # The baseline engine (FDMS_REPLAY=loop) classifies contacts as the project
@@ -137,10 +142,21 @@ class HoldMonitor:
         # pickle takes the monitor's state without them.
         return {**self.__dict__, "_views": None}
 
+    @property
+    def reads_body_poses(self) -> bool:
+        """Does a look need the data's body poses (the model has no pose sensors)?"""
+        return self._poses is None
+
+    @property
+    def reads_contacts(self) -> bool:
+        """Does a look need the data's contacts (the model has no touch sensors)?"""
+        return self._sensors is None
+
     def reset(self) -> None:
         self._start_z: float | None = None
-        self._start_pos: np.ndarray | None = None
-        self._reference: tuple[np.ndarray, np.ndarray] | None = None
+        self._start_pos: list[float] | None = None
+        # The object's position and axes in the palm frame (see _pose) at the reference.
+        self._reference: tuple[list[float], list[float]] | None = None
         self.lifted = False
         self.picked = False
         self.dropped = False
@@ -163,22 +179,30 @@ class HoldMonitor:
             self._views = (data, data.xipos, data.xmat, data.xpos, data.sensordata)
         return self._views
 
-    def _arrays(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``data``'s xipos, xmat and xpos (views, see ``_view``)."""
+    def _pose(self, data: mujoco.MjData, values: list[float]) -> _Pose:
+        """The object's centre of mass in the world, the same point in the palm frame,
+        and the object frame's x, y, z axes in the palm frame (nine floats, the columns
+        of ``palm_rot.T @ object_rot``): plain floats, from the pose sensors if the model
+        has them (computed in the step's forward pass, like the body poses).
+        ``values``: ``_values(data)``."""
+        if self._poses is not None:
+            return self._poses.read(values)
         _, xipos, xmat, xpos, _ = self._view(data)
-        return xipos, xmat, xpos
-
-    def _relative(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        xipos, xmat, xpos = self._arrays(data)
         palm_rot = xmat[self._palm].reshape(3, 3)
         pos = palm_rot.T @ (xipos[self._root] - xpos[self._palm])
         rot = palm_rot.T @ xmat[self._root].reshape(3, 3)
-        return pos, rot
+        return xipos[self._root].tolist(), pos.tolist(), rot.T.ravel().tolist()
 
-    def _touching(self, data: mujoco.MjData) -> bool:
+    def _values(self, data: mujoco.MjData) -> list[float]:
+        """``data``'s sensor values as plain floats (none if the monitor reads none)."""
+        if self._sensors is None and self._poses is None:
+            return []
+        return self._view(data)[4].tolist()
+
+    def _touching(self, data: mujoco.MjData, values: list[float]) -> bool:
         """Does the object touch its support? (Also counts the digits touching it.)"""
         if self._sensors is not None:
-            touching, self._digits = self._sensors.read(self._view(data)[4].tolist())
+            touching, self._digits = self._sensors.read(values)
             return touching
         if not self._numpy_contacts:
             touching, self._digits = self._touches(data)
@@ -225,18 +249,21 @@ class HoldMonitor:
 
     def mark_grasped(self, data: mujoco.MjData) -> None:
         """The grasp phase ends now: drift is measured from this pose."""
-        self._reference = self._relative(data)
+        _, pos, axes = self._pose(data, self._values(data))
+        self._reference = (pos, axes)
 
     def mark_manipulated(self, data: mujoco.MjData) -> None:
         """The manipulation ends now: the final hold counts from here."""
         self.manipulated_at = float(data.time)
 
     def update(self, data: mujoco.MjData) -> None:
-        z = float(self._arrays(data)[0][self._root, 2])
+        values = self._values(data)
+        world, pos, axes = self._pose(data, values)
+        z = world[2]
         if self._start_z is None:
             self._start_z = z
-            self._start_pos = self._arrays(data)[0][self._root].copy()
-        touching = self._touching(data)
+            self._start_pos = world
+        touching = self._touching(data, values)
         self.touching_support = touching
         if not touching:
             self.lift_mm = max(self.lift_mm, (z - self._start_z) * 1000.0)
@@ -246,16 +273,16 @@ class HoldMonitor:
             self.lifted = True
             self._lifted_at = float(data.time)
             if self._reference is None:
-                self._reference = self._relative(data)
+                self._reference = (pos, axes)
         if self._reference is not None:
-            pos, rot = self._relative(data)
-            ref_pos, ref_rot = self._reference
+            ref_pos, ref_axes = self._reference
             # Plain floats: this runs at 100 Hz in every replay.
-            drift = math.dist(pos.tolist(), ref_pos.tolist()) * 1000.0
-            if self._axis is None:
-                cos = (float(np.einsum("ij,ij->", ref_rot, rot)) - 1.0) / 2.0
+            drift = math.dist(pos, ref_pos) * 1000.0
+            if self._axis is None:  # (trace(ref_rot.T @ rot) - 1) / 2
+                cos = (sum(map(operator.mul, ref_axes, axes)) - 1.0) / 2.0
             else:
-                cos = float(ref_rot[:, self._axis] @ rot[:, self._axis])
+                a = 3 * self._axis
+                cos = sum(map(operator.mul, ref_axes[a : a + 3], axes[a : a + 3]))
             angle = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
             self.drift_mm = max(self.drift_mm, drift)
             self.drift_deg = max(self.drift_deg, angle)
@@ -273,7 +300,7 @@ class HoldMonitor:
         # Knocked off its place onto the table or floor, picked up or not: what the
         # picture shows is a dropped object (one left where it stood is not_grasped).
         if touching and not self.dropped and self._start_pos is not None:
-            moved = math.dist(data.xipos[self._root].tolist(), self._start_pos.tolist())
+            moved = math.dist(world, self._start_pos)
             if moved * 1000.0 > DROP_MM:
                 self.dropped = True
         if self.lifted and not self.dropped:

@@ -92,9 +92,11 @@ def load_model(name: str, *, visuals: bool = True) -> mujoco.MjModel:
 
 
 def _compile(name: str, path: Path, visuals: bool) -> mujoco.MjModel:
-    """The scene with the touch sensors of its task's held object (``touch_sensors``):
-    the rollout replays read the hold monitor's contacts from them."""
+    """The scene with the touch and pose sensors of its task's held object
+    (``touch_sensors``, ``pose_sensors``): the hold monitor reads the object's contacts
+    and pose from them, in the step loop and on a rollout's recorded sensor values."""
     # Here, not at the top: the detectors import the task objects' modules.
+    from app.sim.pose_sensors import add_pose_sensors
     from app.sim.tasks import DETECTORS
     from app.sim.touch_sensors import add_touch_sensors
 
@@ -106,6 +108,7 @@ def _compile(name: str, path: Path, visuals: bool) -> mujoco.MjModel:
         return model
     if held is not None:
         add_touch_sensors(spec, model, held)
+        add_pose_sensors(spec, held)
     if not visuals:
         drop_visual_geoms(spec, model)
     return spec.compile()

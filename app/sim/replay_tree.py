@@ -108,7 +108,7 @@ class _Tree:
             [k for k, i in zip(self.plan.steps, self.plan.samples, strict=True)
              if i != LOOK and k < self.plan.total]
         ).astype(int)  # fmt: skip
-        self.looks = LookData(sim.model)
+        self.looks = LookData(sim.model, sim.detector)
         self.work = mujoco.MjData(sim.model)
         self.datas = [mujoco.MjData(sim.model) for _ in range(threads)]
         self.rollout = mujoco.rollout.Rollout(nthread=threads if threads > 1 else 0)

@@ -46,7 +46,6 @@ import numpy as np
 from app.sim.replay import Replay, ReplayResult, step_loop
 from app.sim.simulation import DETECT_PERIOD, Simulation
 from app.sim.tasks import TaskDetector
-from app.sim.touch_sensors import TouchSensors
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # Waiting for lift-off to release the servos: the rollout runs this much ahead of the
@@ -127,10 +126,13 @@ def step_plan(sim: Simulation, replay: Replay) -> StepPlan:
 
 class LookData:
     """What the step loop's data shows the detectors after a step, rebuilt from the
-    states before and after it (FULLPHYSICS vectors): kinematics and contacts at the
-    state before, joint angles and time after."""
+    states before and after it (FULLPHYSICS vectors): joint angles and time after it,
+    the sensor values of its forward pass, and, for a detector that reads them
+    (``TaskDetector.reads_body_poses``, ``reads_contacts``: a model without the pose or
+    touch sensors), kinematics and contacts at the state before it. A scene's model has
+    the sensors, so its looks skip ``mj_kinematics``; their body poses are left stale."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+    def __init__(self, model: mujoco.MjModel, detector: TaskDetector) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
         self._qpos = self.data.qpos  # views into the data; kept to save the lookup
@@ -139,14 +141,16 @@ class LookData:
             mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME),
             mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME) + model.nq,
         )
-        self._collide = TouchSensors.find(model) is None
+        self._collide = detector.reads_contacts
+        self._kinematics = self._collide or detector.reads_body_poses
 
     def at(self, before: np.ndarray, after: np.ndarray, sensors: np.ndarray) -> mujoco.MjData:
         """``sensors``: the sensor values recorded with ``after``."""
-        self._qpos[:] = before[self._q]
-        mujoco.mj_kinematics(self.model, self.data)
-        if self._collide:
-            mujoco.mj_collision(self.model, self.data)
+        if self._kinematics:
+            self._qpos[:] = before[self._q]
+            mujoco.mj_kinematics(self.model, self.data)
+            if self._collide:
+                mujoco.mj_collision(self.model, self.data)
         self._sensordata[:] = sensors
         self._qpos[:] = after[self._q]
         self.data.time = after[0]
@@ -218,7 +222,7 @@ class _Walk:
         self.sim = sim
         self.replay = replay
         self.plan = step_plan(sim, replay)
-        self.looks = LookData(sim.model)
+        self.looks = LookData(sim.model, sim.detector)
         self.release = replay.release
         self.grip = None
         self.released_at: float | None = None

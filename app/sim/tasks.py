@@ -56,6 +56,17 @@ class TaskDetector:
             else None
         )
 
+    @property
+    def reads_body_poses(self) -> bool:
+        """Does ``update`` read the data's body poses? (Joint angles, time and sensor
+        values it always may.) A rollout replay rebuilds only what a look reads."""
+        return self.hold is not None and self.hold.reads_body_poses
+
+    @property
+    def reads_contacts(self) -> bool:
+        """Does ``update`` read the data's contacts?"""
+        return self.hold is not None and self.hold.reads_contacts
+
     def reset(self) -> None:
         # Sim time the task signal first latched.
         self.signal_at: float | None = None
