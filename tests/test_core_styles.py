@@ -25,8 +25,9 @@ from synergies.hand import HAND
 # sums of the numbers (times, postures, and postures and palm path weighted by sample
 # index, so a shuffle shows). The numbers are compared within rounding: another CPU's
 # NumPy and OpenBLAS kernels move them in the last bits (docs/data.md, "Bits hold on
-# one kind of machine"), a change of a script or constant by far more. A deliberate change of a task's script or constants changes them: update
-# them here with the new values.
+# one kind of machine"), a change of a script or constant by far more. A deliberate
+# change of a task's script or constants changes them: update them here with the new
+# values.
 DEMO_FINGERPRINTS = {
     "switch": ("1e0ff12ef1665e6e", (38559.36, 102397.446270406, 38081532.9730688, 514462.999252027)),
     "scissors": ("51ef014a916c9713", (88664.99, 147774.924753288, 77091866.3376605, -10530.1247596594)),
