@@ -244,6 +244,24 @@ class SynergySwitcher:
         self._last_target = target
         return target
 
+    def targets(self, postures: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """``target`` of each posture (n, joints) at its time, in turn: the same to the
+        bit, and the same state after. While a switch's offset blends out the targets
+        are taken one by one; after it each is a plain projection, and those are
+        projected together (``Synergy.project_each``)."""
+        p = np.asarray(postures, dtype=float)
+        out = np.empty_like(p)
+        n = len(p)
+        i = 0
+        while i < n and (self._offset_pending or self._offset.any()):
+            out[i] = self.target(p[i], float(times[i]))
+            i += 1
+        if i < n:
+            out[i:] = self._active.project_each(p[i:], self._pcs, self._lock)
+            self._coords, self._coords_of = None, p[-1].copy()
+            self._last_target = out[-1].copy()
+        return out
+
     def from_coords(self, coords: np.ndarray, t: float) -> np.ndarray:
         """Slider mode: the hand target for coordinates z of the active synergy."""
         z = np.asarray(coords, dtype=float)

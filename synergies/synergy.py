@@ -132,6 +132,34 @@ class Synergy:
         self._projectors[k] = projector
         return projector
 
+    def project_each(self, postures: np.ndarray, k: int, lock_values: np.ndarray) -> np.ndarray:
+        """``project`` of each posture of a batch (n, joints) alone, clamped: the same to
+        the bit as n one-posture calls, in a few numpy calls.
+
+        The one-posture path's product is BLAS gemv (``np.dot`` of the matrix and a
+        vector); a stacked matrix-vector product (``matmul`` over a trailing axis of
+        one) makes the same gemv call for each row, while a matrix-matrix product
+        (gemm, the batch path of ``project``) sums in another order and can differ in
+        the last bit. The element-wise steps are the same operations either way."""
+        projector = self._projector(self.check_pcs(k))
+        p = np.ascontiguousarray(postures, dtype=float)
+        hand = self.hand
+        if p.ndim != 2 or p.shape[1] != hand.n_joints:
+            raise FdmsError(f"postures must be (n, {hand.n_joints}), got shape {p.shape}")
+        lock = np.asarray(lock_values, dtype=float)
+        base = projector.offset + projector.fixed_mask * lock
+        out = np.matmul(projector.matrix, p[:, :, None])[:, :, 0]
+        sentinel = projector.sentinel
+        if sentinel >= 0:
+            bad = np.flatnonzero(out[:, sentinel] != out[:, sentinel])
+            if bad.size:  # as the one-posture path: those rows again, F inputs zeroed
+                clean = np.where(projector.fixed_mask > 0, 0.0, p[bad])
+                out[bad] = np.matmul(projector.matrix, clean[:, :, None])[:, :, 0]
+        out += base
+        np.maximum(out, hand.lower, out=out)
+        np.minimum(out, hand.upper, out=out)
+        return out
+
     def coords(self, postures: np.ndarray, k: int) -> np.ndarray:
         """z = S_k^T (p_sub - c) for a posture (10,) -> (k,) or a batch (n,10) -> (n,k)."""
         p = np.asarray(postures, dtype=float)

@@ -16,6 +16,7 @@ from hypothesis import given
 from projection_fixtures import MID, PROPERTY, case, hand_data
 
 import synergies.synergy as synergy_module
+from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.synergy import fit_fdms, fit_grasp_synergy
 from synergies.units import STANDARD_UNITS
@@ -37,6 +38,27 @@ def test_batch_equals_per_sample(c: tuple) -> None:
     np.testing.assert_allclose(syn.posture_from_coords(z, lock),
                                np.array([syn.posture_from_coords(r, lock) for r in z]),
                                atol=1e-13)  # fmt: skip
+
+
+@PROPERTY
+@given(case())
+def test_each_row_alone_is_the_one_posture_projection_to_the_bit(c: tuple) -> None:
+    """``project_each`` (what an evaluation's approximation takes) is exact, not within
+    rounding: a replay's physics carries a last-bit difference into knife-edge cells."""
+    syn, postures, lock, k = c
+    each = syn.project_each(postures, k, lock)
+    single = np.array([syn.project(p, k, lock) for p in postures])
+    assert each.view(np.uint64).tolist() == single.view(np.uint64).tolist()
+    strided = np.asfortranarray(np.repeat(postures, 2, axis=0)[::2])  # not C-contiguous
+    assert np.array_equal(syn.project_each(strided, k, lock), single)
+
+
+def test_each_row_rejects_a_batch_of_the_wrong_shape() -> None:
+    syn = fit_grasp_synergy(hand_data(4, 50))
+    with pytest.raises(FdmsError, match=r"postures must be \(n, 10\)"):
+        syn.project_each(MID, 2, HAND.flat_posture())
+    with pytest.raises(FdmsError, match="number of PCs 11"):
+        syn.project_each(MID[None], 11, HAND.flat_posture())
 
 
 @pytest.mark.parametrize("block", [1, 7, 64])
@@ -115,6 +137,10 @@ def test_non_finite_input_on_an_f_joint_does_not_leak(bad: float) -> None:
     p[5] = bad  # middle_pip: a fixed joint of MFFFF
     assert np.array_equal(syn.project(p, 2, lock), expected)
     assert np.array_equal(syn.project(p[None, :], 2, lock)[0], expected)
+    # Row by row: the bad row alone is projected again, its neighbours as they were.
+    each = syn.project_each(np.stack([MID, p, MID + 0.01]), 2, lock)
+    assert np.array_equal(each[1], expected)
+    assert np.array_equal(each[2], syn.project(MID + 0.01, 2, lock))
 
 
 THUMB_FIXED_UNITS = [u.code for u in STANDARD_UNITS if u.code[0] == "F"]

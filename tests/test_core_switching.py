@@ -385,3 +385,26 @@ def test_target_is_project_s_target_to_the_bit_and_leaves_the_coords(
             assert np.array_equal(a.coords, b.fork().coords)
             assert np.array_equal(a.coords, b.coords)
     assert np.array_equal(a.coords, b.coords)
+
+
+@pytest.mark.parametrize("blend", [0.0, 0.05, 0.25])
+def test_targets_are_target_one_by_one_to_the_bit(db: SynergyDatabase, blend: float) -> None:
+    """``targets`` over stretches that cut through a switch's blend, on a twin of a
+    switcher taking ``target`` sample by sample: the same bits, the same state after."""
+    postures = stream(11, 90)
+    times = np.arange(len(postures)) * DT
+    a = SynergySwitcher(db, "grasp", 3, postures[0], blend_seconds=blend)
+    b = SynergySwitcher(db, "grasp", 3, postures[0], blend_seconds=blend)
+    one = np.array([a.target(p, t) for p, t in zip(postures[:30], times[:30], strict=True)])
+    together = b.targets(postures[:30], times[:30])
+    assert np.array_equal(one, together)
+    a.activate("fdms:MFFFF", 2, a.last_target, times[30])
+    b.activate("fdms:MFFFF", 2, b.last_target, times[30])
+    stretches = [(30, 31), (31, 35), (35, 90)]  # the blend (25 samples at 0.25 s) and on
+    for start, stop in stretches:
+        one = np.array([a.target(postures[i], times[i]) for i in range(start, stop)])
+        together = b.targets(postures[start:stop], times[start:stop])
+        assert np.array_equal(one, together), (start, stop)
+        assert np.array_equal(a.last_target, b.last_target)
+        assert np.array_equal(a.coords, b.coords)
+    assert b.targets(postures[:0], times[:0]).shape == (0, 10)
