@@ -11,6 +11,7 @@ every detail (drift, travel, held time) to the last bit.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Callable
 
@@ -32,7 +33,7 @@ from app.sim.posture_sequence import (
     step_loop,
 )
 from app.sim.replay_tree import replay_tree
-from app.sim.rollout_replay import LOOK, step_plan
+from app.sim.rollout_replay import LOOK, step_controls, step_plan
 from app.sim.scene_start import SceneStart
 from app.sim.simulation import Simulation
 from synergies.approximation import approximate_sequence
@@ -94,6 +95,23 @@ def test_the_step_plan_is_what_the_step_loop_applies(
     assert np.array_equal(plan.ctrl, np.array(applied))
     assert [s for s, i in zip(plan.steps, plan.samples, strict=True) if i == LOOK] == looks
     assert [s for s, i in zip(plan.steps, plan.samples, strict=True) if i != LOOK] == starts
+
+
+def test_a_shared_timing_gives_each_replay_its_own_controls() -> None:
+    """A replay tree counts one timing's events once (``step_controls``): another
+    replay's controls on that timing are its own plan's, and with no sample run (the
+    replay ends before its first sample starts) the current controls are held."""
+    demo = load_demo("switch-eval-1")
+    sim = Simulation("switch", visuals=False)
+    first = prepare_replay(sim, demo.t, demo.postures, palm_offset=demo.palm_offset)
+    other = prepare_replay(sim, demo.t, demo.postures[::-1], palm_offset=demo.palm_offset)
+    timing = step_plan(sim, first)
+    assert np.array_equal(step_controls(sim, other, timing), step_plan(sim, other).ctrl)
+    assert not np.array_equal(timing.ctrl, step_plan(sim, other).ctrl)
+    late = dataclasses.replace(first, change_steps=first.change_steps + first.total)
+    held = step_plan(sim, late)
+    assert held.sampled == 0 and held.counts == (first.total,)
+    assert np.array_equal(held.ctrl, np.tile(sim.data.ctrl, (first.total, 1)))
 
 
 def test_the_evaluation_gives_the_same_results_with_both_engines(loop) -> None:

@@ -200,6 +200,18 @@ def worker_database() -> SynergyDatabase:
     return SynergyDatabase.build_default()
 
 
+@functools.cache
+def _group_demo(name: str) -> Demo:
+    """A demonstration, loaded once per process for the replay groups that share it
+    (a demo has one group per first schedule entry); its arrays are made read-only,
+    so no group can change what the next one reads."""
+    demo = load_demo(name)
+    for array in (demo.t, demo.postures, demo.palm_offset):
+        if array is not None:
+            array.flags.writeable = False
+    return demo
+
+
 def _trial(job: tuple[str, str, tuple[ScheduleEntry, ...]]) -> str:
     """One replay; returns its cause (``ok`` is a success)."""
     from app.sim.posture_sequence import run_demo
@@ -217,7 +229,7 @@ def _demo_group(jobs: list[tuple[str, str, tuple[ScheduleEntry, ...]]], threads:
     from app.sim.posture_sequence import run_demos
 
     scene, demo_name, _ = jobs[0]
-    demo = load_demo(demo_name)
+    demo = _group_demo(demo_name)
     schedules = [job[2] for job in jobs]
     postures = approximate_sequences(worker_database(), demo.t, demo.postures, schedules)
     return [status.cause for status in run_demos(scene, demo, postures, threads=threads)]

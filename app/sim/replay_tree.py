@@ -36,6 +36,7 @@ from app.sim.rollout_replay import (
     get_state,
     replay_rollout,
     roll,
+    step_controls,
     step_plan,
     warned,
 )
@@ -98,9 +99,11 @@ class _Tree:
         self.sim, self.replays = sim, replays
         self.start: _Start | None = None  # taken before the step loop first runs
         self.model = sim.model
-        plans = [step_plan(sim, r) for r in replays]
-        self.plan: StepPlan = plans[0]
-        self.ctrl = np.stack([p.ctrl for p in plans])  # (replays, steps, nu)
+        # One timing for all (_same_timing): its events are counted once.
+        self.plan: StepPlan = step_plan(sim, replays[0])
+        self.ctrl = np.stack(
+            [self.plan.ctrl, *(step_controls(sim, r, self.plan) for r in replays[1:])]
+        )  # (replays, steps, nu)
         # The steps at which a sample's targets take over (one timing for all): the
         # control rows are constant between them, so rows that part, part at one of
         # them (or at a node's own first step).

@@ -37,6 +37,7 @@ in ``app.sim.replay_tree``.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -65,6 +66,11 @@ class StepPlan:
     steps: list[int]
     samples: list[int]
     total: int
+    # Steps taken with each sample's targets, in order, the first ``sampled`` samples
+    # (then, if the samples end sooner, the last controls held to the end): ``ctrl``
+    # is each of those rows repeated this often.
+    counts: tuple[int, ...]
+    sampled: int
 
     def sample_step(self, sample: int | None) -> int | None:
         """The step at which ``sample`` starts, if the replay reaches it."""
@@ -111,17 +117,27 @@ def step_plan(sim: Simulation, replay: Replay) -> StepPlan:
         counts.append(stop - max(begin, done))
         call(counts[-1])
         done = stop
-    # Each sample's control row: the current controls with its hand and arm targets.
-    rows = np.tile(sim.data.ctrl, (len(counts) + 1, 1))
-    rows[1:, sim.hand_actuators] = replay.hand[: len(counts)]
-    if replay.arm is not None:
-        rows[1:, sim.arm_actuators] = replay.arm[: len(counts)]
+    sampled = len(counts)
     if done < total:  # the last targets held to the end
         counts.append(total - done)
-        rows = np.vstack([rows, rows[-1:]])
         call(counts[-1])
-    ctrl = np.repeat(rows[1:], counts, axis=0)
-    return StepPlan(ctrl, steps, samples, pos)
+    timing = StepPlan(np.empty((0, sim.model.nu)), steps, samples, pos, tuple(counts), sampled)
+    return dataclasses.replace(timing, ctrl=step_controls(sim, replay, timing))
+
+
+def step_controls(sim: Simulation, replay: Replay, timing: StepPlan) -> np.ndarray:
+    """The per-step controls of ``replay`` on the steps of ``timing``, the plan of a
+    replay of the same timing (samples, change steps and total): the events of a
+    timing are counted once, however many replays share it (a replay tree)."""
+    counts, n = timing.counts, timing.sampled
+    # Each sample's control row: the current controls with its hand and arm targets.
+    rows = np.tile(sim.data.ctrl, (len(counts), 1))
+    rows[:n, sim.hand_actuators] = replay.hand[:n]
+    if replay.arm is not None:
+        rows[:n, sim.arm_actuators] = replay.arm[:n]
+    if 0 < n < len(counts):
+        rows[n:] = rows[n - 1]
+    return np.repeat(rows, counts, axis=0)
 
 
 class LookData:
