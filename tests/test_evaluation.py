@@ -173,3 +173,41 @@ def test_an_experiment_result_round_trips_through_its_dict() -> None:
     result.lines = [LineResult("grasp synergy", [1, 2], [0, 1], 2, [{"ok": 0}, {"ok": 1}])]
     again = ExperimentResult.from_dict(result.to_dict())
     assert again.to_dict() == result.to_dict()
+
+
+_STARTED: list[int] = []  # in a pool worker: the jobs it has started, in order
+
+
+def _start_order(job: int) -> int:
+    """A job that says how many jobs its worker started before it."""
+    _STARTED.append(job)
+    return len(_STARTED) - 1
+
+
+def test_a_pool_starts_the_largest_jobs_first() -> None:
+    from app.evaluation.success import _pool_map
+
+    # One worker runs the jobs in the order they were submitted: largest first, ties
+    # in job order; the outcomes come back in job order.
+    started = _pool_map([0, 1, 2, 3, 4], 1, None, _start_order, sizes=[1, 5, 2, 5, 3])
+    assert started == [4, 0, 3, 1, 2]
+
+
+def _database_builds(jobs: list[int], threads: int) -> list[int]:
+    """A replay group that says whether its worker had to build the database."""
+    from app.evaluation.success import worker_database
+
+    before = worker_database.cache_info().misses
+    worker_database()
+    return [worker_database.cache_info().misses - before] * len(jobs)
+
+
+@pytest.mark.skipif(
+    __import__("multiprocessing").get_start_method() != "fork", reason="workers are forked"
+)
+def test_forked_workers_inherit_the_database_the_driver_built() -> None:
+    from app.evaluation.success import run_grouped, worker_database
+
+    worker_database.cache_clear()  # as in a fresh driver: nothing built yet
+    builds = run_grouped(list(range(6)), lambda job: job % 3, _database_builds, 2)
+    assert builds == [0] * 6

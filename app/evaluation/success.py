@@ -28,6 +28,7 @@ k PCs against the task's FDMS with the same k" (``grasp k -> FDMS (same k)``):
 from __future__ import annotations
 
 import functools
+import multiprocessing
 import os
 import signal
 from collections import Counter
@@ -256,7 +257,10 @@ def _pool_map(
     outcomes: list[Any] = [None] * len(jobs)
     pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
     try:
-        futures: dict[Future[Any], int] = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        # The largest jobs first (a replay group can be many replays): the last ones to
+        # finish are short, so no worker waits long on one straggler at the end.
+        order = sorted(range(len(jobs)), key=lambda i: -weights[i])
+        futures: dict[Future[Any], int] = {pool.submit(fn, jobs[i]): i for i in order}
         pending = set(futures)
         done_count = 0
         while pending:
@@ -323,6 +327,8 @@ def run_grouped(
     members = list(groups.values())
     threads = max(1, (os.cpu_count() or 1) // max(1, n_workers))
     tasks = [(run_group, [jobs[i] for i in m], threads) for m in members]
+    if n_workers > 1 and multiprocessing.get_start_method() == "fork":
+        worker_database()  # built here once: the forked workers inherit it
     results = run_jobs(tasks, n_workers, progress, _call_group, [len(m) for m in members])
     outcomes: list[Any] = [None] * len(jobs)
     for m, got in zip(members, results, strict=True):
