@@ -9,7 +9,16 @@ reversed every round, on a subset (``--demos`` per task, all tasks), ``--repeat`
 rounds; medians of wall and CPU time (the command's process tree), their ratios, and
 whether every run's ``results.json`` is the same byte for byte.
 
+``--today REV`` adds the evaluation of revision REV as it was (``today``; its engine,
+whatever it was: for ``f1116ba``, the last main before the rollout path, the step
+loop), for issue 22's own measure: ``fdms evaluate`` against "today's loop", the code
+of the day the issue was filed, rather than the loop engine kept beside the rollout
+path (``FDMS_REPLAY=loop``), which shares the later cuts of the code the two engines
+have in common. ``--no-baseline-rollout`` leaves the baseline's rollout path out (with
+``--baseline HEAD``, ``loop`` is then the working tree's own loop engine, committed).
+
     python bench/rollout_overhead.py [--demos 1] [--repeat 3] [--baseline REV] [--workers 2]
+        [--today REV] [--no-baseline-rollout]
 """
 
 from __future__ import annotations
@@ -43,18 +52,45 @@ def _evaluate(root: Path, engine: str, out: Path, args: argparse.Namespace) -> t
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+# (name, numerator, denominator) of each ratio printed, when both ran.
+RATIOS = (
+    ("loop_vs_rollout", "loop", "rollout"),
+    ("loop_vs_baseline_rollout", "loop", "baseline_rollout"),
+    ("baseline_vs_rollout", "baseline_rollout", "rollout"),
+    ("today_vs_rollout", "today", "rollout"),
+    ("today_vs_loop", "today", "loop"),
+)
+
+
+def _ratios(med: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """Each ratio of medians in CPU and in wall time, for the runs that ran."""
+    out: dict[str, float] = {}
+    for name, a, b in RATIOS:
+        if a in med and b in med:
+            out[f"{name}_cpu"] = round(med[a][1] / med[b][1], 3)
+            out[f"{name}_wall"] = round(med[a][0] / med[b][0], 3)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demos", type=int, default=1, help="demos per task")
     parser.add_argument("--repeat", type=int, default=3, help="rounds")
     parser.add_argument("--workers", type=int, default=2, help="fdms evaluate --workers")
     parser.add_argument("--baseline", default=BASELINE_REV, help="git revision to compare with")
+    parser.add_argument("--today", metavar="REV", help="also the evaluation of REV as it was")
+    parser.add_argument("--no-baseline-rollout", action="store_true",
+                        help="leave out the baseline's rollout path")  # fmt: skip
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         base = extract_revision(args.baseline, Path(tmp) / "baseline")
         runs = {"loop": (base, "loop"), "baseline_rollout": (base, "rollout"),
                 "rollout": (ROOT, "rollout")}  # fmt: skip
+        if args.no_baseline_rollout:
+            del runs["baseline_rollout"]
+        if args.today:
+            runs["today"] = (extract_revision(args.today, Path(tmp) / "today"), "loop")
         figures: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
         documents: set[bytes] = set()
         for r in range(args.repeat):
@@ -78,11 +114,8 @@ def main() -> None:
         "loadavg_1min_start": round(load_start, 2),
         **{f"{name}_wall_s": round(w, 2) for name, (w, _) in med.items()},
         **{f"{name}_cpu_s": round(c, 2) for name, (_, c) in med.items()},
-        "loop_vs_rollout_cpu": round(med["loop"][1] / med["rollout"][1], 3),
-        "loop_vs_baseline_rollout_cpu": round(med["loop"][1] / med["baseline_rollout"][1], 3),
-        "baseline_vs_rollout_cpu": round(med["baseline_rollout"][1] / med["rollout"][1], 3),
-        "loop_vs_rollout_wall": round(med["loop"][0] / med["rollout"][0], 3),
-        "loop_vs_baseline_rollout_wall": round(med["loop"][0] / med["baseline_rollout"][0], 3),
+        "today_rev": args.today,
+        **_ratios(med),
         "same_results": len(documents) == 1,
         "loadavg_1min_end": round(os.getloadavg()[0], 2),
     }
