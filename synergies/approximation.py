@@ -54,39 +54,26 @@ def _project(
     out: np.ndarray,
     start: int,
     stop: int,
+    *,
+    together: bool = False,
 ) -> None:
-    """Samples ``start..stop-1`` through ``switcher``, switching as ``upcoming`` says,
-    one target after another as a live stream meets them."""
-    for index in range(start, stop):
-        if upcoming and index == upcoming[0].start_index:
-            _switch(switcher, upcoming.pop(0), times[index])
-        out[index] = switcher.target(data[index], float(times[index]))
-
-
-def _project_together(
-    switcher: SynergySwitcher,
-    data: np.ndarray,
-    times: np.ndarray,
-    upcoming: list[ScheduleEntry],
-    out: np.ndarray,
-    start: int,
-    stop: int,
-) -> None:
-    """``_project``, the same to the bit, each stretch between switches in one
-    ``SynergySwitcher.targets`` call."""
+    """Samples ``start..stop-1`` through ``switcher``, switching as ``upcoming`` says:
+    one target after another as a live stream meets them, or (``together``) each
+    stretch between switches in one ``SynergySwitcher.targets`` call, the same bits."""
     index = start
     while index < stop:
         if upcoming and index == upcoming[0].start_index:
-            _switch(switcher, upcoming.pop(0), times[index])
+            entry = upcoming.pop(0)
+            switcher.activate(entry.synergy, entry.pcs, switcher.last_target, float(times[index]))
+        if not together:
+            out[index] = switcher.target(data[index], float(times[index]))
+            index += 1
+            continue
         end = stop
         if upcoming and index < upcoming[0].start_index < stop:
             end = upcoming[0].start_index
         out[index:end] = switcher.targets(data[index:end], times[index:end])
         index = end
-
-
-def _switch(switcher: SynergySwitcher, entry: ScheduleEntry, t: float) -> None:
-    switcher.activate(entry.synergy, entry.pcs, switcher.last_target, float(t))
 
 
 def approximate_sequence(
@@ -122,7 +109,7 @@ def approximate_sequences(
     """``approximate_sequence`` of each schedule, the same to the bit. Schedules with
     the same first entry project every sample alike until they switch: that stretch
     is projected once, and the switcher's state is forked where each one switches.
-    Between switches the samples are projected together (``_project_together``);
+    Between switches the samples are projected together (``_project``);
     ``approximate_sequence`` takes them one by one, as the baseline engine did."""
     data, times, lock = _inputs(t, postures, lock_posture)
     for schedule in schedules:
@@ -144,10 +131,10 @@ def approximate_sequences(
         done = 0
         for i in sorted(members, key=switch_at):
             at = switch_at(i)
-            _project_together(base, data, times, [], shared, done, at)
+            _project(base, data, times, [], shared, done, at, together=True)
             done = at
             result = np.empty_like(data)
             result[:at] = shared[:at]
-            _project_together(base.fork(), data, times, list(schedules[i][1:]), result, at, n)
+            _project(base.fork(), data, times, list(schedules[i][1:]), result, at, n, together=True)
             out[i] = result
     return [r for r in out if r is not None]
