@@ -153,7 +153,7 @@ class Synergy:
         if sentinel >= 0:
             bad = np.flatnonzero(out[:, sentinel] != out[:, sentinel])
             if bad.size:  # as the one-posture path: those rows again, F inputs zeroed
-                clean = np.where(projector.fixed_mask > 0, 0.0, p[bad])
+                clean = _zero_fixed_if_not_finite(p[bad], projector)
                 out[bad] = np.matmul(projector.matrix, clean[:, :, None])[:, :, 0]
         out += base
         np.maximum(out, hand.lower, out=out)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import signal
 import subprocess
 import sys
@@ -202,9 +203,7 @@ def _database_builds(jobs: list[int], threads: int) -> list[int]:
     return [worker_database.cache_info().misses - before] * len(jobs)
 
 
-@pytest.mark.skipif(
-    __import__("multiprocessing").get_start_method() != "fork", reason="workers are forked"
-)
+@pytest.mark.skipif(multiprocessing.get_start_method() != "fork", reason="workers are forked")
 def test_forked_workers_inherit_the_database_the_driver_built() -> None:
     from app.evaluation.success import run_grouped, worker_database
 

@@ -9,9 +9,9 @@ element-wise maths, OpenBLAS's per-CPU kernels for the products and the
 eigendecomposition), and the rebuilt database differs in the last bits (measured: a
 database file an earlier host wrote, rebuilt on an AMD EPYC host, eigenvalues within
 7.6e-16 relative; docs/data.md). So the recording also keeps the fingerprint: each
-synergy's identity and its mean and eigenvalues, compared within ``RTOL``. Rounding moves them by ~1e-15; a change
-of the data or of the fit (another demonstration, scaling, a joint) by far more than
-``RTOL``.
+synergy's identity and its mean and eigenvalues, compared within ``RTOL``. Rounding
+moves them by ~1e-15; a change of the data or of the fit (another demonstration,
+scaling, a joint) by far more than ``RTOL``.
 """
 
 from __future__ import annotations

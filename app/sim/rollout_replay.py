@@ -37,7 +37,7 @@ in ``app.sim.replay_tree``.
 from __future__ import annotations
 
 import copy
-import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -121,15 +121,20 @@ def step_plan(sim: Simulation, replay: Replay) -> StepPlan:
     if done < total:  # the last targets held to the end
         counts.append(total - done)
         call(counts[-1])
-    timing = StepPlan(np.empty((0, sim.model.nu)), steps, samples, pos, tuple(counts), sampled)
-    return dataclasses.replace(timing, ctrl=step_controls(sim, replay, timing))
+    ctrl = _controls(sim, replay, counts, sampled)
+    return StepPlan(ctrl, steps, samples, pos, tuple(counts), sampled)
 
 
 def step_controls(sim: Simulation, replay: Replay, timing: StepPlan) -> np.ndarray:
     """The per-step controls of ``replay`` on the steps of ``timing``, the plan of a
     replay of the same timing (samples, change steps and total): the events of a
     timing are counted once, however many replays share it (a replay tree)."""
-    counts, n = timing.counts, timing.sampled
+    return _controls(sim, replay, timing.counts, timing.sampled)
+
+
+def _controls(sim: Simulation, replay: Replay, counts: Sequence[int], n: int) -> np.ndarray:
+    """Each count's control row, repeated that often: the first ``n`` with a sample's
+    targets, the rest holding the last controls."""
     # Each sample's control row: the current controls with its hand and arm targets.
     rows = np.tile(sim.data.ctrl, (len(counts), 1))
     rows[:n, sim.hand_actuators] = replay.hand[:n]
