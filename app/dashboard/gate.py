@@ -158,6 +158,8 @@ class MessageGate:
         if why is not None:
             session.refuse(handle, why)
             return False
+        if not isinstance(handle, viser.GuiButtonHandle):
+            session.note_input(handle, message.updates["value"])
         viser_guard.wrap_callbacks(handle, "update_cb", session.guarded)
         return True
 

@@ -150,6 +150,7 @@ class ClientSession:
         self.controlling = lock.is_controller(client.client_id)
         self._view_controls: set[str] = set()
         self._uploads: dict[str, UploadCallback] = {}
+        self._sent: dict[str, Any] = {}  # widget uuid -> the value this tab last sent
         self._last_notice = 0.0
         self._last_notice_key: tuple[str, str] | None = None
         self.errors = 0  # panel errors caught in this tab
@@ -260,6 +261,22 @@ class ClientSession:
             self.refresh()
             return False
         return True
+
+    def note_input(self, handle: Any, value: Any) -> None:
+        """The gate accepted ``value`` for ``handle`` from this tab (called on viser's
+        event loop, in message order, before viser stores it and runs the callback)."""
+        self._sent[viser_guard.handle_uuid(handle)] = viser_guard.as_stored(handle, value)
+        live = viser_guard.gui_inputs(self.client)
+        if len(self._sent) > 2 * len(live):  # widgets rebuilt: forget the removed ones
+            self._sent = {uuid: v for uuid, v in self._sent.items() if uuid in live}
+
+    def sent_value(self, event: viser.GuiEvent) -> Any:
+        """The value this tab sent for the event's widget: what a callback acts on.
+        Not ``handle.value``: viser stores the input, then runs the callback on its
+        thread pool, and a refresh on another thread (the view loop, a source opening)
+        may write the shared state's older value into the widget in between."""
+        uuid = viser_guard.handle_uuid(event.target)
+        return self._sent.get(uuid, event.target.value)
 
     def run_action(self, action: Callable[[], object]) -> None:
         """Run a core action; a bad input becomes a notification in this tab."""

@@ -35,7 +35,7 @@ import http
 import inspect
 import sys
 import threading
-from collections.abc import Callable, Coroutine, Iterator
+from collections.abc import Callable, Coroutine, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -232,7 +232,12 @@ def tab_limit(server: viser.ViserServer) -> TabLimit:
 
 def gui_input_handle(client: viser.ClientHandle, uuid: str) -> Any:
     """The client-scoped GUI input with this uuid, or None."""
-    return client.gui._gui_input_handle_from_uuid.get(uuid)
+    return gui_inputs(client).get(uuid)
+
+
+def gui_inputs(client: viser.ClientHandle) -> Mapping[str, Any]:
+    """The tab's GUI inputs by uuid: viser's own map, to read only."""
+    return client.gui._gui_input_handle_from_uuid
 
 
 def in_hidden_container(handle: Any) -> bool:
@@ -271,6 +276,15 @@ def send_to_client(client: viser.ClientHandle, message: Any) -> None:
 def handle_uuid(handle: Any) -> str:
     """The id viser's messages use for a GUI handle or command."""
     return str(handle._impl.uuid)
+
+
+def as_stored(handle: Any, value: Any) -> Any:
+    """``value`` from a tab cast the way viser casts it before storing it in ``handle``
+    (JavaScript sends 3 for 3.0, and lists for tuples)."""
+    current = handle.value
+    if isinstance(current, tuple):
+        return tuple(type(current[0])(v) for v in value) if current else tuple(value)
+    return type(current)(value)
 
 
 def resync_value(handle: Any) -> None:

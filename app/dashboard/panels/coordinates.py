@@ -84,7 +84,8 @@ class CoordinatesPanel:
         @handle.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                session.run_action(lambda: session.core.set_coord(index, float(handle.value)))
+                value = float(session.sent_value(event))
+                session.run_action(lambda: session.core.set_coord(index, value))
 
     def refresh(self) -> None:
         core = self.session.core

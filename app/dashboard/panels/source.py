@@ -114,8 +114,10 @@ class SourcePanel:
 
         @self.gui_source.on_update
         def _(event: viser.GuiEvent) -> None:
-            if session.accepts(event) and self.gui_source.value != str(core.source_spec):
-                spec = self.gui_source.value
+            if not session.accepts(event):
+                return
+            spec = session.sent_value(event)
+            if spec != str(core.source_spec):
                 session.run_action(lambda: session.open_source(spec))
 
         @self.gui_open.on_click
@@ -133,7 +135,8 @@ class SourcePanel:
         @self.gui_ghost.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                session.run_action(lambda: session.services.set_ghost(self.gui_ghost.value))
+                wanted = bool(session.sent_value(event))
+                session.run_action(lambda: session.services.set_ghost(wanted))
 
         self.refresh()
 

@@ -72,7 +72,7 @@ class SynergyPanel:
         @self.gui_synergy.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                name = self._by_label.get(self.gui_synergy.value)
+                name = self._by_label.get(session.sent_value(event))
                 if name is not None and name != core.selection:
                     session.run_action(lambda: core.select_synergy(name))
 
@@ -81,8 +81,11 @@ class SynergyPanel:
 
         @self.gui_pcs.on_update
         def _(event: viser.GuiEvent) -> None:
-            if session.accepts(event) and int(self.gui_pcs.value) != core.switcher.pcs:
-                session.run_action(lambda: core.set_pcs(int(self.gui_pcs.value)))
+            if not session.accepts(event):
+                return
+            pcs = int(session.sent_value(event))
+            if pcs != core.switcher.pcs:
+                session.run_action(lambda: core.set_pcs(pcs))
 
         self.refresh()
 
@@ -92,7 +95,7 @@ class SynergyPanel:
         @handle.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                role = handle.value
+                role = session.sent_value(event)
                 session.run_action(lambda: core.set_finger(finger, role))
 
     def refresh(self) -> None:

@@ -69,7 +69,7 @@ class AutoPart:
         @self.gui_hold.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                hold = bool(self.gui_hold.value)
+                hold = bool(session.sent_value(event))
                 session.run_action(lambda: core.set_auto_hold(hold))
 
     @staticmethod
@@ -194,7 +194,7 @@ class PhasePart:
         @self.gui_follow.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                follow = bool(self.gui_follow.value)
+                follow = bool(session.sent_value(event))
                 session.run_action(lambda: core.set_follow_demo(follow))
 
         @self.gui_buttons.on_click

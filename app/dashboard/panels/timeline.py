@@ -37,13 +37,14 @@ class ReplayPanel:
         def _(event: viser.GuiEvent) -> None:
             replay = session.core.replay
             if session.accepts(event) and replay is not None:
-                session.run_action(lambda: replay.seek(float(self.gui_timeline.value)))
+                seconds = float(session.sent_value(event))
+                session.run_action(lambda: replay.seek(seconds))
 
         @self.gui_speed.on_update
         def _(event: viser.GuiEvent) -> None:
             replay = session.core.replay
             if session.accepts(event) and replay is not None:
-                speed = float(self.gui_speed.value.rstrip("x"))
+                speed = float(session.sent_value(event).rstrip("x"))
                 session.run_action(lambda: setattr(replay, "speed", speed))
 
         @self.gui_step.on_click
@@ -56,7 +57,7 @@ class ReplayPanel:
         @self.gui_ghost.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                as_recorded = self.gui_ghost.value == GHOST_MODES[1]
+                as_recorded = session.sent_value(event) == GHOST_MODES[1]
                 session.run_action(lambda: session.services.set_ghost_as_recorded(as_recorded))
 
         self.refresh()

@@ -54,7 +54,7 @@ class ViewPanel:
         @self.gui_speed.on_update
         def _(event: viser.GuiEvent) -> None:
             if session.accepts(event):
-                speed = float(self.gui_speed.value.lstrip("x"))
+                speed = float(session.sent_value(event).lstrip("x"))
                 session.run_action(lambda: core.set_sim_speed(speed))
 
         @self.gui_camera.on_click
