@@ -69,6 +69,11 @@ def test_sliders_drive_the_target_and_fixed_fingers_hold(core: TeleopCore) -> No
     np.testing.assert_array_equal(core.sim.snapshot().hand_target[RING_PINKY], held)
     core.reset_coords()
     np.testing.assert_array_equal(core.slider_coords, np.zeros(core.switcher.pcs))
+    # A value from a slider of a synergy since re-ranged ends at the range of this one.
+    core.set_coord(0, 10 * limit)
+    assert core.slider_coords[0] == limit
+    core.set_coord(0, -10 * limit)
+    assert core.slider_coords[0] == -limit
 
 
 def test_stream_projection_and_bumpless_toggle(core: TeleopCore) -> None:

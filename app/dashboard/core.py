@@ -253,8 +253,11 @@ class TeleopCore(LiveControl, SceneControl):
         with self.lock:
             if not 0 <= index < self.switcher.pcs:
                 return  # a slider of a synergy that was just replaced
+            # Within the range of the synergy active now: a tab's value was checked
+            # against the slider it saw, which a synergy switch may since have re-ranged.
+            limit = float(self.switcher.active.coord_ranges(self.switcher.pcs)[index])
             coords = self.slider_coords.copy()
-            coords[index] = float(value)
+            coords[index] = min(max(float(value), -limit), limit)
             self.slider_coords = coords
             if not self.source_spec.is_stream:
                 self._command(self.switcher.from_coords(coords, self._now()))

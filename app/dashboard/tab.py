@@ -271,10 +271,11 @@ class ClientSession:
             self._sent = {uuid: v for uuid, v in self._sent.items() if uuid in live}
 
     def sent_value(self, event: viser.GuiEvent) -> Any:
-        """The value this tab sent for the event's widget: what a callback acts on.
-        Not ``handle.value``: viser stores the input, then runs the callback on its
-        thread pool, and a refresh on another thread (the view loop, a source opening)
-        may write the shared state's older value into the widget in between."""
+        """The value this tab last sent for the event's widget that the gate accepted:
+        what a callback acts on. Not ``handle.value``: viser stores the input, then runs
+        the callback on its thread pool, and a refresh on another thread (the view loop,
+        a source opening) may write the shared state's older value into the widget in
+        between."""
         uuid = viser_guard.handle_uuid(event.target)
         return self._sent.get(uuid, event.target.value)
 
