@@ -11,18 +11,22 @@ loopback websockets.
 
 from __future__ import annotations
 
+import concurrent.futures
 import shutil
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pytest
+import viser
 from dashboard_fixtures import wait_until
 from raw_tab import RawTab
 
 from app.dashboard.app import Dashboard
 from app.dashboard.panels.timeline import ReplayPanel
+from app.dashboard.tab import CLICKS_QUEUED
 
 SAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap"
 
@@ -107,3 +111,75 @@ def test_a_seek_during_playback_goes_where_the_tab_asked(
     controller.set_value("Time (s)", 2.0)
     wait_until(lambda: bool(seeks))
     assert seeks == [2.0]
+
+
+@pytest.fixture()
+def clicks_held(dashboard: Dashboard) -> Iterator[tuple[list[str], threading.Event]]:
+    """Every callback held until released: two clicks land before the first runs.
+    Yields the labels of the widgets whose callbacks were held, and the release."""
+    executor: ThreadPoolExecutor = dashboard.server._thread_executor  # type: ignore[union-attr]
+    submit = executor.submit
+    release = threading.Event()
+    held: list[str] = []
+    futures: list[Future] = []
+
+    def hold_then_submit(fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        event = args[0] if args else None
+        if isinstance(event, viser.GuiEvent):
+            held.append(str(event.target.label))
+
+        def later() -> Any:
+            release.wait(timeout=60)
+            return fn(*args, **kwargs)
+
+        futures.append(submit(later))
+        return futures[-1]
+
+    executor.submit = hold_then_submit  # type: ignore[method-assign]
+    try:
+        yield held, release
+    finally:
+        release.set()
+        executor.submit = submit  # type: ignore[method-assign]
+        concurrent.futures.wait(futures, timeout=60)  # before the dashboard stops
+
+
+def test_two_clicks_on_one_button_group_do_both(
+    dashboard: Dashboard, tabs, clicks_held: tuple[list[str], threading.Event]
+) -> None:
+    """viser stores a button group's option, then runs the click's callback: before,
+    a second click landing first made both callbacks do the second's action."""
+    controller, _ = tabs
+    core = dashboard.core
+    assert core is not None
+    done: list[str] = []
+    core.step_sim = lambda: done.append("step")  # type: ignore[method-assign]
+    core.set_sim_paused = lambda paused: done.append(f"paused={paused}")  # type: ignore[method-assign]
+    held, release = clicks_held
+    controller.set_value("Physics", "Step 10 ms", "GuiButtonGroupMessage")
+    controller.set_value("Physics", "⏸ Pause", "GuiButtonGroupMessage")
+    wait_until(lambda: held.count("Physics") == 2)
+    release.set()
+    wait_until(lambda: len(done) == 2)
+    assert sorted(done) == ["paused=True", "step"]
+
+
+def test_a_burst_of_clicks_queues_a_bounded_number(
+    dashboard: Dashboard, tabs, clicks_held: tuple[list[str], threading.Event]
+) -> None:
+    """Clicks whose callbacks have not run are kept for them, CLICKS_QUEUED at most."""
+    controller, _ = tabs
+    core = dashboard.core
+    assert core is not None
+    done: list[str] = []
+    core.step_sim = lambda: done.append("step")  # type: ignore[method-assign]
+    held, release = clicks_held
+    burst = 3 * CLICKS_QUEUED
+    for _ in range(burst):
+        controller.set_value("Physics", "Step 10 ms", "GuiButtonGroupMessage")
+    wait_until(lambda: held.count("Physics") == burst)
+    session = dashboard.sessions[min(dashboard.sessions)]
+    assert max(map(len, session._clicks.values())) == CLICKS_QUEUED
+    release.set()
+    wait_until(lambda: len(done) == burst)
+    assert not any(session._clicks.values())

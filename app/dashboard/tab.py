@@ -15,6 +15,7 @@ or the shared live loop.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import inspect
 import sys
@@ -46,6 +47,9 @@ if TYPE_CHECKING:
     from app.sim.simulation import Simulation
 
 NOTIFY_INTERVAL_S = 1.0  # one refusal/error notification a second per tab, at most
+# A button group's clicks waiting for their callbacks, per widget: a burst of clicks
+# beyond this keeps the newest (a callback that never ran cannot grow the queue).
+CLICKS_QUEUED = 16
 UploadCallback = Callable[[Path, str], None]
 H = TypeVar("H")
 
@@ -151,6 +155,9 @@ class ClientSession:
         self._view_controls: set[str] = set()
         self._uploads: dict[str, UploadCallback] = {}
         self._sent: dict[str, Any] = {}  # widget uuid -> the value this tab last sent
+        # Button group uuid -> the options clicked whose callbacks have not run yet:
+        # every click is an action of its own, not a state to converge on.
+        self._clicks: dict[str, collections.deque[str]] = {}
         self._last_notice = 0.0
         self._last_notice_key: tuple[str, str] | None = None
         self.errors = 0  # panel errors caught in this tab
@@ -265,10 +272,16 @@ class ClientSession:
     def note_input(self, handle: Any, value: Any) -> None:
         """The gate accepted ``value`` for ``handle`` from this tab (called on viser's
         event loop, in message order, before viser stores it and runs the callback)."""
-        self._sent[viser_guard.handle_uuid(handle)] = viser_guard.as_stored(handle, value)
+        uuid = viser_guard.handle_uuid(handle)
+        stored = viser_guard.as_stored(handle, value)
+        if isinstance(handle, viser.GuiButtonGroupHandle):
+            self._clicks.setdefault(uuid, collections.deque(maxlen=CLICKS_QUEUED)).append(stored)
+        else:
+            self._sent[uuid] = stored
         live = viser_guard.gui_inputs(self.client)
-        if len(self._sent) > 2 * len(live):  # widgets rebuilt: forget the removed ones
+        if len(self._sent) + len(self._clicks) > 2 * len(live):  # widgets rebuilt
             self._sent = {uuid: v for uuid, v in self._sent.items() if uuid in live}
+            self._clicks = {uuid: q for uuid, q in self._clicks.items() if uuid in live}
 
     def sent_value(self, event: viser.GuiEvent) -> Any:
         """The value this tab last sent for the event's widget that the gate accepted:
@@ -278,6 +291,17 @@ class ClientSession:
         between."""
         uuid = viser_guard.handle_uuid(event.target)
         return self._sent.get(uuid, event.target.value)
+
+    def clicked(self, event: viser.GuiEvent) -> str:
+        """The option of a button group this click chose. Not ``handle.value``: two
+        clicks that land before the first one's callback runs would both read the
+        second's option. Each callback takes the oldest click not yet taken (clicks
+        whose callbacks run at once may swap: each is still done once)."""
+        queue = self._clicks.get(viser_guard.handle_uuid(event.target))
+        with contextlib.suppress(IndexError):
+            if queue is not None:
+                return queue.popleft()
+        return str(event.target.value)
 
     def run_action(self, action: Callable[[], object]) -> None:
         """Run a core action; a bad input becomes a notification in this tab."""

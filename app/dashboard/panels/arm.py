@@ -51,8 +51,9 @@ class ArmPanel:
 
         @self.gui_jog.on_click
         def _(event: viser.GuiEvent) -> None:
+            choice = session.clicked(event)  # taken first: a refused click is used up
             if session.accepts(event):
-                self._jog(JOGS[self.gui_jog.value][1])
+                self._jog(JOGS[choice][1])
 
         @self.gui_home.on_click
         def _(event: viser.GuiEvent) -> None:

@@ -128,8 +128,8 @@ class SourcePanel:
 
         @self.gui_play.on_click
         def _(event: viser.GuiEvent) -> None:
+            paused = session.clicked(event).startswith("⏸")
             if session.accepts(event):
-                paused = self.gui_play.value.startswith("⏸")
                 session.run_action(lambda: core.set_paused(paused))
 
         @self.gui_ghost.on_update

@@ -199,8 +199,8 @@ class PhasePart:
 
         @self.gui_buttons.on_click
         def _(event: viser.GuiEvent) -> None:
+            step = -1 if session.clicked(event).startswith("◀") else 1
             if session.accepts(event):
-                step = -1 if self.gui_buttons.value.startswith("◀") else 1
                 session.run_action(lambda: core.advance_phase(step))
 
     def refresh(self, view: SynergyView) -> None:

@@ -49,9 +49,9 @@ class ReplayPanel:
 
         @self.gui_step.on_click
         def _(event: viser.GuiEvent) -> None:
+            n = -1 if session.clicked(event).startswith("◀") else 1
             replay = session.core.replay
             if session.accepts(event) and replay is not None:
-                n = -1 if self.gui_step.value.startswith("◀") else 1
                 session.run_action(lambda: replay.step(n))
 
         @self.gui_ghost.on_update

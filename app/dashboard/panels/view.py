@@ -41,9 +41,9 @@ class ViewPanel:
 
         @self.gui_pace.on_click
         def _(event: viser.GuiEvent) -> None:
+            choice = session.clicked(event)
             if not session.accepts(event):
                 return
-            choice = self.gui_pace.value
             if choice.startswith("Step"):
                 session.run_action(core.step_sim)
             else:
@@ -59,8 +59,9 @@ class ViewPanel:
 
         @self.gui_camera.on_click
         def _(event: viser.GuiEvent) -> None:
+            choice = session.clicked(event)
             if event.client_id is not None:  # a view choice: any tab, its own camera
-                self._camera(self.gui_camera.value)
+                self._camera(choice)
 
         self.refresh()
 
