@@ -100,8 +100,12 @@ def test_frame_parser_recovers_valid_frames_after_garbage(fmt, junk, n_frames, d
         assert frame.timestamp_us == (123 if fmt.timestamp else None)
 
 
+# Integers beyond a float's range too: legal JSON, and float() raises on them.
+integers = st.integers() | st.integers(min_value=2**1024, max_value=10**400).map(
+    lambda n: n if n % 2 else -n
+)
 json_values = st.recursive(
-    st.none() | st.booleans() | st.floats(allow_nan=True) | st.integers() | st.text(max_size=8),
+    st.none() | st.booleans() | st.floats(allow_nan=True) | integers | st.text(max_size=8),
     lambda children: (
         st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4)
     ),
@@ -115,7 +119,7 @@ jointstate_like = st.fixed_dictionaries(
             json_values,
         ),
         "position": st.one_of(
-            st.lists(st.floats(allow_nan=True) | st.none() | st.integers(), max_size=24),
+            st.lists(st.floats(allow_nan=True) | st.none() | integers, max_size=24),
             json_values,
         ),
     },

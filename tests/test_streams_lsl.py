@@ -44,8 +44,10 @@ WAIT = 30.0
 wait_for = functools.partial(glove_wait_for, timeout=WAIT)
 
 
-def make_outlet(name: str, labels, unit: str, source_id: str = "") -> pylsl.StreamOutlet:
-    info = pylsl.StreamInfo(name, "Glove", len(labels), 100.0, "float32", source_id or name)
+def make_outlet(
+    name: str, labels, unit: str, source_id: str = "", channel_format: str = "float32"
+) -> pylsl.StreamOutlet:
+    info = pylsl.StreamInfo(name, "Glove", len(labels), 100.0, channel_format, source_id or name)
     channels = info.desc().append_child("channels")
     for label in labels:
         ch = channels.append_child("channel")
@@ -93,6 +95,22 @@ def test_lsl_raw_glove_stream_resolved_by_source_id_and_bad_values_counted():
         assert wait_for(lambda: source.stats().dropped == {"nan": 1, "out_of_range": 1})
         sample = source.read()
         assert sample.kind == "raw" and sample.names == GLOVE_22
+
+
+def test_a_stream_of_text_is_dropped_and_counted_and_the_reader_goes_on():
+    """Before, the first value that was not a number ("x") stopped the reader for good."""
+    name = f"fdms-text-{uuid.uuid4().hex[:8]}"
+    outlet = make_outlet(name, JOINTS, "radians", channel_format="string")
+    with open_source(f"lsl:{name}") as source:
+
+        def dropped_some() -> bool:
+            outlet.push_sample(["0.1"] * 9 + ["x"])
+            return source.stats().dropped.get("garbage", 0) >= 3
+
+        assert wait_for(dropped_some)
+        stats = source.stats()
+        assert "sends text, not numbers" in stats.status and source.error is None
+        assert stats.accepted == 0
 
 
 def test_channel_layouts_without_labels_and_unusable_ones():

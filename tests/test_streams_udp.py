@@ -74,13 +74,16 @@ BAD = {
         b"[1, 2, 3]",
         b'{"name": "x"}',
         b'{"name": [1], "position": [1]}',
+        # Legal JSON integers beyond a float's range (before, they stopped the reader).
+        msg(JOINTS, [0.1] * 10, 10**400),
+        msg(JOINTS, [0.1] * 10, {"sec": 1, "nanosec": -(10**400)}),
     ],
     "truncated": [b'{"name": ["thumb_rot"], "position": [0.'],
     "wrong_length": [msg(JOINTS, [0.1] * 9, 5.0), msg(JOINTS[:5], [0.1] * 5, 5.0)],
     "unknown_joint_names": [msg(["elbow"] + list(JOINTS[1:]), [0.1] * 10, 5.0)],
     "nan": [msg(JOINTS, [math.nan] + [0.1] * 9, 5.0)],
     "inf": [msg(JOINTS, [math.inf] + [0.1] * 9, 5.0)],
-    "out_of_range": [msg(JOINTS, [1e6] + [0.1] * 9, 5.0)],
+    "out_of_range": [msg(JOINTS, [1e6] + [0.1] * 9, 5.0), msg(JOINTS, [10**400] + [0.1] * 9, 5.0)],
 }
 
 

@@ -32,11 +32,20 @@ _GLOVE_NAMES = frozenset(GLOVE_22)
 _HAND_NAMES = frozenset(JOINTS)
 
 
+def _finite_float(value: int | float) -> float | None:
+    """``float(value)``, or None for an integer beyond a float's range (a JSON integer
+    of 309 digits or more is legal JSON, and ``float`` raises on it)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
 def _stamp(value: Any) -> float | None:
     if isinstance(value, bool):
         return None
     if isinstance(value, (int, float)):
-        return float(value)
+        return _finite_float(value)
     if isinstance(value, dict):
         for sec_key, ns_key in (("sec", "nanosec"), ("secs", "nsecs")):
             if sec_key in value:
@@ -44,7 +53,10 @@ def _stamp(value: Any) -> float | None:
                 if isinstance(sec, (int, float)) and isinstance(ns, (int, float)):
                     if isinstance(sec, bool) or isinstance(ns, bool):
                         return None
-                    return float(sec) + float(ns) * 1e-9
+                    sec_f, ns_f = _finite_float(sec), _finite_float(ns)
+                    if sec_f is None or ns_f is None:
+                        return None
+                    return sec_f + ns_f * 1e-9
     return None
 
 
@@ -85,7 +97,10 @@ def decode_jointstate(data: bytes, received_at: float | None = None) -> Sample |
                 values.append(math.nan)  # JSON has no NaN literal; senders write null
                 continue
             return DropReason.GARBAGE
-        values.append(float(v))
+        value = _finite_float(v)
+        if value is None:
+            return DropReason.OUT_OF_RANGE
+        values.append(value)
     raw_stamp = msg.get(
         "stamp",
         (msg.get("header") or {}).get("stamp") if isinstance(msg.get("header"), dict) else None,

@@ -161,6 +161,12 @@ class LslSource(QueueSource):
             full = inlet.info(timeout=5.0)
             labels, unit = channel_labels(full)
             layout = layout_for(labels, unit, full.channel_count())
+            if full.channel_format() == pylsl.cf_string:
+                # Text, not numbers: any value may be "x", and reading it as a float
+                # would stop the reader at the first one.
+                self._set_status(f"LSL stream {self.stream_name!r} sends text, not numbers")
+                self._pull_and_drop(inlet, DropReason.GARBAGE)
+                return
             if isinstance(layout, DropReason):
                 self._set_status(
                     f"LSL stream {self.stream_name!r} has unusable channels ({layout.value})"
