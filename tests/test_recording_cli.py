@@ -54,6 +54,8 @@ def test_record_default_path_and_bad_arguments(tmp_path, capsys, monkeypatch):
     for argv in (
         ["record", "--source", "synthetic:nope", "--seconds", "1"],
         ["record", "--source", "synthetic", "--seconds", "-1"],
+        ["record", "--source", "synthetic", "--seconds", "inf"],  # as `fdms project` says
+        ["record", "--source", "synthetic", "--pcs", "0"],  # 0 PCs would record the mean
         ["record", "--source", "synthetic", "--seconds", "1", "-o", str(blocker / "x.mcap")],
     ):
         assert main(argv) == 2, argv

@@ -21,7 +21,7 @@ from app.recording.live import process_sample
 from app.recording.live_foxglove import SYNTAX as FOXGLOVE_SYNTAX
 from app.recording.live_foxglove import FoxgloveLive, import_sdk, output_address
 from app.recording.live_foxglove import exposure_warning as foxglove_exposure_warning
-from app.streams.base import QueueSource
+from app.streams.base import QueueSource, SourceStoppedError
 from app.streams.calibration import Calibration
 from app.streams.exposure import output_exposure_warning, print_warning, source_exposure_warning
 from app.streams.filters import check_cutoff
@@ -184,7 +184,7 @@ def pump(
                 first_t = sample.t if first_t is None else first_t
                 if sample.t - first_t >= seconds - 1e-9:
                     return
-        elif source.finished:
+        elif source.finished or source.error is not None:
             return
         lost = source.lost
         if not lost:
@@ -293,4 +293,6 @@ def run(args: argparse.Namespace) -> int:
         out.flush()
     except BrokenPipeError:
         return 0
+    if source.error is not None:  # after the summary: what came before it is kept
+        raise SourceStoppedError.of(source)
     return 130 if interrupted else 0

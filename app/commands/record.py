@@ -12,6 +12,7 @@ what was written.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import time
@@ -22,10 +23,12 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from app.commands.common import add_hand_argument, load_database, load_hand_argument
+from app.commands.project import check_pcs
 from app.mcapfile.errors import RecordingError
 from app.mcapfile.metadata import SessionInfo
 from app.recording.recorder import DEFAULT_DIRECTORY, Recorder
 from app.sim.model import SCENES, scene_path
+from app.streams.base import SourceStoppedError
 from app.streams.calibration import Calibration
 from app.streams.exposure import print_warning, source_exposure_warning
 from app.streams.pipeline import Pipeline
@@ -132,8 +135,9 @@ def _yaml(document: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     spec = parse_source_spec(args.source)
     print_warning(source_exposure_warning(spec))
-    if args.seconds is not None and not args.seconds > 0:
-        raise FdmsError(f"--seconds must be positive, got {args.seconds}")
+    if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
+        # inf too: with no --seconds it records until stopped, as `fdms project` says
+        raise FdmsError(f"--seconds must be a positive number, got {args.seconds:g}")
     output = check_output(args.output, spec, args.overwrite)
     if args.scene is not None:
         scene_path(args.scene)  # an unknown scene: one line before anything starts
@@ -145,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         check_scene_for_hand(args.scene, loaded)
     db = load_database(args.db, hand)
     synergy = db.get(args.synergy)
-    switcher = SynergySwitcher(db, synergy.name, synergy.check_pcs(args.pcs), hand.flat_posture())
+    switcher = SynergySwitcher(db, synergy.name, check_pcs(synergy, args.pcs), hand.flat_posture())
     calibration = Calibration.load(args.calibration) if args.calibration else None
     retarget = RetargetMap.load(args.retarget) if args.retarget else None
     name = args.name or spec.kind + (f"-{spec.target}" if spec.kind == "synthetic" else "")
@@ -199,6 +203,8 @@ def run(args: argparse.Namespace) -> int:
     if status.error:
         raise RecordingError(f"{status.error}; {path} holds what was written before")
     print(f"{path}  {status.messages} messages  {status.bytes} bytes  {status.elapsed_s:.1f} s")
+    if source.error is not None:
+        raise SourceStoppedError(f"{SourceStoppedError.of(source)}; {path} holds what came before")
     return 0
 
 
@@ -245,6 +251,8 @@ def _pump(
             if seconds is not None and time.perf_counter() - start >= seconds:
                 break
             if source.finished:  # a finite source (a replay without loop) has ended
+                break
+            if source.error is not None:  # its reader stopped: nothing more will come
                 break
             time.sleep(POLL_S)
     except KeyboardInterrupt:

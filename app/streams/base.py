@@ -50,6 +50,16 @@ class StreamUnavailableError(FdmsRuntimeError):
     missing or does not answer. A runtime failure (exit 1), not a ``ValueError``."""
 
 
+class SourceStoppedError(FdmsRuntimeError):
+    """A source's reader stopped on an error (``Source.error``): nothing more will come,
+    and a command that was waiting for samples says so instead of holding the last
+    posture for ever. A runtime failure (exit 1)."""
+
+    @classmethod
+    def of(cls, source: Source) -> SourceStoppedError:
+        return cls(f"{source.name}: reader stopped: {source.error}")
+
+
 @dataclass(frozen=True)
 class Sample:
     """One reading. ``t`` is the sender's clock (s); ``received_at`` is
@@ -93,6 +103,7 @@ class SampleBatch(Protocol):
 @runtime_checkable
 class Source(Protocol):
     name: str
+    error: BaseException | None  # why the reader stopped, if it did
 
     def read(self, timeout: float = 0.0) -> Sample | None: ...
     def peek_latest(self) -> Sample | None: ...
