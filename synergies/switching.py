@@ -18,6 +18,7 @@ blend, which keeps a replay deterministic.
 from __future__ import annotations
 
 import copy
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,10 @@ from synergies.tasks import Phase, TaskPlan
 from synergies.units import FunctionUnit, parse_unit
 
 DEFAULT_BLEND_SECONDS = 0.25
+# The switches a switcher remembers (``events``): its consumer, the live recorder,
+# reads them as they come, and a sender can force a switch every few samples (the
+# automatic selection's dwell is in the sender's own time), so the history is bounded.
+EVENTS_KEPT = 256
 
 
 @dataclass(frozen=True)
@@ -66,7 +71,8 @@ class SynergySwitcher:
         self.blend_seconds = float(blend_seconds)
         self.plan: TaskPlan | None = None
         self.phase_index: int | None = None
-        self.events: list[SwitchEvent] = []
+        self.events: deque[SwitchEvent] = deque(maxlen=EVENTS_KEPT)  # the last ones
+        self.events_total = 0  # every switch ever made, kept or not
         self._active: Synergy = database.get(synergy)
         self._pcs = self._active.check_pcs(self._default_pcs(self._active) if pcs is None else pcs)
         start = self.hand.flat_posture() if posture is None else np.asarray(posture, dtype=float)
@@ -89,7 +95,7 @@ class SynergySwitcher:
         """An independent copy of this switcher's state (database and synergies shared):
         projecting with one does not change the other."""
         other = copy.copy(self)
-        other.events = list(self.events)
+        other.events = deque(self.events, maxlen=EVENTS_KEPT)
         other._lock = self._lock.copy()
         other._last_target = self._last_target.copy()
         other._offset = self._offset.copy()
@@ -202,6 +208,7 @@ class SynergySwitcher:
 
     def _record(self, t: float) -> None:
         phase = self.phase
+        self.events_total += 1
         self.events.append(
             SwitchEvent(
                 float(t),

@@ -33,7 +33,7 @@ from synergies.errors import (
     UnknownSynergyError,
 )
 from synergies.hand import HAND
-from synergies.switching import SynergySwitcher
+from synergies.switching import EVENTS_KEPT, SynergySwitcher
 from synergies.tasks import BUILTIN_PLANS, Phase, TaskPlan
 
 PROPERTY = settings(max_examples=25, deadline=None)
@@ -235,6 +235,18 @@ def test_projection_output_and_events(db: SynergyDatabase) -> None:
     assert [(e.synergy, e.pcs, e.t) for e in sw.events] == [
         ("grasp", 2, 0.0), ("fdms:MMFFF", 2, 0.02), ("task:toy", 3, 0.03),
     ]  # fmt: skip
+
+
+def test_the_switch_history_is_bounded_and_counts_every_switch(db: SynergyDatabase) -> None:
+    """A sender can force a switch every few samples (--synergy auto): the history
+    keeps the last EVENTS_KEPT, and the count says how many there were."""
+    sw = SynergySwitcher(db, "grasp", 2, HAND.flat_posture())
+    switches = 3 * EVENTS_KEPT
+    for i in range(switches):
+        sw.set_unit("MFFFF" if i % 2 == 0 else "MMFFF", sw.last_target, 0.01 * (i + 1))
+    assert sw.events_total == switches + 1 and len(sw.events) == EVENTS_KEPT
+    assert sw.events[-1].t == pytest.approx(0.01 * switches)
+    assert len(sw.fork().events) == EVENTS_KEPT
 
 
 def test_plan_phases_advance_and_stop(db: SynergyDatabase) -> None:

@@ -74,7 +74,7 @@ class PipelineTap:
         if id(switcher) != self.switcher_id:
             # A new recording or a new switcher: its current state is the starting point.
             self.switcher_id = id(switcher)
-            self.events_seen = len(switcher.events)
+            self.events_seen = switcher.events_total
             last = switcher.events[-1] if switcher.events else None
             recorder.record_event(
                 "synergy_switch",
@@ -88,12 +88,17 @@ class PipelineTap:
                 initial=True,
             )
             return
-        if len(switcher.events) == self.events_seen:
+        new = switcher.events_total - self.events_seen
+        if not new:
             return
         lock = switcher.lock_values  # the state after the last of these switches
-        for index in range(self.events_seen, len(switcher.events)):
-            event = switcher.events[index]
-            previous = switcher.events[index - 1] if index else None
+        # The switcher keeps its last EVENTS_KEPT switches: more since the last call
+        # (none at the recorder's poll rate) and the oldest of them are gone.
+        kept = list(switcher.events)
+        first = max(0, len(kept) - new)
+        for index in range(first, len(kept)):
+            event = kept[index]
+            previous = kept[index - 1] if index else None
             recorder.record_event(
                 switch_event_type(previous, event),
                 text=switcher.status_line(),
@@ -104,7 +109,7 @@ class PipelineTap:
                 phase=event.phase,
                 lock=lock,
             )
-        self.events_seen = len(switcher.events)
+        self.events_seen = switcher.events_total
 
     def record_layout(self, recorder: Recorder, pipeline: Pipeline, sample: Sample) -> None:
         if sample.names in self.layouts_seen or sample.kind == "hand":
