@@ -33,3 +33,9 @@ class CorruptRecordingError(FdmsError):
 class DecompressionBombError(CorruptRecordingError):
     """A file whose chunks would inflate past their declared sizes or the per-file limits
     (``app.mcapfile.chunks``): refused whole, before the excess is inflated."""
+
+
+def first_line(err: BaseException) -> str:
+    """An exception's message cut to its first line (its type when it has none), for
+    the one-line errors above."""
+    return str(err).splitlines()[0] if str(err) else type(err).__name__

@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from app.mcapfile.database_fingerprint import database_fingerprint, fingerprints_match
-from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.errors import CorruptRecordingError, first_line
 from synergies.errors import FdmsError
 
 if TYPE_CHECKING:
@@ -141,13 +141,24 @@ def write_session_header(writer: RecordingWriter, session: SessionInfo, started_
             )
 
 
+def attachment_document(name: str, data: bytes, path: object = None) -> object:
+    """A recorded YAML attachment, parsed; one line naming it (and the recording at
+    ``path``) when it is not YAML. The file is untrusted: beside syntax errors, PyYAML
+    raises ValueError for an impossible date and RecursionError for deep nesting."""
+    try:
+        return yaml.safe_load(data)
+    except (yaml.YAMLError, ValueError, RecursionError) as err:
+        why = "nested too deeply" if isinstance(err, RecursionError) else first_line(err)
+        where = "" if path is None else f"{path}: "
+        raise CorruptRecordingError(
+            f"{where}recorded attachment {name} is not valid YAML ({why})"
+        ) from None
+
+
 def _arrays_name(yaml_bytes: bytes) -> str:
     """The arrays file a recorded database YAML names: a bare ``.npz`` file name (the
     attachment is untrusted: no path may lead out of the folder it is read in)."""
-    try:
-        document = yaml.safe_load(yaml_bytes)
-    except yaml.YAMLError:
-        document = None
+    document = attachment_document(DATABASE_YAML_ATTACHMENT, yaml_bytes)
     arrays = document.get("arrays") if isinstance(document, dict) else None
     if not isinstance(arrays, str) or Path(arrays).name != arrays or not arrays.endswith(".npz"):
         raise CorruptRecordingError(

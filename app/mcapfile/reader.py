@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.errors import CorruptRecordingError, first_line
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError
@@ -71,13 +71,9 @@ def _payloads(raw: RawRecording, topic: str, messages: list[Any]) -> list[Any]:
             payloads.append(json.loads(message.data))
         except (ValueError, UnicodeDecodeError, RecursionError) as err:
             raise CorruptRecordingError(
-                f"{raw.path}: channel {topic} holds invalid JSON ({_first_line(err)})"
+                f"{raw.path}: channel {topic} holds invalid JSON ({first_line(err)})"
             ) from None
     return payloads
-
-
-def _first_line(err: Exception) -> str:
-    return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
 def _flatten(payload: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.metadata import attachment_document
 from app.mcapfile.reader import Recording, load_recording
 from app.mcapfile.schemas import (
     GLOVE_RAW,
@@ -82,10 +82,11 @@ def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np
 
 def _recorded_config(recording: Recording, stem: str, names: tuple[str, ...]) -> object | None:
     """The parsed ``<stem>-<n>.yaml`` attachment of an n-sensor layout, else ``<stem>.yaml``."""
-    data = recording.attachments.get(f"{stem}-{len(names)}.yaml")
-    if data is None:
-        data = recording.attachments.get(f"{stem}.yaml")
-    return None if data is None else yaml.safe_load(data)
+    for name in (f"{stem}-{len(names)}.yaml", f"{stem}.yaml"):
+        data = recording.attachments.get(name)
+        if data is not None:
+            return attachment_document(name, data, recording.path)
+    return None
 
 
 def recorded_calibration(recording: Recording, names: tuple[str, ...]) -> Calibration | None:
@@ -114,7 +115,8 @@ def recorded_keypoint_settings(recording: Recording) -> KeypointSettings | None:
     data = recording.attachments.get("keypoints.yaml")
     if data is None:
         return None
-    return KeypointSettings.from_dict(yaml.safe_load(data), "recorded keypoints.yaml")
+    document = attachment_document("keypoints.yaml", data, recording.path)
+    return KeypointSettings.from_dict(document, "recorded keypoints.yaml")
 
 
 def raw_samples(recording: Recording) -> list[Sample]:
