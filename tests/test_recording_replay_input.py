@@ -1,11 +1,12 @@
-"""Replaying an untrusted recording: YAML attachments that are not YAML are one line
-naming the attachment, never a traceback."""
+"""Replaying an untrusted recording: malformed samples, YAML attachments that are not
+YAML. Each ends in a replay or one line, never a traceback."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -16,10 +17,14 @@ from app.mcapfile.metadata import (
     DATABASE_YAML_ATTACHMENT,
     recorded_database,
 )
-from app.mcapfile.schemas import GLOVE_RAW
+from app.mcapfile.reader import load_recording
+from app.mcapfile.schemas import GLOVE_RAW, HAND_TARGET
 from app.mcapfile.writer import RecordingWriter
+from app.recording.reprojection import reproject
 from app.streams.sources.recording import ReplaySource
+from synergies.database import SynergyDatabase
 from synergies.glove import GLOVE_22
+from synergies.hand import HAND
 
 T0 = 1_800_000_000 * 10**9  # a log time in ns since the Unix epoch
 PERIOD_NS = 10**7  # 100 Hz
@@ -59,6 +64,87 @@ def _one_line_error(capsys: pytest.CaptureFixture[str], command: str) -> str:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"fdms {command}: error: "), err
     return err
+
+
+# -- malformed samples: dropped and counted, as a live source's ---------------------------
+
+MALFORMED = [
+    {"t": "x", "kind": "raw", "name": ["a"], "position": [1]},
+    {"t": 0.0, "kind": "raw", "name": 5, "position": [1]},
+    {"t": 0.0, "kind": "raw", "name": list(GLOVE_22)},
+    {"t": 0.0, "kind": "raw", "name": ["a"], "position": ["q"]},
+    {"t": 0.0, "kind": "raw", "name": ["a"], "position": 5},
+    {"t": [1], "kind": "raw", "name": ["a"], "position": [1]},
+    {"t": 0.0, "kind": 7, "name": list(GLOVE_22), "position": [0.3] * 22},
+    {"t": 0.0, "kind": "raw", "name": list(GLOVE_22), "position": [10**400] + [0.3] * 21},
+    {"t": 0.0, "kind": "raw", "name": list(GLOVE_22), "position": [0.3] * 22, "status": "x"},
+]
+
+
+@pytest.mark.parametrize("where", [0, 10])
+@pytest.mark.parametrize("bad", MALFORMED)
+def test_a_malformed_sample_is_dropped_as_garbage_where_it_falls(
+    tmp_path: Path, bad: dict[str, Any], where: int
+) -> None:
+    payloads = [_sample(i) for i in range(30)]
+    payloads[where] = bad
+    source = _replay_to_the_end(_write(tmp_path / "bad.mcap", payloads))
+    stats = source.stats()
+    assert stats.received == 30 and stats.accepted == 29
+    assert stats.dropped == {"garbage": 1}
+    frame = source.recorded_frame(where)
+    assert frame is not None and np.isnan(frame.t)
+
+
+def test_a_recorded_target_past_a_floats_range_is_left_out(tmp_path: Path) -> None:
+    """The ghost hand's recorded target: a JSON integer too large for a float is
+    malformed like a string (before: OverflowError on every view iteration)."""
+    path = tmp_path / "huge.mcap"
+    with RecordingWriter(path) as writer:
+        writer.write(GLOVE_RAW, _sample(0), T0)
+        target = {"t": 0.0, "name": list(HAND.joints), "position": [10**400] + [0.1] * 9}
+        writer.write(HAND_TARGET, target, T0)
+    source = ReplaySource(path, playing=False)
+    source.close()
+    frame = source.recorded_frame(0, joints=10)
+    assert frame is not None and frame.target is None
+    assert frame.problem is not None and source.bad_frames == 1
+
+
+def test_project_and_record_replay_a_file_with_a_malformed_sample(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    payloads = [_sample(i) for i in range(30)]
+    payloads[0] = MALFORMED[1]
+    path = _write(tmp_path / "bad.mcap", payloads)
+    assert main(["project", "--source", f"recording:{path}"]) == 0
+    assert '"dropped": {"garbage": 1}' in capsys.readouterr().out
+    out = tmp_path / "again.mcap"
+    assert main(["record", "--source", f"recording:{path}", "-o", str(out)]) == 0
+    assert len(load_recording(out)[GLOVE_RAW]) == 29
+
+
+def test_a_file_without_any_sample_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path / "none.mcap", MALFORMED[:3])
+    with pytest.raises(
+        CorruptRecordingError, match=f"none of the 3 messages of channel {GLOVE_RAW}"
+    ):
+        ReplaySource(path)
+    for command in (["project"], ["record", "-o", str(tmp_path / "out.mcap")]):
+        assert main([*command, "--source", f"recording:{path}"]) == 2
+        assert "is a sample" in _one_line_error(capsys, command[0])
+
+
+def test_reproject_leaves_a_malformed_sample_out(tmp_path: Path) -> None:
+    payloads = [_sample(i) for i in range(30)]
+    payloads[3] = MALFORMED[0]
+    recording = load_recording(_write(tmp_path / "bad.mcap", payloads))
+    database = SynergyDatabase.build_default()
+    result = reproject(recording, database=database, synergy="grasp", pcs=2)
+    assert not result.accepted[3] and result.accepted.sum() == 29
+    assert np.isnan(result.t[3]) and np.isnan(result.targets[3]).all()
 
 
 # -- YAML attachments that are not YAML: one line naming the attachment --------------------

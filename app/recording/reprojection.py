@@ -26,6 +26,7 @@ from app.mcapfile.reader import ChannelData, Recording
 from app.mcapfile.schemas import EVENTS
 from app.streams.pipeline import Pipeline
 from app.streams.sources.recording import (
+    first_sample,
     input_topic,
     raw_samples,
     recorded_calibration,
@@ -41,7 +42,7 @@ SWITCH_EVENTS = ("synergy_switch", "phase_switch", "unit_toggle", "pcs_change")
 
 @dataclass(frozen=True)
 class Reprojection:
-    t: np.ndarray  # (n,) sample timestamps of the recorded raw stream
+    t: np.ndarray  # (n,) sample timestamps of the recorded raw stream (NaN: not a sample)
     accepted: np.ndarray  # (n,) bool: the pipeline produced a target for this sample
     targets: np.ndarray  # (n, the hand's joints), NaN rows where the sample was dropped
     postures: np.ndarray  # (n, the hand's joints) retargeted postures (the ghost hand)
@@ -90,22 +91,23 @@ def reproject(
         else recorded_database(recording.attachments, recording.metadata, hand)
     )
     samples = raw_samples(recording)
+    first = first_sample(recording, samples)
     events = switch_events(recording)
-    names = samples[0].names
+    names = first.names
     start_lock = db.hand.flat_posture()
     if events:
         start_lock = np.asarray(events[0][1]["detail"]["lock"], dtype=float)
     if synergy is None:
         if not events:
             raise CorruptRecordingError(f"{recording.path}: no recorded synergy to follow")
-        first = events[0][1]
-        detail = first["detail"]
+        start = events[0][1]
+        detail = start["detail"]
         switcher = SynergySwitcher(
-            db, detail["synergy"], detail["pcs"], start_lock, t=stream_time(first)
+            db, detail["synergy"], detail["pcs"], start_lock, t=stream_time(start)
         )
         pending = events[1:]
     else:
-        switcher = SynergySwitcher(db, synergy, pcs, start_lock, t=samples[0].t)
+        switcher = SynergySwitcher(db, synergy, pcs, start_lock, t=first.t)
         pending = []
     pipeline = Pipeline(
         switcher,
@@ -127,12 +129,12 @@ def reproject(
             lock = np.asarray(detail["lock"], dtype=float)
             switcher.activate(detail["synergy"], detail["pcs"], lock, stream_time(event))
             k += 1
-        out = pipeline.process(sample)
+        out = None if sample is None else pipeline.process(sample)
         if out is None:
             coords.append(np.zeros(0))
             continue
         accepted[i] = True
         targets[i], postures[i] = out.target, out.q
         coords.append(out.coords)
-    t = np.array([s.t for s in samples])
+    t = np.array([np.nan if s is None else s.t for s in samples])
     return Reprojection(t, accepted, targets, postures, coords)

@@ -14,6 +14,11 @@ every jump back), so the source gate and the low-pass filter see a sane clock wh
 intervals within a stretch of playback are the recorded ones. At the end of a replay
 without ``loop`` the source is ``finished`` (``fdms project`` stops there) until
 ``play`` starts it again.
+
+The file is untrusted. A recorded input message that is not a sample as fdms writes
+it (``t`` a number, ``name`` a list of strings, ``position`` a list of numbers or
+nulls) is dropped and counted as ``garbage`` where it falls in the replay, as a live
+source drops what it cannot decode; a file with no sample at all is refused.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from app.mcapfile.schemas import (
 )
 from app.streams.base import QueueSource, Sample
 from app.streams.calibration import Calibration
+from app.streams.drops import DropReason
 from app.streams.keypoint_stage import KeypointSettings
 from app.streams.playback_clock import (
     MAX_SPEED,
@@ -74,10 +80,49 @@ def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np
         length = len(names)
     if not isinstance(value, list) or not value or (length is not None and len(value) != length):
         return None
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+    if not all(_is_number(v) for v in value):
         return None
-    vector = np.array(value, dtype=float)
+    try:
+        vector = np.array(value, dtype=float)
+    except OverflowError:  # a JSON integer past a float's range
+        return None
     return vector if np.isfinite(vector).all() else None
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def recorded_sample(message: dict[str, Any], received_at: float) -> Sample | None:
+    """A recorded input message as a ``Sample``, or None when it is not one as fdms
+    writes it (see the module's docstring). Values the gate judges (NaN from null, a
+    range, a layout, a kind) are left to it, as for a live source."""
+    t, names, position = message.get("t"), message.get("name"), message.get("position")
+    kind, status = message.get("kind", "raw"), message.get("status")
+    confidence = message.get("confidence")
+    if not _is_number(t) or not isinstance(kind, str):
+        return None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        return None
+    if not isinstance(position, list) or not all(v is None or _is_number(v) for v in position):
+        return None
+    if status is not None and (not isinstance(status, int) or isinstance(status, bool)):
+        return None
+    if confidence is not None and not _is_number(confidence):
+        return None
+    try:
+        values = np.array([np.nan if v is None else v for v in position], dtype=float)
+        return Sample(
+            t=float(t),
+            values=values,
+            names=tuple(names),
+            kind=kind,
+            received_at=received_at,
+            status=status,
+            confidence=None if confidence is None else float(confidence),
+        )
+    except OverflowError:  # a JSON integer past a float's range
+        return None
 
 
 def _recorded_config(recording: Recording, stem: str, names: tuple[str, ...]) -> object | None:
@@ -119,23 +164,26 @@ def recorded_keypoint_settings(recording: Recording) -> KeypointSettings | None:
     return KeypointSettings.from_dict(document, "recorded keypoints.yaml")
 
 
-def raw_samples(recording: Recording) -> list[Sample]:
-    """The recorded input samples (a glove's or a camera's keypoints) as ``Sample``s
-    (``received_at`` is now, for latency)."""
+def raw_samples(recording: Recording) -> list[Sample | None]:
+    """The recorded input messages (a glove's or a camera's keypoints) as ``Sample``s,
+    None for one that is not a sample (``recorded_sample``); ``received_at`` is now,
+    for latency."""
     channel = recording.channels[input_topic(recording)]
     now = time.perf_counter()
-    return [
-        Sample(
-            t=float(m["t"]),
-            values=np.array([np.nan if v is None else v for v in m["position"]], dtype=float),
-            names=tuple(m["name"]),
-            kind=str(m.get("kind", "raw")),
-            received_at=now,
-            status=m.get("status"),
-            confidence=m.get("confidence"),
-        )
-        for m in channel.messages
-    ]
+    return [recorded_sample(m, now) for m in channel.messages]
+
+
+def first_sample(recording: Recording, samples: list[Sample | None]) -> Sample:
+    """The first well-formed sample (its layout picks the recorded calibration); a file
+    without one has nothing to replay."""
+    for sample in samples:
+        if sample is not None:
+            return sample
+    raise CorruptRecordingError(
+        f"{recording.path}: none of the {len(samples)} messages of channel "
+        f"{input_topic(recording)} is a sample (a number t, a list of names, a list of "
+        "numbers as position)"
+    )
 
 
 def _aligned(recording: Recording, topic: str, raw_log: np.ndarray) -> np.ndarray:
@@ -155,11 +203,11 @@ class ReplaySource(PlaybackControls, QueueSource):
         self.recording = load_recording(path)
         super().__init__(f"recording:{path}")
         self._samples = raw_samples(self.recording)
+        names = first_sample(self.recording, self._samples).names
         raw = self.recording[input_topic(self.recording)]
         self._offsets = (raw.log_time - raw.log_time[0]) / 1e9  # timeline, seconds
         if len(self._offsets) > 1 and self._offsets[-1] > 0:
             self.nominal_rate_hz = (len(self._offsets) - 1) / float(self._offsets[-1])
-        names = self._samples[0].names
         self.calibration = recorded_calibration(self.recording, names)
         self.retarget = recorded_retarget(self.recording, names)
         self.keypoint_settings = recorded_keypoint_settings(self.recording)
@@ -264,9 +312,10 @@ class ReplaySource(PlaybackControls, QueueSource):
             self.bad_frames += 1
             shape = f"{joints} finite numbers" if joints is not None else "finite numbers"
             problem = f"sample {i}: recorded {', '.join(bad)} is not {shape}; left out"
+        sample = self._samples[i]
         return RecordedFrame(
             i,
-            self._samples[i].t,
+            float("nan") if sample is None else sample.t,
             vectors[HAND_TARGET],
             vectors[HAND_POSTURE],
             vectors[SYNERGY_COORDS],
@@ -288,6 +337,10 @@ class ReplaySource(PlaybackControls, QueueSource):
     # -- emitting ----------------------------------------------------------------------
     def _emit_index(self, i: int) -> None:
         sample = self._samples[i]
+        if sample is None:  # not a sample: counted where it falls, as a live source would
+            self._drop(DropReason.GARBAGE)
+            self._last_index = i
+            return
         t = sample.t + self._t_offset
         if self._last_t is not None and t <= self._last_t:
             # A jump back (seek, step back, loop): shift the clock so it keeps increasing.
