@@ -1,5 +1,5 @@
-"""Replaying an untrusted recording: malformed samples, YAML attachments that are not
-YAML. Each ends in a replay or one line, never a traceback."""
+"""Replaying an untrusted recording: malformed samples, log times that go back, YAML
+attachments that are not YAML. Each ends in a replay or one line, never a traceback."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from app.mcapfile.metadata import (
     recorded_database,
 )
 from app.mcapfile.reader import load_recording
-from app.mcapfile.schemas import GLOVE_RAW, HAND_TARGET
+from app.mcapfile.schemas import EVENTS, GLOVE_RAW, HAND_TARGET
 from app.mcapfile.writer import RecordingWriter
 from app.recording.reprojection import reproject
 from app.streams.sources.recording import ReplaySource
@@ -145,6 +145,42 @@ def test_reproject_leaves_a_malformed_sample_out(tmp_path: Path) -> None:
     result = reproject(recording, database=database, synergy="grasp", pcs=2)
     assert not result.accepted[3] and result.accepted.sum() == 29
     assert np.isnan(result.t[3]) and np.isnan(result.targets[3]).all()
+
+
+# -- log times that go back: replayed in order ----------------------------------------------
+
+
+def _stepped_back(n: int = 50, at: int = 20) -> list[int]:
+    """Log times of a session whose wall clock stepped back an hour before sample ``at``."""
+    return [T0 + i * PERIOD_NS - (3600 * 10**9 if i >= at else 0) for i in range(n)]
+
+
+def test_a_clock_that_stepped_back_replays_everything_in_order(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log_times = _stepped_back()
+    path = tmp_path / "back.mcap"
+    with RecordingWriter(path) as writer:
+        for i, log_time in enumerate(log_times):
+            writer.write(GLOVE_RAW, {**_sample(i), "order": 2 * i}, log_time)
+            target = {"t": i / 100, "name": list(HAND.joints), "position": [i / 100] * 10}
+            writer.write(HAND_TARGET, {**target, "order": 2 * i + 1}, log_time)
+        # logged with sample 30, after the step: its marker goes with that sample
+        writer.write(EVENTS, {"t": 0.3, "type": "note", "order": 61}, log_times[30])
+    source = ReplaySource(path, playing=False)
+    try:
+        # 49 periods: the step back counts as one
+        assert source.duration == pytest.approx(0.49)
+        assert source.timeline_events()[0][0] == pytest.approx(0.30)
+        for i in (5, 25, 49):
+            frame = source.recorded_frame(i, joints=10)
+            assert frame is not None and frame.target is not None
+            assert frame.target[0] == pytest.approx(i / 100)
+    finally:
+        source.close()
+    assert _replay_to_the_end(path).stats().accepted == 50
+    assert main(["project", "--source", f"recording:{path}"]) == 0  # ends by itself
+    assert '"accepted": 50' in capsys.readouterr().out
 
 
 # -- YAML attachments that are not YAML: one line naming the attachment --------------------

@@ -22,7 +22,7 @@ import numpy as np
 
 from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.metadata import recorded_database
-from app.mcapfile.reader import ChannelData, Recording
+from app.mcapfile.reader import Recording
 from app.mcapfile.schemas import EVENTS
 from app.streams.pipeline import Pipeline
 from app.streams.sources.recording import (
@@ -32,6 +32,7 @@ from app.streams.sources.recording import (
     recorded_calibration,
     recorded_keypoint_settings,
     recorded_retarget,
+    recorder_order,
 )
 from synergies.database import SynergyDatabase
 from synergies.hand import HandDescription
@@ -47,14 +48,6 @@ class Reprojection:
     targets: np.ndarray  # (n, the hand's joints), NaN rows where the sample was dropped
     postures: np.ndarray  # (n, the hand's joints) retargeted postures (the ghost hand)
     coords: list[np.ndarray]  # per sample; k changes with the synergy
-
-
-def recorder_order(channel: ChannelData) -> np.ndarray:
-    """Each message's place in the recorder's order over all channels: the ``order``
-    field; files written before it had one MCAP sequence over all channels."""
-    if channel.messages and all("order" in m for m in channel.messages):
-        return np.array([m["order"] for m in channel.messages], dtype=np.int64)
-    return channel.sequence
 
 
 def switch_events(recording: Recording) -> list[tuple[int, dict]]:

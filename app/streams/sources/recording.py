@@ -18,7 +18,10 @@ without ``loop`` the source is ``finished`` (``fdms project`` stops there) until
 The file is untrusted. A recorded input message that is not a sample as fdms writes
 it (``t`` a number, ``name`` a list of strings, ``position`` a list of numbers or
 nulls) is dropped and counted as ``garbage`` where it falls in the replay, as a live
-source drops what it cannot decode; a file with no sample at all is refused.
+source drops what it cannot decode; a file with no sample at all is refused. The
+timeline follows the log times, except where they go back (the recorder stamps them
+with the wall clock, which NTP may step back mid-session): there a step counts as one
+typical sample period, so the replay keeps the recorded order instead of stopping.
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ import numpy as np
 
 from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.metadata import attachment_document
-from app.mcapfile.reader import Recording, load_recording
+from app.mcapfile.reader import ChannelData, Recording, load_recording
 from app.mcapfile.schemas import (
+    EVENTS,
     GLOVE_RAW,
     HAND_POSTURE,
     HAND_TARGET,
@@ -186,14 +190,40 @@ def first_sample(recording: Recording, samples: list[Sample | None]) -> Sample:
     )
 
 
+def timeline(log_time: np.ndarray) -> np.ndarray:
+    """Seconds from the first message for each message: its log time, except that a
+    step back in the log times (the wall clock stepped back) counts as the median
+    forward step, so the timeline never decreases and keeps the recorded order."""
+    if len(log_time) < 2:
+        return np.zeros(len(log_time))
+    steps = np.diff(log_time.astype(np.int64))
+    forward = steps[steps >= 0]
+    period = int(np.median(forward)) if len(forward) else 0
+    steps = np.where(steps < 0, period, steps)
+    return np.concatenate(([0.0], np.cumsum(steps) / 1e9))
+
+
+def recorder_order(channel: ChannelData) -> np.ndarray:
+    """Each message's place in the recorder's order over all channels: the ``order``
+    field; files written before it had one MCAP sequence over all channels (so has a
+    file whose ``order`` fields are not all integers)."""
+    orders = [m.get("order") for m in channel.messages]
+    if orders and all(type(o) is int and abs(o) < 2**63 for o in orders):
+        return np.array(orders, dtype=np.int64)
+    return channel.sequence
+
+
 def _aligned(recording: Recording, topic: str, raw_log: np.ndarray) -> np.ndarray:
     """For each raw sample, the index of the message of ``topic`` logged with it, or -1."""
     channel = recording.channels.get(topic)
     if channel is None or not len(channel):
         return np.full(len(raw_log), -1)
-    idx = np.searchsorted(channel.log_time, raw_log, side="right") - 1
-    ok = (idx >= 0) & (channel.log_time[np.maximum(idx, 0)] == raw_log)
-    return np.where(ok, idx, -1)
+    # Sorted first: log times that went back (see ``timeline``) are not in order.
+    order = np.argsort(channel.log_time, kind="stable")
+    times = channel.log_time[order]
+    idx = np.searchsorted(times, raw_log, side="right") - 1
+    ok = (idx >= 0) & (times[np.maximum(idx, 0)] == raw_log)
+    return np.where(ok, order[np.maximum(idx, 0)], -1)
 
 
 class ReplaySource(PlaybackControls, QueueSource):
@@ -205,7 +235,7 @@ class ReplaySource(PlaybackControls, QueueSource):
         self._samples = raw_samples(self.recording)
         names = first_sample(self.recording, self._samples).names
         raw = self.recording[input_topic(self.recording)]
-        self._offsets = (raw.log_time - raw.log_time[0]) / 1e9  # timeline, seconds
+        self._offsets = timeline(raw.log_time)  # seconds from the first sample
         if len(self._offsets) > 1 and self._offsets[-1] > 0:
             self.nominal_rate_hz = (len(self._offsets) - 1) / float(self._offsets[-1])
         self.calibration = recorded_calibration(self.recording, names)
@@ -326,12 +356,18 @@ class ReplaySource(PlaybackControls, QueueSource):
 
     def timeline_events(self) -> list[tuple[float, dict[str, Any]]]:
         """(position s, event) of every recorded event, for markers on the slider."""
-        if "/events" not in self.recording.channels:
+        if EVENTS not in self.recording.channels:
             return []
-        events = self.recording["/events"]
-        first = self.recording[input_topic(self.recording)].log_time[0]
+        events = self.recording[EVENTS]
+        raw = self.recording[input_topic(self.recording)]
+        first = raw.log_time[0]
+        # Where the log times went back the timeline is shifted from them (``timeline``):
+        # an event moves with the sample handed over just before it.
+        shift = self._offsets - (raw.log_time - first) / 1e9
+        before = np.searchsorted(recorder_order(raw), recorder_order(events), side="right") - 1
         return [
-            ((lt - first) / 1e9, e) for lt, e in zip(events.log_time, events.messages, strict=True)
+            ((lt - first) / 1e9 + shift[max(int(b), 0)], e)
+            for lt, b, e in zip(events.log_time, before, events.messages, strict=True)
         ]
 
     # -- emitting ----------------------------------------------------------------------
