@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -87,23 +88,35 @@ def _flatten(payload: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
+def _is_int64(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and -(2**63) <= value < 2**63
+
+
+def _is_float(value: Any) -> bool:
+    """A JSON number a float64 holds: JSON integers have no limit, and one past a
+    float's range would stop numpy (OverflowError); such a field is kept as it is."""
+    if isinstance(value, float):
+        return True
+    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= _FLOAT_MAX
+
+
+_FLOAT_MAX = int(sys.float_info.max)
+
+
 def _column(values: list[Any]) -> np.ndarray:
     """One payload field over all messages as the narrowest sensible numpy array."""
     present = [v for v in values if v is not None]
     if present and all(isinstance(v, bool) for v in present):
         return np.array(values, dtype=object if len(present) < len(values) else bool)
-    ints = all(isinstance(v, int) and not isinstance(v, bool) for v in present)
-    if present and ints and len(present) == len(values):
+    if present and len(present) == len(values) and all(_is_int64(v) for v in present):
         return np.array(values, dtype=np.int64)
-    if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values):
+    if all(v is None or _is_float(v) for v in values):
         return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
     column = np.empty(len(values), dtype=object)
     if present and all(isinstance(v, list) for v in values):
         lengths = {len(v) for v in values}
         flat = [x for v in values for x in v]
-        numeric = all(
-            x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in flat
-        )
+        numeric = all(x is None or _is_float(x) for x in flat)
         if len(lengths) == 1 and numeric and flat:  # always empty: nested, stays a list
             k = lengths.pop()
             matrix = np.array([np.nan if x is None else x for x in flat], dtype=np.float64)
