@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import tracemalloc
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,8 @@ import pytest
 from mcap.writer import CompressionType, Writer
 
 from app.cli import main
+from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.reader import load_recording
 
 T0 = 1_800_000_000 * 10**9  # a log time in ns since the Unix epoch
 
@@ -63,3 +66,57 @@ def test_integers_past_numpys_range_export(
     assert main(["export", str(path), "--to", "csv", "-o", str(tmp_path / "x.csv")]) == 0
     cells = [row["k"] for row in _csv_rows(tmp_path / "x.csv")]
     assert cells == [v if isinstance(v, str) else repr(v) for v in exported]
+
+
+# -- memory grows with the file, not with fields x messages -------------------------------
+
+
+def test_a_channel_whose_every_message_has_its_own_field_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """3,000 messages each with a field of its own: a 3,000 x 3,000 table (72 MB, and
+    20,000 of them in 460 KB were 3.2 GB) is refused before it is built."""
+    path = _write(tmp_path / "keys.mcap", [("/x", {f"k{i}": 1}) for i in range(3000)])
+    channel = load_recording(path)["/x"]
+    tracemalloc.start()
+    try:
+        with pytest.raises(CorruptRecordingError, match="3000 fields over 3000 messages"):
+            _ = channel.columns
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # what the messages take (a file inflates 64x at most), not the table (72 MB)
+    assert peak < 64 * path.stat().st_size
+    for fmt, out in (("npz", "x.npz"), ("csv", "csv")):
+        assert main(["export", str(path), "--to", fmt, "-o", str(tmp_path / out)]) == 2
+        assert "at most 8 cells per value" in _one_line_error(capsys)
+        assert not (tmp_path / out).exists()
+
+
+def test_tables_of_fields_that_come_and_go_still_export(tmp_path: Path) -> None:
+    """Within the bound: messages of two kinds (half their cells empty), and a wide
+    table whose every message has all 1,000 fields."""
+    kinds = [
+        ("/x", {"a": i, "b": 1.5}) if i % 2 else ("/x", {"c": "s", "d": i}) for i in range(2000)
+    ]
+    wide = [("/y", {f"f{k}": i for k in range(1000)}) for i in range(1100)]
+    path = _write(tmp_path / "ok.mcap", kinds + wide)
+    assert main(["export", str(path), "--to", "npz", "-o", str(tmp_path / "x.npz")]) == 0
+    with np.load(tmp_path / "x.npz", allow_pickle=False) as npz:
+        assert np.isnan(npz["x.b"][0::2]).all() and (npz["x.b"][1::2] == 1.5).all()
+        assert npz["y.f999"].tolist() == list(range(1100))
+
+
+def test_one_long_text_among_short_ones_is_npz_one_line_and_csv_exact(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """NumPy gives every string the longest one's room: one 10,000-character text among
+    2,000 short ones is 80 MB of padding (2 MB among 20,000 was 149 GiB)."""
+    texts = ["a" * 10_000] + ["b"] * 1999
+    path = _write(tmp_path / "text.mcap", [("/x", {"s": s}) for s in texts])
+    assert main(["export", str(path), "--to", "npz", "-o", str(tmp_path / "x.npz")]) == 2
+    err = _one_line_error(capsys)
+    assert "channel /x field s: 2000 texts up to 10000 characters" in err and "CSV" in err
+    assert not (tmp_path / "x.npz").exists()
+    assert main(["export", str(path), "--to", "csv", "-o", str(tmp_path / "x.csv")]) == 0
+    assert [row["s"] for row in _csv_rows(tmp_path / "x.csv")] == texts

@@ -33,6 +33,10 @@ from synergies.errors import FdmsError
 # 985 deep passes it and fails json.dumps in an export, and both blow the stack of any
 # recursive walk after. Deeper is refused before it is parsed.
 MAX_JSON_DEPTH = 32
+# How sparse a channel's table may be: its cells (a column per distinct field, as long
+# as the channel) at most this many per value the messages hold, unless it is small.
+MAX_CELLS_PER_VALUE = 8
+SMALL_TABLE_CELLS = 1_000_000
 _JSON_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
 _BRACKET_STEP = np.zeros(256, dtype=np.int8)
 _BRACKET_STEP[[ord("["), ord("{")]] = 1
@@ -132,6 +136,20 @@ def _is_labels(column: np.ndarray) -> bool:
     return column.dtype == object and len(column) > 0 and isinstance(column[0], tuple)
 
 
+def check_table_size(topic: str, fields: int, messages: int, values: int) -> None:
+    """Refuse a channel whose table (a column per field, a cell per message in each)
+    would be mostly empty cells: its memory would grow with fields x messages, not with
+    the file (20,000 messages in 460 KB, each with a field of its own, made 3.2 GB).
+    fdms's own channels fill at least half their cells; a small table always passes."""
+    cells = fields * messages
+    if cells > max(SMALL_TABLE_CELLS, MAX_CELLS_PER_VALUE * values):
+        raise CorruptRecordingError(
+            f"channel {topic}: {fields} fields over {messages} messages would make a table "
+            f"of {cells} cells for {values} values; a channel's table may have at most "
+            f"{MAX_CELLS_PER_VALUE} cells per value (or {SMALL_TABLE_CELLS} in all)"
+        )
+
+
 def json_text(value: Any) -> Any:
     """A nested value (object, list, tuple) as JSON text; anything else as it is."""
     if isinstance(value, (dict, list, tuple)):
@@ -161,6 +179,7 @@ class ChannelData:
         keys: dict[str, None] = {}
         for flat in flats:
             keys.update(dict.fromkeys(flat))
+        check_table_size(self.topic, len(keys), len(flats), sum(map(len, flats)))
         return {key: _column([flat.get(key) for flat in flats]) for key in keys}
 
     def __getitem__(self, name: str) -> np.ndarray:

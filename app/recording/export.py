@@ -21,11 +21,20 @@ from pathlib import Path
 
 import numpy as np
 
-from app.mcapfile.errors import PATH_ERRNOS, RecordingError, RecordingRefusedError
+from app.mcapfile.errors import (
+    PATH_ERRNOS,
+    CorruptRecordingError,
+    RecordingError,
+    RecordingRefusedError,
+)
 from app.mcapfile.reader import ChannelData, Recording, json_text
 from synergies.errors import FdmsError
 
 EXPORT_FORMATS = ("csv", "npz")
+# An NPZ string array's room (entries x the longest, in characters) may be at most this
+# many times its text, unless it is small (64 MB).
+MAX_TEXT_PADDING = 8
+SMALL_TEXT_ROOM = 2**24
 
 
 def topic_key(topic: str) -> str:
@@ -76,6 +85,21 @@ def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]
     return written
 
 
+def text_array(topic: str, name: str, texts: list[str]) -> np.ndarray:
+    """``texts`` as a numpy string array, which gives every entry the longest one's room
+    (4 bytes a character): refused when that is mostly padding, as one 2 MB text among
+    20,000 short ones would be (149 GiB; CSV keeps each text as long as it is)."""
+    width = max(map(len, texts), default=0)
+    room = len(texts) * width
+    if room > max(SMALL_TEXT_ROOM, MAX_TEXT_PADDING * sum(map(len, texts))):
+        raise CorruptRecordingError(
+            f"channel {topic} field {name}: {len(texts)} texts up to {width} characters "
+            f"would take {4 * room / 2**30:.1f} GiB as an NPZ string array, mostly padding; "
+            "export it as CSV"
+        )
+    return np.array(texts, dtype=str)
+
+
 def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]:
     arrays: dict[str, np.ndarray] = {
         "_metadata": np.array(json.dumps({"recovered": recording.recovered, **recording.metadata})),
@@ -90,12 +114,10 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
             if column.dtype != object:
                 arrays[f"{key}.{name}"] = column
             elif name in headed:  # the same names in every message: stored once
-                arrays[f"{key}.{name}.labels"] = np.array(column[0], dtype=str)
+                labels = [str(label) for label in column[0]]
+                arrays[f"{key}.{name}.labels"] = text_array(topic, name, labels)
             else:
-                arrays[f"{key}.{name}"] = np.array(
-                    [_text(v) for v in column],
-                    dtype=str,
-                )
+                arrays[f"{key}.{name}"] = text_array(topic, name, [_text(v) for v in column])
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "wb") as handle:
         np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]  # numpy stub quirk
@@ -173,7 +195,8 @@ def export_recording(
 
     Bad input (unknown format or topic, an empty channel, an output name that does not
     fit the format, the recording itself as output, a file it would write that exists
-    already and ``overwrite`` not given) raises ``FdmsError`` before anything is written.
+    already and ``overwrite`` not given, a channel too sparse to be a table) raises
+    ``FdmsError`` before anything is written.
     """
     if fmt not in EXPORT_FORMATS:
         raise FdmsError(f"unknown export format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}")
@@ -188,6 +211,8 @@ def export_recording(
         raise FdmsError(
             f"output {existing[0]}{more} already exists; pass --overwrite to replace it"
         )
+    for topic in chosen:  # a channel refused as a table (check_table_size): before any file
+        _ = recording[topic].columns
     try:
         if fmt == "csv":
             return export_csv(recording, out_path, chosen)
