@@ -120,3 +120,44 @@ def test_one_long_text_among_short_ones_is_npz_one_line_and_csv_exact(
     assert not (tmp_path / "x.npz").exists()
     assert main(["export", str(path), "--to", "csv", "-o", str(tmp_path / "x.csv")]) == 0
     assert [row["s"] for row in _csv_rows(tmp_path / "x.csv")] == texts
+
+
+# -- topic and field names: distinct files and arrays, or one line ------------------------
+
+TOPICS = ["/a/b", "/a.b", "/A/B", "/n\x00ul", "/" + "é" * 300, "/", ""]
+# documented in app/recording/export.py: topic_key, then -2, -3 ... for a name taken
+KEYS = ["a.b", "a.b-2", "A.B-3", "n_ul", "é" * 100, "root", "root-2"]
+
+
+def test_topics_with_the_same_export_name_get_distinct_ones(tmp_path: Path) -> None:
+    path = _write(tmp_path / "names.mcap", [(t, {"v": i}) for i, t in enumerate(TOPICS)])
+    assert main(["export", str(path), "--to", "csv", "-o", str(tmp_path / "csv")]) == 0
+    assert sorted(p.name for p in (tmp_path / "csv").iterdir()) == sorted(f"{k}.csv" for k in KEYS)
+    for i, key in enumerate(KEYS):
+        assert [row["v"] for row in _csv_rows(tmp_path / "csv" / f"{key}.csv")] == [str(i)]
+    assert main(["export", str(path), "--to", "npz", "-o", str(tmp_path / "x.npz")]) == 0
+    with np.load(tmp_path / "x.npz", allow_pickle=False) as npz:
+        assert [npz[f"{key}.v"].tolist() for key in KEYS] == [[i] for i in range(len(KEYS))]
+
+
+def test_names_that_meet_through_a_field_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cross = _write(tmp_path / "cross.mcap", [("/a", {"b": {"c": 1}}), ("/a/b", {"c": 2})])
+    assert main(["export", str(cross), "--to", "npz", "-o", str(tmp_path / "x.npz")]) == 2
+    assert _one_line_error(capsys).endswith(
+        "channel /a/b field c makes NPZ array a.b.c as channel /a does; "
+        "export them apart with --topic\n"
+    )
+    assert main(["export", str(cross), "--to", "csv", "-o", str(tmp_path / "csv")]) == 0
+    own = _write(tmp_path / "own.mcap", [("/x", {"log_time_ns": 1, "v\x00w": 2})])
+    for fmt, out, error in (
+        ("npz", "own.npz", "makes NPZ array x.log_time_ns twice\n"),
+        ("csv", "own", "two fields make the column log_time_ns"),
+    ):
+        assert main(["export", str(own), "--to", fmt, "-o", str(tmp_path / out)]) == 2
+        assert error in _one_line_error(capsys)
+        assert not (tmp_path / out).exists()
+    ok = _write(tmp_path / "ok.mcap", [("/x", {"v\x00w": 2, "v\nw": 3})])
+    assert main(["export", str(ok), "--to", "npz", "-o", str(tmp_path / "ok.npz")]) == 2
+    assert "field 'v\\nw' makes NPZ array x.v_w twice" in _one_line_error(capsys)

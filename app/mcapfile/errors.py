@@ -7,6 +7,7 @@ input; exit 1 for ``RecordingError``, a runtime failure); the dashboard shows th
 from __future__ import annotations
 
 import errno
+import re
 
 from synergies.errors import FdmsError, FdmsRuntimeError
 
@@ -39,3 +40,12 @@ def first_line(err: BaseException) -> str:
     """An exception's message cut to its first line (its type when it has none), for
     the one-line errors above."""
     return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+CONTROL_CHARACTER = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def shown(name: str) -> str:
+    """A name from a file (a topic, a field) for a one-line error: as it is, or quoted
+    with escapes when it holds a control character (a newline would break the line)."""
+    return repr(name) if CONTROL_CHARACTER.search(name) else name

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError, first_line
+from app.mcapfile.errors import CorruptRecordingError, first_line, shown
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError
@@ -144,7 +144,7 @@ def check_table_size(topic: str, fields: int, messages: int, values: int) -> Non
     cells = fields * messages
     if cells > max(SMALL_TABLE_CELLS, MAX_CELLS_PER_VALUE * values):
         raise CorruptRecordingError(
-            f"channel {topic}: {fields} fields over {messages} messages would make a table "
+            f"channel {shown(topic)}: {fields} fields over {messages} messages would make a table "
             f"of {cells} cells for {values} values; a channel's table may have at most "
             f"{MAX_CELLS_PER_VALUE} cells per value (or {SMALL_TABLE_CELLS} in all)"
         )
@@ -211,25 +211,39 @@ class ChannelData:
             if column.ndim == 2 and len(self.names_of(key) or ()) == column.shape[1]
         }
 
-    def table(self) -> dict[str, np.ndarray]:
-        """Flat 1-D columns for CSV / DataFrame, one row per message: vectors split into
-        one column per entry, every other nested value as JSON text."""
-        out: dict[str, np.ndarray] = {"log_time_ns": self.log_time}
+    def table_plan(self) -> list[tuple[str, np.ndarray]]:
+        """``table()``'s headers, each with the column it is cut from (a vector's entry:
+        a view, an object column: before its JSON text); one line when two headers
+        would be the same (a field "log_time_ns", or "position.a" beside a vector
+        labelled "a"), never one column silently in place of the other."""
+        plan: list[tuple[str, np.ndarray]] = [("log_time_ns", self.log_time)]
         headed = self.headed_labels()
         for key, column in self.columns.items():
             if column.ndim == 2:
                 names = self.names_of(key)
                 if names is None or len(names) != column.shape[1]:
                     names = tuple(str(i) for i in range(column.shape[1]))
-                for i, name in enumerate(names):
-                    out[f"{key}.{name}"] = column[:, i]
-            elif key in headed:
-                continue  # joint names: already the headers of their vector's columns
-            elif column.dtype == object:
-                out[key] = np.array([json_text(v) for v in column], dtype=object)
-            else:
-                out[key] = column
-        return out
+                plan.extend((f"{key}.{name}", column[:, i]) for i, name in enumerate(names))
+            elif key not in headed:  # joint names: the headers of their vector's columns
+                plan.append((key, column))
+        seen: set[str] = set()
+        for name, _ in plan:
+            if name in seen:
+                raise CorruptRecordingError(
+                    f"channel {shown(self.topic)}: two fields make the column {shown(name)}"
+                )
+            seen.add(name)
+        return plan
+
+    def table(self) -> dict[str, np.ndarray]:
+        """Flat 1-D columns for CSV / DataFrame, one row per message: vectors split into
+        one column per entry, every other nested value as JSON text."""
+        return {
+            name: np.array([json_text(v) for v in column], dtype=object)
+            if column.dtype == object
+            else column
+            for name, column in self.table_plan()
+        }
 
     def dataframe(self) -> Any:
         """A pandas DataFrame of ``table()``; pandas is optional, so ask for it only here."""

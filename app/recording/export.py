@@ -10,6 +10,13 @@ are written with ``repr`` (in JSON too) so they read back bit-identical. NPZ key
 JSON strings (``tf.transforms``: one per message), label lists as
 ``<field>.labels`` and the session metadata as JSON under ``_metadata``; it loads
 with ``allow_pickle=False``.
+
+A topic's name in the export (its CSV file, its NPZ prefix) is that form with control
+characters as ``_``, cut to 200 bytes; when two topics get the same name (``/a/b`` and
+``/a.b``, or names differing in case only) the later one in the export's order gets
+``-2``, then ``-3`` ... (``a.b-2.csv``). Two NPZ arrays or CSV columns that would still
+share a name (``/a``'s field ``b.c`` and ``/a/b``'s ``c``; a field ``log_time_ns``)
+are one line, never one silently in place of the other.
 """
 
 from __future__ import annotations
@@ -22,10 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from app.mcapfile.errors import (
+    CONTROL_CHARACTER,
     PATH_ERRNOS,
     CorruptRecordingError,
     RecordingError,
     RecordingRefusedError,
+    shown,
 )
 from app.mcapfile.reader import ChannelData, Recording, json_text
 from synergies.errors import FdmsError
@@ -35,10 +44,33 @@ EXPORT_FORMATS = ("csv", "npz")
 # many times its text, unless it is small (64 MB).
 MAX_TEXT_PADDING = 8
 SMALL_TEXT_ROOM = 2**24
+MAX_KEY_BYTES = 200
 
 
 def topic_key(topic: str) -> str:
-    return topic.strip("/").replace("/", ".") or "root"
+    """A topic's name in an export: without the leading slash, inner slashes as dots,
+    control characters (NUL: no file name holds one) as ``_``, at most
+    ``MAX_KEY_BYTES`` bytes of UTF-8 (a file name holds 255)."""
+    key = CONTROL_CHARACTER.sub("_", topic.strip("/").replace("/", "."))
+    key = key.encode()[:MAX_KEY_BYTES].decode("utf-8", "ignore")
+    return key or "root"
+
+
+def topic_keys(topics: list[str]) -> dict[str, str]:
+    """Each topic's ``topic_key``, made distinct: a name an earlier topic has (``/a/b``
+    and ``/a.b`` are both ``a.b``; also one differing in case only, the same file on
+    macOS and Windows) gets ``-2``, ``-3``, ... in the order the topics are given."""
+    keys: dict[str, str] = {}
+    taken: set[str] = set()
+    for topic in topics:
+        base = key = topic_key(topic)
+        n = 1
+        while key.casefold() in taken:
+            n += 1
+            key = f"{base}-{n}"
+        taken.add(key.casefold())
+        keys[topic] = key
+    return keys
 
 
 def _cell(value: object) -> str:
@@ -76,7 +108,8 @@ def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]
             )
         targets = [(recording[topics[0]], out)]
     else:
-        targets = [(recording[t], out / f"{topic_key(t)}.csv") for t in topics]
+        keys = topic_keys(topics)
+        targets = [(recording[t], out / f"{keys[t]}.csv") for t in topics]
     written = []
     for channel, path in targets:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -93,7 +126,8 @@ def text_array(topic: str, name: str, texts: list[str]) -> np.ndarray:
     room = len(texts) * width
     if room > max(SMALL_TEXT_ROOM, MAX_TEXT_PADDING * sum(map(len, texts))):
         raise CorruptRecordingError(
-            f"channel {topic} field {name}: {len(texts)} texts up to {width} characters "
+            f"channel {shown(topic)} field {shown(name)}: {len(texts)} texts up to {width} "
+            "characters "
             f"would take {4 * room / 2**30:.1f} GiB as an NPZ string array, mostly padding; "
             "export it as CSV"
         )
@@ -104,20 +138,38 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
     arrays: dict[str, np.ndarray] = {
         "_metadata": np.array(json.dumps({"recovered": recording.recovered, **recording.metadata})),
     }
+    keys = topic_keys(topics)
+    owners: dict[str, str] = {}  # NPZ key -> the topic whose array it holds
+
+    def put(topic: str, name: str, array: np.ndarray) -> None:
+        # Distinct topics can still meet through a field (/a's "b.c" and /a/b's "c"),
+        # and a payload may have a field "log_time_ns": refused, never one lost.
+        key = CONTROL_CHARACTER.sub("_", f"{keys[topic]}.{name}")  # a zip entry name ends at NUL
+        if key in arrays:
+            other = owners[key]
+            why = (
+                "twice"
+                if other == topic
+                else f"as channel {shown(other)} does; export them apart with --topic"
+            )
+            raise CorruptRecordingError(
+                f"channel {shown(topic)} field {shown(name)} makes NPZ array {key} {why}"
+            )
+        arrays[key], owners[key] = array, topic
+
     for topic in topics:
         channel = recording[topic]
-        key = topic_key(topic)
-        arrays[f"{key}.log_time_ns"] = channel.log_time
-        arrays[f"{key}.publish_time_ns"] = channel.publish_time
+        put(topic, "log_time_ns", channel.log_time)
+        put(topic, "publish_time_ns", channel.publish_time)
         headed = channel.headed_labels()
         for name, column in channel.columns.items():
             if column.dtype != object:
-                arrays[f"{key}.{name}"] = column
+                put(topic, name, column)
             elif name in headed:  # the same names in every message: stored once
                 labels = [str(label) for label in column[0]]
-                arrays[f"{key}.{name}.labels"] = text_array(topic, name, labels)
+                put(topic, f"{name}.labels", text_array(topic, name, labels))
             else:
-                arrays[f"{key}.{name}"] = text_array(topic, name, [_text(v) for v in column])
+                put(topic, name, text_array(topic, name, [_text(v) for v in column]))
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "wb") as handle:
         np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]  # numpy stub quirk
@@ -180,7 +232,8 @@ def _targets(out: Path, fmt: str, topics: list[str]) -> list[Path]:
     """The files an export of ``topics`` to ``out`` writes."""
     if fmt == "npz" or out.suffix.lower() == ".csv":
         return [out]
-    return [out / f"{topic_key(t)}.csv" for t in topics]
+    keys = topic_keys(topics)
+    return [out / f"{keys[t]}.csv" for t in topics]
 
 
 def export_recording(
@@ -211,8 +264,11 @@ def export_recording(
         raise FdmsError(
             f"output {existing[0]}{more} already exists; pass --overwrite to replace it"
         )
-    for topic in chosen:  # a channel refused as a table (check_table_size): before any file
-        _ = recording[topic].columns
+    for topic in chosen:  # a channel refused as a table: before any file is written
+        if fmt == "csv":
+            recording[topic].table_plan()
+        else:
+            _ = recording[topic].columns
     try:
         if fmt == "csv":
             return export_csv(recording, out_path, chosen)
