@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -22,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError
+from app.mcapfile.errors import CorruptRecordingError, first_line, shown
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError
@@ -32,6 +33,10 @@ from synergies.errors import FdmsError
 # 985 deep passes it and fails json.dumps in an export, and both blow the stack of any
 # recursive walk after. Deeper is refused before it is parsed.
 MAX_JSON_DEPTH = 32
+# How sparse a channel's table may be: its cells (a column per distinct field, as long
+# as the channel) at most this many per value the messages hold, unless it is small.
+MAX_CELLS_PER_VALUE = 8
+SMALL_TABLE_CELLS = 1_000_000
 _JSON_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
 _BRACKET_STEP = np.zeros(256, dtype=np.int8)
 _BRACKET_STEP[[ord("["), ord("{")]] = 1
@@ -71,13 +76,9 @@ def _payloads(raw: RawRecording, topic: str, messages: list[Any]) -> list[Any]:
             payloads.append(json.loads(message.data))
         except (ValueError, UnicodeDecodeError, RecursionError) as err:
             raise CorruptRecordingError(
-                f"{raw.path}: channel {topic} holds invalid JSON ({_first_line(err)})"
+                f"{raw.path}: channel {topic} holds invalid JSON ({first_line(err)})"
             ) from None
     return payloads
-
-
-def _first_line(err: Exception) -> str:
-    return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
 def _flatten(payload: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -91,23 +92,35 @@ def _flatten(payload: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
+def _is_int64(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and -(2**63) <= value < 2**63
+
+
+def _is_float(value: Any) -> bool:
+    """A JSON number a float64 holds: JSON integers have no limit, and one past a
+    float's range would stop numpy (OverflowError); such a field is kept as it is."""
+    if isinstance(value, float):
+        return True
+    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= _FLOAT_MAX
+
+
+_FLOAT_MAX = int(sys.float_info.max)
+
+
 def _column(values: list[Any]) -> np.ndarray:
     """One payload field over all messages as the narrowest sensible numpy array."""
     present = [v for v in values if v is not None]
     if present and all(isinstance(v, bool) for v in present):
         return np.array(values, dtype=object if len(present) < len(values) else bool)
-    ints = all(isinstance(v, int) and not isinstance(v, bool) for v in present)
-    if present and ints and len(present) == len(values):
+    if present and len(present) == len(values) and all(_is_int64(v) for v in present):
         return np.array(values, dtype=np.int64)
-    if all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values):
+    if all(v is None or _is_float(v) for v in values):
         return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
     column = np.empty(len(values), dtype=object)
     if present and all(isinstance(v, list) for v in values):
         lengths = {len(v) for v in values}
         flat = [x for v in values for x in v]
-        numeric = all(
-            x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in flat
-        )
+        numeric = all(x is None or _is_float(x) for x in flat)
         if len(lengths) == 1 and numeric and flat:  # always empty: nested, stays a list
             k = lengths.pop()
             matrix = np.array([np.nan if x is None else x for x in flat], dtype=np.float64)
@@ -121,6 +134,20 @@ def _column(values: list[Any]) -> np.ndarray:
 
 def _is_labels(column: np.ndarray) -> bool:
     return column.dtype == object and len(column) > 0 and isinstance(column[0], tuple)
+
+
+def check_table_size(topic: str, fields: int, messages: int, values: int) -> None:
+    """Refuse a channel whose table (a column per field, a cell per message in each)
+    would be mostly empty cells: its memory would grow with fields x messages, not with
+    the file (20,000 messages in 460 KB, each with a field of its own, made 3.2 GB).
+    fdms's own channels fill at least half their cells; a small table always passes."""
+    cells = fields * messages
+    if cells > max(SMALL_TABLE_CELLS, MAX_CELLS_PER_VALUE * values):
+        raise CorruptRecordingError(
+            f"channel {shown(topic)}: {fields} fields over {messages} messages would make a table "
+            f"of {cells} cells for {values} values; a channel's table may have at most "
+            f"{MAX_CELLS_PER_VALUE} cells per value (or {SMALL_TABLE_CELLS} in all)"
+        )
 
 
 def json_text(value: Any) -> Any:
@@ -152,6 +179,7 @@ class ChannelData:
         keys: dict[str, None] = {}
         for flat in flats:
             keys.update(dict.fromkeys(flat))
+        check_table_size(self.topic, len(keys), len(flats), sum(map(len, flats)))
         return {key: _column([flat.get(key) for flat in flats]) for key in keys}
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -183,25 +211,39 @@ class ChannelData:
             if column.ndim == 2 and len(self.names_of(key) or ()) == column.shape[1]
         }
 
-    def table(self) -> dict[str, np.ndarray]:
-        """Flat 1-D columns for CSV / DataFrame, one row per message: vectors split into
-        one column per entry, every other nested value as JSON text."""
-        out: dict[str, np.ndarray] = {"log_time_ns": self.log_time}
+    def table_plan(self) -> list[tuple[str, np.ndarray]]:
+        """``table()``'s headers, each with the column it is cut from (a vector's entry:
+        a view, an object column: before its JSON text); one line when two headers
+        would be the same (a field "log_time_ns", or "position.a" beside a vector
+        labelled "a"), never one column silently in place of the other."""
+        plan: list[tuple[str, np.ndarray]] = [("log_time_ns", self.log_time)]
         headed = self.headed_labels()
         for key, column in self.columns.items():
             if column.ndim == 2:
                 names = self.names_of(key)
                 if names is None or len(names) != column.shape[1]:
                     names = tuple(str(i) for i in range(column.shape[1]))
-                for i, name in enumerate(names):
-                    out[f"{key}.{name}"] = column[:, i]
-            elif key in headed:
-                continue  # joint names: already the headers of their vector's columns
-            elif column.dtype == object:
-                out[key] = np.array([json_text(v) for v in column], dtype=object)
-            else:
-                out[key] = column
-        return out
+                plan.extend((f"{key}.{name}", column[:, i]) for i, name in enumerate(names))
+            elif key not in headed:  # joint names: the headers of their vector's columns
+                plan.append((key, column))
+        seen: set[str] = set()
+        for name, _ in plan:
+            if name in seen:
+                raise CorruptRecordingError(
+                    f"channel {shown(self.topic)}: two fields make the column {shown(name)}"
+                )
+            seen.add(name)
+        return plan
+
+    def table(self) -> dict[str, np.ndarray]:
+        """Flat 1-D columns for CSV / DataFrame, one row per message: vectors split into
+        one column per entry, every other nested value as JSON text."""
+        return {
+            name: np.array([json_text(v) for v in column], dtype=object)
+            if column.dtype == object
+            else column
+            for name, column in self.table_plan()
+        }
 
     def dataframe(self) -> Any:
         """A pandas DataFrame of ``table()``; pandas is optional, so ask for it only here."""
