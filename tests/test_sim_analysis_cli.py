@@ -152,3 +152,56 @@ def test_bad_arguments_are_one_line_errors(args: tuple[str, ...], message: str) 
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], done.stderr
+
+
+# ---- an existing --analysis-csv FILE is replaced only by a finished run's series ----
+
+
+def test_a_refused_run_leaves_the_csv_as_it_was(tmp_path: Path) -> None:
+    keep = tmp_path / "keep.csv"
+    keep.write_text("KEEP\n")
+    done = run_fdms(
+        "sim", "--scene", "switch", "--demo", "switch-eval-0", "--perturb", "release",
+        "--realtime", "--analysis-csv", str(keep),
+    )  # fmt: skip
+    assert done.returncode == 2 and "drop --realtime" in done.stderr
+    assert keep.read_text() == "KEEP\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.csv"]
+
+
+def test_an_interrupted_run_leaves_the_csv_as_it_was(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGTERM in the middle of the physics (the CLI's handler turns it into
+    KeyboardInterrupt, exit 143): the old file stays, no temporary file is left."""
+    import os
+    import signal
+
+    from app.cli import main
+    from app.sim.simulation import Simulation
+
+    run_for = Simulation.run_for
+
+    def interrupted(self: Simulation, seconds: float) -> None:
+        run_for(self, 0.05)
+        os.kill(os.getpid(), signal.SIGTERM)
+        run_for(self, seconds)
+
+    monkeypatch.setattr(Simulation, "run_for", interrupted)
+    keep = tmp_path / "keep.csv"
+    keep.write_text("KEEP\n")
+    argv = ["sim", "--scene", "switch", "--seconds", "3600", "--analysis-csv", str(keep)]
+    assert main(argv) == 143
+    assert keep.read_text() == "KEEP\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.csv"]
+
+
+def test_a_finished_run_replaces_the_csv(tmp_path: Path) -> None:
+    path = tmp_path / "grasp.csv"
+    path.write_text("OLD\n")
+    path.chmod(0o640)
+    done = run_fdms("sim", "--scene", "switch", "--seconds", "0.1", "--analysis-csv", str(path))
+    assert done.returncode == 0, done.stderr
+    assert len(list(csv.DictReader(path.open()))) == 10
+    assert path.stat().st_mode & 0o777 == 0o640
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grasp.csv"]

@@ -27,10 +27,10 @@ import contextlib
 import math
 import os
 import sys
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+from app.commands.common import check_writable
 from app.streams.calibrate_session import (
     DEFAULT_SECONDS,
     DEFAULT_SETTLE_S,
@@ -140,30 +140,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _err(text: str) -> None:
     print(f"fdms calibrate: {text}", file=sys.stderr, flush=True)
-
-
-def check_writable(path: Path) -> None:
-    """Raise unless ``path`` can be (over)written, before any pose is captured.
-
-    Permission bits do not tell (root, read-only or virtual file systems such as
-    /proc), so a temporary file is created and removed next to ``path``, the way
-    :func:`write_files` will write it; the error names ``path``, not the probe."""
-    if path.is_dir():
-        raise FdmsError(f"cannot write {path}: it is a directory")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise FdmsError(f"cannot write {path}: directory {parent} does not exist")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise FdmsError(f"cannot write {path}: permission denied")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
-    except OSError as err:
-        raise FdmsError(
-            f"cannot write {path}: cannot create files in {parent} ({err.strerror})"
-        ) from None
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(probe)
 
 
 def write_files(files: list[tuple[Path, Calibration | RetargetMap]]) -> None:

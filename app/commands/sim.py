@@ -122,15 +122,17 @@ def run(args: argparse.Namespace) -> int:
         # --perturb is refused above for any hand but the paper's (its demonstrations).
         spec = parse_release(args.perturb, demo, HAND)
         release = ServoRelease(spec.start, spec.joints)
-    grip = series = csv_file = released_at = None
+        if args.realtime:
+            raise FdmsError("--perturb release is for a headless replay; drop --realtime")
+    # Every option is checked before the scene loads, and the CSV's path with them; the
+    # file is written when the run is over (sim_analysis.finish).
+    csv_path = sim_analysis.csv_path(args)
+    grip = series = released_at = None
     with Simulation(args.scene, hand) as sim:
         if sim_analysis.wanted(args):
             series = sim_analysis.attach(sim, with_volume=bool(args.analysis_csv))
-            csv_file = sim_analysis.open_csv(args)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         if args.realtime:
-            if release is not None:
-                raise FdmsError("--perturb release is for a headless replay; drop --realtime")
             result = _run_realtime(sim, demo, args.seconds)
         elif demo is not None:
             replay = replay_demo(sim, demo, seconds=args.seconds, release=release)
@@ -171,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     if series is not None:
         from app.sim.grasp_series import demo_phases  # with --analysis only
 
-        report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_file, released_at)
+        report["analysis"] = sim_analysis.finish(series, demo_phases(demo), csv_path, released_at)
     if args.format == "json":
         print(json.dumps(report, ensure_ascii=False))
     else:

@@ -13,8 +13,10 @@ writes every sample (with the hull volume, which needs the whole hull).
 from __future__ import annotations
 
 import argparse
-from typing import IO, TYPE_CHECKING, Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from app.commands.common import check_writable, replaced_atomically
 from synergies.errors import FdmsError
 
 if TYPE_CHECKING:  # loaded by attach/finish: a replay without --analysis needs neither
@@ -40,14 +42,16 @@ def wanted(args: argparse.Namespace) -> bool:
     return bool(args.analysis or args.analysis_csv)
 
 
-def open_csv(args: argparse.Namespace) -> IO[str] | None:
-    """The CSV file, opened before the run so a bad path fails at once."""
+def csv_path(args: argparse.Namespace) -> Path | None:
+    """``--analysis-csv FILE``, checked before the run so a bad path fails at once; the
+    file itself is written only when the run has finished (:func:`finish`): a run that
+    fails or is interrupted leaves a FILE that was there as it was (its partial series
+    under FILE's name would pass for a whole replay's)."""
     if not args.analysis_csv:
         return None
-    try:
-        return open(args.analysis_csv, "w", encoding="utf-8", newline="")  # noqa: SIM115
-    except OSError as err:
-        raise FdmsError(f"--analysis-csv {args.analysis_csv}: {err.strerror or err}") from None
+    path = Path(args.analysis_csv)
+    check_writable(path, "--analysis-csv")
+    return path
 
 
 def attach(sim: Simulation, with_volume: bool) -> GraspSeries:
@@ -65,14 +69,14 @@ def attach(sim: Simulation, with_volume: bool) -> GraspSeries:
 def finish(
     series: GraspSeries,
     spans: tuple[PhaseSpan, ...],
-    stream: IO[str] | None,
+    csv: Path | None,
     released_at: float | None = None,
 ) -> dict[str, Any]:
     from app.sim.grasp import ANALYSIS_HZ
     from app.sim.grasp_series import analysis_report, write_csv
 
-    if stream is not None:
-        with stream:
+    if csv is not None:
+        with replaced_atomically(csv, "--analysis-csv") as stream:
             write_csv(stream, series, spans)
     return analysis_report(series, spans, ANALYSIS_HZ, released_at)
 
