@@ -92,3 +92,15 @@ def test_scenes_lists_scenes_and_demos(capsys: pytest.CaptureFixture[str]) -> No
     listing = json.loads(capsys.readouterr().out)
     assert set(listing["scenes"]) == {"bare", "switch", "scissors", "spray", "pen"}
     assert "switch-eval-0" in listing["demos"]
+
+
+@pytest.mark.parametrize("kind", ["bogus-nonsense", "loosen", "release"])
+def test_trial_seed_refuses_perturb(capsys: pytest.CaptureFixture[str], kind: str) -> None:
+    """A trial replays with the perturbation its seed draws; --perturb beside it was
+    ignored (bogus or not) and the trial ran."""
+    argv = ["sim", "--scene", "switch", "--demo", "switch-eval-0", "--trial-seed", "1:1"]
+    assert main([*argv, "--perturb", kind]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and f"--perturb {kind}" in lines[0], captured.err

@@ -32,6 +32,9 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(
             "--trial-seed replays as the sweep does; it takes no --seconds or --realtime"
         )
+    if args.perturb is not None:
+        # The trial's perturbation is the one its seed draws (printed with the record).
+        raise FdmsError(f"--perturb {args.perturb}: --trial-seed perturbs as the sweep does")
     if (args.line is None) != (args.pcs is None):
         raise FdmsError("--line and --pcs go together")
     line = None
