@@ -22,7 +22,8 @@ from contextlib import redirect_stdout
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.commands.common import print_json
+from app.commands.common import output_dir, print_json
+from app.commands.evaluate_modes import check_mode
 from app.evaluation.plot import CauseSeries, Series, cause_chart_svg, line_chart_svg
 from synergies.errors import FdmsError
 
@@ -46,10 +47,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "write report.md (with the contribution-ratio table), results.json and SVG figures. "
         "Ctrl-C / SIGTERM stop cleanly (exit 130 / 143).",
     )
-    parser.add_argument("--task", choices=(*EVALUATION_TASKS, "all"), default="all",
-                        help="the task to evaluate")  # fmt: skip
-    parser.add_argument("--demos", type=int, default=N_EVAL_DEMOS, metavar="N",
-                        help=f"evaluation demos per task (1..{N_EVAL_DEMOS})")  # fmt: skip
+    # --task, --demos and --seed: no argparse default, so that a mode that does not use
+    # one can tell it was given (evaluate_modes); the defaults are in DEFAULTS.
+    parser.add_argument("--task", choices=(*EVALUATION_TASKS, "all"),
+                        help="the task to evaluate (default: all)")  # fmt: skip
+    parser.add_argument("--demos", type=int, metavar="N",
+                        help=f"evaluation demos per task (1..{N_EVAL_DEMOS}, default {N_EVAL_DEMOS})")  # fmt: skip
     parser.add_argument("--pcs", metavar="LIST", help="only these numbers of PCs, e.g. 1,2,4")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     parser.add_argument("--format", choices=("text", "markdown", "json"), default="text",
@@ -75,6 +78,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 DEFAULT_STORE = "fdms-trials.sqlite"
+DEFAULTS: dict[str, object] = {"task": "all", "demos": N_EVAL_DEMOS, "seed": 0}
 
 
 def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,7 +86,7 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--trials", type=int, metavar="N",
                        help="randomized trials per condition (physics and input perturbed; "
                             "trial i replays eval demo i mod 10, so --demos does not apply)")  # fmt: skip
-    group.add_argument("--seed", type=int, default=0, help="the sweep's seed; trial i is S:i")
+    group.add_argument("--seed", type=int, help="the sweep's seed; trial i is S:i (default: 0)")
     group.add_argument("--store", metavar="PATH",
                        help=f"SQLite result store (default: DIR/trials.sqlite with -o, else {DEFAULT_STORE})")  # fmt: skip
     group.add_argument("--resume", action="store_true",
@@ -215,14 +219,8 @@ def _run_task(
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.analysis and (
-        args.auto or args.sensitivity or args.pcs or args.trials is not None or args.compare
-    ):
-        raise FdmsError(
-            "--analysis runs the paper's key lines at its k by itself; "
-            "drop --auto/--sensitivity/--pcs/--trials/--compare"
-        )
-    if args.trials is not None or args.compare is not None or args.resume:
+    mode = check_mode(args, DEFAULTS)
+    if mode in ("trials", "compare"):
         from app.commands.evaluate_trials import run as run_trials
 
         return run_trials(args, EVALUATION_TASKS, _parse_pcs(args.pcs), DEFAULT_STORE)
@@ -230,20 +228,18 @@ def run(args: argparse.Namespace) -> int:
         raise FdmsError(f"--demos {args.demos}: must be in 1..{N_EVAL_DEMOS}")
     if args.workers is not None and args.workers < 1:
         raise FdmsError(f"--workers {args.workers}: must be >= 1")
-    if args.auto:
+    if mode == "auto":
         from app.commands.evaluate_auto import run_auto
 
         return run_auto(args)
-    if args.sensitivity:
+    if mode == "sensitivity":
         return _run_sensitivity(args)
-    if args.analysis:
+    if mode == "analysis":
         from app.commands.evaluate_grasp import run_grasp
 
         return run_grasp(args, list(EVALUATION_TASKS) if args.task == "all" else [args.task])
     pcs = _parse_pcs(args.pcs)
-    output = Path(args.output) if args.output else None
-    if output is not None and output.exists() and not output.is_dir():
-        raise FdmsError(f"-o {output}: exists and is not a directory")
+    output = output_dir(args.output)
     from app.evaluation.success import run_experiment
 
     tasks = list(EVALUATION_TASKS) if args.task == "all" else [args.task]
@@ -309,9 +305,7 @@ def _run_sensitivity(args: argparse.Namespace) -> int:
     from app.evaluation.sensitivity import run_sensitivity, table_markdown
 
     tasks = list(EVALUATION_TASKS) if args.task == "all" else [args.task]
-    output = Path(args.output) if args.output else None
-    if output is not None and output.exists() and not output.is_dir():
-        raise FdmsError(f"-o {output}: exists and is not a directory")
+    output = output_dir(args.output)
 
     def progress(done: int, total: int) -> None:
         if done == total or done % max(1, total // 10) == 0:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from app.commands.common import print_json
+from app.commands.common import output_dir, print_json
 from app.evaluation import auto
 from synergies.errors import FdmsError
 from synergies.selection import SelectorModel
@@ -245,9 +245,7 @@ def run_auto(args: argparse.Namespace) -> int:
         if len(values) != 1 or not values[0].isdigit() or not 1 <= int(values[0]) <= 10:
             raise FdmsError(f"--pcs {args.pcs!r}: with --auto, one number of PCs in 1..10")
         pcs = int(values[0])
-    output = Path(args.output) if args.output else None
-    if output is not None and output.exists() and not output.is_dir():
-        raise FdmsError(f"-o {output}: exists and is not a directory")
+    output = output_dir(args.output)
     tasks = list(auto.TASKS) if args.task == "all" else [args.task]
     from synergies.database import SynergyDatabase
 

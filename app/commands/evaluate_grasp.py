@@ -11,10 +11,8 @@ import argparse
 import json
 import os
 import sys
-from pathlib import Path
 
-from app.commands.common import print_json
-from synergies.errors import FdmsError
+from app.commands.common import output_dir, print_json
 
 
 def run_grasp(args: argparse.Namespace, tasks: list[str]) -> int:
@@ -27,9 +25,7 @@ def run_grasp(args: argparse.Namespace, tasks: list[str]) -> int:
         verdicts,
     )
 
-    output = Path(args.output) if args.output else None
-    if output is not None and output.exists() and not output.is_dir():
-        raise FdmsError(f"-o {output}: exists and is not a directory")
+    output = output_dir(args.output)
 
     def progress(done: int, total: int) -> None:
         if done == total or done % max(1, total // 10) == 0:

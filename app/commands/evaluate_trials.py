@@ -13,7 +13,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from app.commands.common import print_json
+from app.commands.common import output_dir, print_json
 from app.evaluation.backends import make_backend
 from app.evaluation.plot import Series, line_chart_svg
 from app.evaluation.stats import (
@@ -196,15 +196,11 @@ def run(
 ) -> int:
     """``fdms evaluate --trials/--resume/--compare``; ``evaluate.run`` parses what the two
     modes share (``all_tasks`` for ``--task all``, ``pcs`` from ``--pcs``)."""
-    if args.compare is not None:
-        if args.trials is not None or args.resume or args.ray:
-            raise FdmsError("--compare reads two stores; it takes no --trials, --resume or --ray")
+    if args.compare is not None:  # evaluate_modes refused every other option
         return _compare(args)
     if args.trials is None:
         raise FdmsError("--resume needs --trials N (and the sweep's --seed)")
-    output = Path(args.output) if args.output else None
-    if output is not None and output.exists() and not output.is_dir():
-        raise FdmsError(f"-o {output}: exists and is not a directory")
+    output = output_dir(args.output)
     if args.store:
         store_path = Path(args.store)
     elif output is not None:
