@@ -211,9 +211,12 @@ def test_report_has_intervals_tests_and_figures(
 def test_bad_sweep_arguments_exit_2(
     argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    assert main([*argv, "--store", str(tmp_path / "s.sqlite")]) == 2
+    if "--compare" not in argv:  # --compare takes no --store (it names its two)
+        argv = [*argv, "--store", str(tmp_path / "s.sqlite")]
+    assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "error" in err
+    assert not (tmp_path / "s.sqlite").exists()  # refused before the store is made
 
 
 def test_a_store_that_cannot_be_one_exits_2(

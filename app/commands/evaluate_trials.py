@@ -27,7 +27,7 @@ from app.evaluation.stats import (
 )
 from app.evaluation.store import ResultStore, SweepSettings
 from app.evaluation.success import EXPERIMENTS
-from app.evaluation.sweep import Progress, run_sweep, scene_fingerprint
+from app.evaluation.sweep import Progress, plan, run_sweep, scene_fingerprint
 from synergies.errors import FdmsError
 
 
@@ -215,6 +215,11 @@ def run(
         scene_fingerprint(tasks),
     )  # fmt: skip
     backend = make_backend(args.ray, args.workers)
+    # The sweep's checks and the backend's start (Ray's connection) before the store
+    # is made: a sweep that cannot run leaves no empty store (nor DIR) behind.
+    plan(settings)
+    if hasattr(backend, "start"):
+        backend.start()
     if output is not None:
         output.mkdir(parents=True, exist_ok=True)
     progress = Progress()

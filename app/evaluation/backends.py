@@ -114,7 +114,16 @@ class RayBackend:
                 else:
                     ray.init(address=self.address, logging_level=logging.WARNING)
             except ConnectionError as err:
-                raise FdmsRuntimeError(f"--ray {self.address}: {err}") from None
+                raise FdmsRuntimeError(f"--ray {self.address}: {_first_line(err)}") from None
+            except ValueError as err:
+                # Ray's word on an address make_backend let through, or the client
+                # extra missing for ray://: one line, not Ray's traceback.
+                if "ray[client]" in str(err):
+                    raise FdmsRuntimeError(
+                        f"--ray {self.address}: a ray:// address needs Ray's client: "
+                        "pip install 'ray[client]'"
+                    ) from None
+                raise FdmsError(f"--ray {self.address}: {_first_line(err)}") from None
             finally:
                 with contextlib.suppress(ValueError, TypeError):  # not the main thread
                     signal.signal(signal.SIGTERM, previous_sigterm)
@@ -152,13 +161,35 @@ class RayBackend:
                 ray.shutdown()
 
 
+def _first_line(err: BaseException) -> str:
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
+RAY_ADDRESSES = "auto, local, HOST:PORT or ray://HOST:PORT"
+
+
+def check_ray_address(text: str) -> str:
+    """``--ray ADDRESS`` stripped, or bad input naming it: checked here, before Ray is
+    imported (it is an extra) and before the sweep's store is made."""
+    address = text.strip()
+    if address in ("auto", "local"):
+        return address
+    hostport = address.removeprefix("ray://")
+    host, colon, port = hostport.rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")  # [::1]:6379
+    malformed = not host or any(c.isspace() or c == "/" for c in host)
+    if malformed or not colon or not port.isdigit() or not 0 < int(port) < 65536:
+        shown = text if text and text == address else repr(text)
+        raise FdmsError(f"--ray {shown}: expected {RAY_ADDRESSES}")
+    return address
+
+
 def make_backend(ray_address: str | None, workers: int | None) -> Backend:
     if workers is not None and workers < 1:
         raise FdmsError(f"--workers {workers}: must be >= 1")
     if ray_address is not None:
-        if not ray_address.strip():
-            raise FdmsError("--ray: expected auto, local, HOST:PORT or ray://HOST:PORT")
-        return RayBackend(ray_address.strip(), workers)
+        return RayBackend(check_ray_address(ray_address), workers)
     if workers == 1:
         return SerialBackend()
     return PoolBackend(workers)
