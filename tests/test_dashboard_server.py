@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import subprocess
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import viser
-from fdms_cli import run_fdms
+from fdms_cli import ROOT, run_fdms
 from test_dashboard_wire import listening_addresses, receive_until
 
 from app.dashboard.app import Dashboard
@@ -110,6 +112,52 @@ def test_cli_warns_for_non_loopback_host() -> None:
         result = _fdms("serve", "--scene", "bare", "--host", "0.0.0.0", "--port", str(port))
     assert result.returncode == 1
     assert "anyone who has that URL can take control" in result.stderr
+
+
+def _sample_copy(folder: Path) -> Path:
+    """A recording in ``folder`` (the run's working directory), as a user's own."""
+    copy = folder / "s.mcap"
+    shutil.copyfile(Path(__file__).resolve().parents[1] / "recordings" / "sample-switch.mcap", copy)
+    return copy
+
+
+@pytest.mark.parametrize(
+    ("source", "code", "said"),
+    [
+        ("recording:s.mcap?speed=9", 2, "option speed=9 of recording out of range"),
+        ("recording:missing.mcap", 2, "missing.mcap: cannot open"),
+        ("synthetic:grasps?seed=-1", 2, "option seed=-1 of synthetic"),
+        # docs/camera.md: one line, exit 1 (no /dev/video63 on a test machine).
+        ("camera:63", 1, "camera:63: "),
+    ],
+)
+def test_cli_bad_start_source_fails_before_the_server_starts(
+    source: str, code: int, said: str, tmp_path: Path
+) -> None:
+    """The source is opened before the server binds: its one line and no viser banner
+    (whose URL would never be served); before, the banner came first."""
+    _sample_copy(tmp_path)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(ROOT)}
+    result = run_fdms("serve", "--port", "0", "--source", source, cwd=tmp_path, env=env)
+    assert result.returncode == code, result.stderr
+    assert result.stdout == ""  # no banner, no "fdms dashboard:" line
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and said in lines[0], result.stderr
+
+
+def test_cli_bad_start_source_on_a_busy_port_is_the_sources_error(tmp_path: Path) -> None:
+    _sample_copy(tmp_path)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(ROOT)}
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        source = "recording:s.mcap?speed=9"
+        result = run_fdms("serve", "--port", port, "--source", source, cwd=tmp_path, env=env)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        "fdms serve: error: option speed=9 of recording out of range [0.25, 4.0]"
+    ]
 
 
 def test_cli_bad_scene_exits_2() -> None:

@@ -55,6 +55,9 @@ from app.recording.feed import Feeds
 from app.recording.live_foxglove import FoxgloveLive
 from app.sim.grasp import analyzer_for
 from app.sim.simulation import Simulation
+from app.streams.base import QueueSource
+from app.streams.registry import build_source
+from app.streams.spec import parse_source_spec
 from hand_assets.ur3e import ARM_JOINTS
 
 # On the page: what you see and who controls it, then one tab strip whose labels stay
@@ -93,18 +96,30 @@ class Dashboard:
         self._threads: dict[str, LoopThread] = {}  # the control and view loops
         self._deferred_refresh = threading.Event()
         self.frames_sent = 0
+        self._start_source: QueueSource | None = None  # opened by start(), not yet the core's
 
     # ---- lifecycle ----------------------------------------------------------------------
     def start(self) -> int:
         """Bind, start physics and the live loop; returns the bound port."""
-        server = start_viser(
-            self.config.host,
-            self.config.port,
-            verbose=self.config.verbose,
-            policy=self.policy,
-            gate=self.gate,
-            max_tabs=self.config.max_tabs,
-        )
+        # The start source is opened before the server binds (and prints its banner):
+        # a bad one (its options, a missing file or camera) is its own one-line error,
+        # not one after a URL that is never served, nor hidden behind a busy port.
+        spec = parse_source_spec(self.config.start_source)
+        self._start_source = build_source(spec) if spec.is_stream else None
+        try:
+            server = start_viser(
+                self.config.host,
+                self.config.port,
+                verbose=self.config.verbose,
+                policy=self.policy,
+                gate=self.gate,
+                max_tabs=self.config.max_tabs,
+            )
+        except BaseException:  # a busy port: the source opened for nothing is closed
+            if self._start_source is not None:
+                self._start_source.close()
+                self._start_source = None
+            raise
         self.server = server
         try:
             self._build(server)
@@ -162,7 +177,9 @@ class Dashboard:
             # The scene's own demonstration plays under the paper's switching framework:
             # grasp synergy to grasp, the task's FDMS to manipulate, following its phases.
             core.select_synergy(BY_PHASE)
-        core.set_source(self.config.start_source)
+        source, self._start_source = self._start_source, None  # the core's from here
+        core.install_source(parse_source_spec(self.config.start_source),
+                            None if source is None else source.start())  # fmt: skip
         self.opener = SourceOpener(core, self.refresh_all)
         core.on_change(self._on_core_change)
         self.lock.on_change(self._on_control_change)
@@ -189,6 +206,9 @@ class Dashboard:
 
     def stop(self) -> None:
         self._stop.set()
+        if self._start_source is not None:  # opened, never handed to the core
+            self._start_source.close()
+            self._start_source = None
         for thread in self._threads.values():
             if thread.is_alive():
                 thread.join()

@@ -55,6 +55,13 @@ def available_kinds() -> tuple[str, ...]:
 
 def open_source(spec: SourceSpec | str) -> QueueSource:
     """Open and start a source; raises :class:`StreamError` (exit 2 in the CLI)."""
+    return build_source(spec).start()
+
+
+def build_source(spec: SourceSpec | str) -> QueueSource:
+    """Open a source (its options checked, its file, device or socket opened) without
+    starting its reader: ``fdms serve`` refuses a bad start source before its web
+    server binds, and starts the source once the dashboard is built to take samples."""
     if isinstance(spec, str):
         spec = parse_source_spec(spec)
     if not spec.is_stream:
@@ -62,4 +69,4 @@ def open_source(spec: SourceSpec | str) -> QueueSource:
     factory = _factory(spec.kind)
     if factory is None:
         raise StreamError(f"{spec.kind} source not available: no provider registered for {spec}")
-    return factory(spec).start()
+    return factory(spec)
