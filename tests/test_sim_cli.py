@@ -75,6 +75,8 @@ def test_sim_holds_the_keyframe_without_a_demo(capsys: pytest.CaptureFixture[str
         ["sim", "--scene", "switch", "--seconds", "-1"],
         ["sim", "--scene", "switch", "--perturb", "loosen"],
         ["sim", "--scene", "switch", "--demo", "switch-eval-0", "--perturb", "tighten"],
+        ["sim", "--scene", "switch", "--demo", "switch-eval-0", "--perturb", "release@"],
+        ["sim", "--scene", "switch", "--demo", "switch-eval-0", "--perturb", "release@:index"],
         ["sim", "--scene", "switch", "--demo", "switch-eval-0", "--perturb", "loosen", "--broken"],
     ],
 )

@@ -54,6 +54,10 @@ def parse_release(spec: str, demo: Demo, hand: HandDescription) -> Release:
     phase = None
     if rest.startswith("@"):
         phase = rest[1:]
+        if not phase:  # "release@": a phase was meant, and none is a typo, not the default
+            raise FdmsError(
+                f"--perturb {spec}: no phase after @; expected release[@PHASE][:FINGERS]"
+            )
     elif rest:
         raise FdmsError(f"--perturb {spec}: expected release[@PHASE][:FINGERS]")
     if fingers_spec == "all":
