@@ -83,6 +83,7 @@ def test_project_bad_input_is_one_line_and_exit_2(capsys):
         (("--source", "synthetic", "--out", "mqtt:x"), "unknown output"),
         (("--source", "synthetic", "--out", "lsl:X?coords=2"), "must be 0 or 1"),
         (("--source", "synthetic", "--out", "lsl:X?colour=1"), "valid: coords=0|1"),
+        (("--source", "synthetic", "--out", "udp:9000?x=1"), "takes no options ('?x=1')"),
         (("--source", "sliders"), "sliders"),
         (("--source", "synthetic", "--calibration", "/no/such/cal.yaml"), "No such file"),
     ]:

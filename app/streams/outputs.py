@@ -64,6 +64,8 @@ def parse_output(text: str) -> OutputSpec:
     if kind == "jsonl" and not rest:
         return OutputSpec("jsonl", text)
     if kind == "udp":
+        if "?" in rest:  # else the port parser reads "9000?x=1" as no port at all
+            raise _bad(text, f"udp:[HOST:]PORT takes no options ({rest[rest.index('?') :]!r})")
         try:
             host, port = _parse_host_port(rest, text, default_port=None)
         except SourceSpecError as err:
