@@ -271,6 +271,17 @@ class _Signals:
             signal.signal(signal.SIGTERM, previous)  # type: ignore[arg-type]
 
 
+def _command_parser(
+    parser: argparse.ArgumentParser, command: str | None
+) -> argparse.ArgumentParser:
+    """The sub-parser of ``command`` (``fdms COMMAND``), or ``parser`` without one."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            chosen: argparse.ArgumentParser = action.choices[command]
+            return chosen
+    return parser
+
+
 def _error(command: str | None, message: str) -> None:
     where = f"fdms {command}" if command else "fdms"
     print(f"{where}: error: {message}", file=sys.stderr)
@@ -291,7 +302,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         try:
             parser = build_parser(argv)
-            args = parser.parse_args(argv)
+            args, extra = parser.parse_known_args(argv)
+            if extra:
+                # What parse_args says, but from the command's own parser: argparse
+                # would say "fdms: error" for words left over after any command.
+                _command_parser(parser, command).error(f"unrecognized arguments: {' '.join(extra)}")
             if not getattr(args, "func", None):
                 parser.print_help(sys.stderr)
                 return EXIT_USAGE

@@ -230,6 +230,7 @@ def test_forked_workers_keep_the_default_sigterm() -> None:
         ["sim", "--scene", "switch", "--pcs", "x"],
         ["project", "--no-such-option"],
         ["evaluate", "--workers"],
+        ["table", "extra"],
     ],
     ids=lambda argv: " ".join(argv),
 )
@@ -239,3 +240,17 @@ def test_bad_arguments_get_one_line_and_exit_2(argv: list[str]) -> None:
     lines = done.stderr.splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith("fdms") and ": error: " in lines[0], lines
+
+
+@pytest.mark.parametrize(
+    ("argv", "left"),
+    [(["table", "extra"], "extra"), (["units", "--format", "json", "x", "y"], "x y")],
+)
+def test_words_left_over_name_the_command(argv: list[str], left: str) -> None:
+    """Before, a word no option takes was "fdms: error: ... (see fdms --help)"."""
+    done = run_fdms(*argv)
+    assert done.returncode == 2
+    command = argv[0]
+    assert done.stderr.splitlines() == [
+        f"fdms {command}: error: unrecognized arguments: {left} (see fdms {command} --help)"
+    ]
