@@ -5,6 +5,7 @@ them from the recording, one row or array entry per message."""
 from __future__ import annotations
 
 import csv
+import errno
 import json
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,9 @@ import pytest
 from mcap.reader import make_reader
 
 from app.cli import main
-from app.mcapfile.schemas import FRAME_TRANSFORMS, GLOVE_RAW, SCENE
+from app.mcapfile.errors import RecordingError
+from app.mcapfile.reader import load_recording
+from app.mcapfile.schemas import FRAME_TRANSFORMS, GLOVE_RAW, HAND_TARGET, SCENE
 from app.mcapfile.writer import RecordingWriter
 from app.recording.export import topic_key
 
@@ -150,3 +153,75 @@ def test_export_replaces_no_existing_file_without_overwrite(tmp_path: Path) -> N
         assert replaced.returncode == 0, replaced.stderr
         assert existing.read_bytes() != b"mine" and written.exists()
     assert (folder / "notes.txt").read_text() == "mine"
+
+
+def _two_topics(path: Path) -> Path:
+    with RecordingWriter(path) as writer:
+        for i in range(3):
+            payload = {"t": i / 100, "name": ["a", "b"], "position": [1.5, 2.5]}
+            writer.write(GLOVE_RAW, payload, 10**18 + i)
+            writer.write(HAND_TARGET, payload, 10**18 + i)
+    return path
+
+
+def _listing(folder: Path) -> dict[str, bytes | None]:
+    return {p.name: None if p.is_dir() else p.read_bytes() for p in folder.iterdir()}
+
+
+def test_a_directory_in_the_way_of_one_csv_writes_none(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--overwrite and a directory where a later topic's CSV goes: one line (exit 2)
+    before any CSV is written; the one there already is as it was."""
+    recording = _two_topics(tmp_path / "two.mcap")
+    folder = tmp_path / "out"
+    (folder / "hand.target.csv").mkdir(parents=True)
+    (folder / "glove.raw.csv").write_text("mine")
+    before = _listing(folder)
+    argv = ["export", str(recording), "--to", "csv", "-o", str(folder), "--overwrite"]
+    assert main(argv) == 2
+    assert _listing(folder) == before
+    err = capsys.readouterr().err
+    assert err == f"fdms export: error: cannot write {folder}/hand.target.csv: it is a directory\n"
+
+
+@pytest.mark.parametrize("fmt", ["csv", "npz"])
+def test_a_failed_export_replaces_and_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fmt: str
+) -> None:
+    """A write failing part way (a full disk), after the first CSV was written: the
+    files that were there are as they were (before, npz truncated its file and csv had
+    replaced the first topic's CSV), no temporary is left, nor a directory the export
+    made; the line names the user's file (exit 1)."""
+    import app.recording.export as export
+
+    recording = load_recording(_two_topics(tmp_path / "two.mcap"))
+    writes: list[object] = []
+    real_csv = export.write_channel_csv
+
+    def fill_the_disk(*args: Any, **arrays: Any) -> None:
+        writes.append(args[0])
+        if fmt == "npz":
+            args[0].write(b"PK half an archive")
+        elif len(writes) == 2:
+            args[1].write_text("log_time_ns,half a table")
+        else:
+            return real_csv(*args)
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(export, "write_channel_csv", fill_the_disk)
+    monkeypatch.setattr(export.np, "savez_compressed", fill_the_disk)
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    names = ["r.npz"] if fmt == "npz" else ["glove.raw.csv", "hand.target.csv"]
+    for name in names:
+        (folder / name).write_text("mine")
+    before = _listing(folder)
+    outs = [folder / "r.npz"] if fmt == "npz" else [folder, folder / "new" / "deeper"]
+    for out in outs:
+        writes.clear()
+        failing = out if fmt == "npz" else out / "hand.target.csv"
+        with pytest.raises(RecordingError, match=f"^cannot write {failing}: No space left"):
+            export.export_recording(recording, out, fmt, overwrite=True)
+        assert len(writes) == (1 if fmt == "npz" else 2)
+        assert _listing(folder) == before  # "new" removed, no temporary

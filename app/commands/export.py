@@ -21,7 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "a .csv file; npz: OUT is one .npz archive with <topic>.<field> arrays. Without "
         "--topic every channel that has messages is exported; a channel without messages "
         "is an error. A file the export would write that exists already is replaced only "
-        "with --overwrite. A truncated recording is exported up to its last complete "
+        "with --overwrite; an export that fails replaces none and leaves no part of its "
+        "output. A truncated recording is exported up to its last complete "
         "chunk, with a warning.",
     )
     parser.add_argument("recording", metavar="REC", help="an .mcap recording")

@@ -21,9 +21,14 @@ are one line, never one silently in place of the other.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
+import secrets
+import stat
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -110,12 +115,62 @@ def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]
     else:
         keys = topic_keys(topics)
         targets = [(recording[t], out / f"{keys[t]}.csv") for t in topics]
-    written = []
-    for channel, path in targets:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_channel_csv(channel, path)
-        written.append(path)
-    return written
+    return write_all([(path, partial(write_channel_csv, channel)) for channel, path in targets])
+
+
+def _refuse(path: Path) -> None:
+    """Raise unless ``write_all`` can put a file at ``path`` by a rename: not onto a
+    directory, nor over a file its owner made read-only (``open`` refused both before)."""
+    if path.is_dir():
+        raise RecordingRefusedError(f"cannot write {path}: it is a directory")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise RecordingRefusedError(f"cannot write {path}: permission denied")
+
+
+def _temporary(path: Path) -> Path:
+    """A new, empty hidden sibling of ``path``. Created as ``open`` creates a file (mode
+    0666 less the umask), or with the mode of the file it will replace."""
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.chmod(tmp, stat.S_IMODE(path.stat().st_mode))
+    return tmp
+
+
+def write_all(writes: list[tuple[Path, Callable[[Path], None]]]) -> list[Path]:
+    """Each ``write(path)`` into a temporary sibling of its path, then all renamed onto
+    their paths: a failed or interrupted export leaves no temporary, no directory it
+    made, and every file that was there as it was. Every path is checked before the
+    first is written (a rename can still fail between two, a disk gone: not undone).
+    An error names the user's path, never the temporary one."""
+    for path, _ in writes:
+        _refuse(path)
+    made: list[Path] = []
+    temporaries: list[tuple[Path, Path]] = []
+    current = writes[0][0]
+    try:
+        for path, write in writes:
+            current = path
+            made += [d for d in path.parents if not d.exists()]  # deepest first
+            path.parent.mkdir(parents=True, exist_ok=True)
+            temporaries.append((_temporary(path), path))
+            write(temporaries[-1][0])
+        for tmp, path in temporaries:
+            current = path
+            os.replace(tmp, path)
+        temporaries, made = [], []
+    except OSError as err:
+        error = RecordingRefusedError if err.errno in PATH_ERRNOS else RecordingError
+        raise error(f"cannot write {current}: {err.strerror or err}") from None
+    finally:
+        for tmp, _ in temporaries:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        for directory in made:  # one holding anything else stays
+            with contextlib.suppress(OSError):
+                directory.rmdir()
+    return [path for path, _ in writes]
 
 
 def text_array(topic: str, name: str, texts: list[str]) -> np.ndarray:
@@ -170,10 +225,12 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
                 put(topic, f"{name}.labels", text_array(topic, name, labels))
             else:
                 put(topic, name, text_array(topic, name, [_text(v) for v in column]))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "wb") as handle:
-        np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]  # numpy stub quirk
-    return [out]
+
+    def write(path: Path) -> None:
+        with open(path, "wb") as handle:  # a handle: given a name, numpy appends .npz
+            np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]  # numpy stub quirk
+
+    return write_all([(out, write)])
 
 
 def check_output(out: Path, fmt: str, n_topics: int) -> None:
@@ -248,8 +305,9 @@ def export_recording(
 
     Bad input (unknown format or topic, an empty channel, an output name that does not
     fit the format, the recording itself as output, a file it would write that exists
-    already and ``overwrite`` not given, a channel too sparse to be a table) raises
-    ``FdmsError`` before anything is written.
+    already and ``overwrite`` not given, a channel too sparse to be a table, a file it
+    would write that is a directory) raises ``FdmsError`` before anything is written.
+    A failure while writing replaces nothing (``write_all``).
     """
     if fmt not in EXPORT_FORMATS:
         raise FdmsError(f"unknown export format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}")
@@ -269,10 +327,6 @@ def export_recording(
             recording[topic].table_plan()
         else:
             _ = recording[topic].columns
-    try:
-        if fmt == "csv":
-            return export_csv(recording, out_path, chosen)
-        return export_npz(recording, out_path, chosen)
-    except OSError as err:
-        error = RecordingRefusedError if err.errno in PATH_ERRNOS else RecordingError
-        raise error(f"cannot write {err.filename or out_path}: {err.strerror}") from None
+    if fmt == "csv":
+        return export_csv(recording, out_path, chosen)
+    return export_npz(recording, out_path, chosen)
