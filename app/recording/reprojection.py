@@ -16,6 +16,7 @@ paper's names it; its recorded database is read for the ``hand`` given.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ from app.streams.sources.recording import (
     recorded_calibration,
     recorded_keypoint_settings,
     recorded_retarget,
+    recorded_vector,
     recorder_order,
 )
 from synergies.database import SynergyDatabase
@@ -50,15 +52,46 @@ class Reprojection:
     coords: list[np.ndarray]  # per sample; k changes with the synergy
 
 
+def is_switch(event: dict) -> bool:
+    """Whether a recorded event is a synergy switch as fdms records it: a switch type,
+    its ``detail`` a mapping with the synergy's name, the PC count (an integer; null
+    keeps the count), the lock values (finite numbers) and a time (``stream_time``).
+
+    The file is untrusted: an event that is not one (a ``detail`` that is no mapping,
+    no lock, a lock of text or past a float's range) is left out, as a malformed sample
+    is (and as an event without a synergy always was). What the switcher judges (a
+    synergy the database lacks, a PC count or lock for another hand) is its one line."""
+    detail = event.get("detail")
+    if event.get("type") not in SWITCH_EVENTS or not isinstance(detail, dict):
+        return False
+    pcs, t = detail.get("pcs"), detail.get("stream_t", event.get("t"))
+    return (
+        isinstance(detail.get("synergy"), str)
+        and (pcs is None or type(pcs) is int)
+        and recorded_vector(detail, "lock", None) is not None
+        and _finite_number(t)
+    )
+
+
+def _finite_number(value: object) -> bool:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # a JSON integer past a float's range
+        return False
+
+
 def switch_events(recording: Recording) -> list[tuple[int, dict]]:
-    """(sequence, event) for every recorded synergy switch, in stream order."""
+    """(sequence, event) for every recorded synergy switch (``is_switch``), in stream
+    order."""
     channel = recording.channels.get(EVENTS)
     if channel is None:
         return []
     return [
         (int(seq), event)
         for seq, event in zip(recorder_order(channel), channel.messages, strict=True)
-        if event.get("type") in SWITCH_EVENTS and "synergy" in event.get("detail", {})
+        if is_switch(event)
     ]
 
 
