@@ -38,7 +38,7 @@ from synergies.synergy import (
     fit_grasp_synergy,
     fit_task_synergy,
 )
-from synergies.textfile import read_text_file
+from synergies.textfile import read_yaml_file
 from synergies.units import FunctionUnit, parse_unit, standard_units
 
 FORMAT = "fdms-synergy-database"
@@ -247,11 +247,10 @@ class SynergyDatabase:
         yaml_path = Path(path)
         if not yaml_path.is_file():
             raise DatabaseError(f"{yaml_path}: no such synergy database file")
-        text = read_text_file(yaml_path)  # not /dev/zero, nor a FIFO
-        try:
-            document = yaml.safe_load(text)
-        except yaml.YAMLError as err:
-            raise DatabaseError(f"{yaml_path}: not valid YAML ({err.__class__.__name__})") from None
+        # not /dev/zero, nor a FIFO, nor nested too deeply
+        document = read_yaml_file(
+            yaml_path, lambda problem: DatabaseError(f"{yaml_path}: {problem}")
+        )
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise DatabaseError(f"{yaml_path}: not a synergy database (format: {FORMAT} missing)")
         version = document.get("version")

@@ -43,7 +43,7 @@ from typing import Any
 from synergies.hand import HUMAN_FINGERS, HUMAN_JOINTS
 from synergies.handspec import FingerSpec, HandFileError, HandSpec, JointMap
 from synergies.handspec import resolve_hand as resolve_hand  # documented as handfile's
-from synergies.textfile import read_text_file
+from synergies.textfile import read_yaml_file
 
 KEYS = ("name", "description", "mjcf", "scene", "palm", "fingers", "mapping", "flat", "actuators")
 FINGER_KEYS = ("name", "human", "joints", "coupled")
@@ -228,12 +228,9 @@ def parse_hand_file(path: str | Path) -> HandSpec:
         raise HandFileError(file, None, "no such hand file")
     if file.stat().st_size > MAX_FILE_BYTES:
         raise HandFileError(file, None, f"larger than {MAX_FILE_BYTES >> 10} kB; not a hand file")
-    import yaml  # here: most commands read no hand file (start-up time)
-
-    try:
-        document = yaml.safe_load(read_text_file(file, MAX_FILE_BYTES))
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise HandFileError(file, None, f"not valid YAML ({err.__class__.__name__})") from None
+    document = read_yaml_file(
+        file, lambda problem: HandFileError(file, None, problem), MAX_FILE_BYTES
+    )
     if not isinstance(document, dict):
         raise HandFileError(file, None, "expected a mapping with mjcf, palm, fingers, mapping")
     unknown = [k for k in document if k not in KEYS]

@@ -28,7 +28,7 @@ import numpy as np
 from synergies.errors import DataError
 from synergies.glove import GLOVE_22, default_retarget_matrix
 from synergies.hand import HAND
-from synergies.textfile import read_text_file
+from synergies.textfile import read_yaml_file
 
 TIME_COLUMNS = ("t", "time", "timestamp", "stamp")
 
@@ -44,13 +44,10 @@ class ColumnMap:
         file = Path(path)
         if not file.is_file():
             raise DataError(str(file), "no such column map file")
-        import yaml  # here: most commands read no column map (start-up time)
-
-        text = read_text_file(file)  # not /dev/zero, nor a FIFO
-        try:
-            document = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise DataError(str(file), "column map is not valid YAML") from None
+        # not /dev/zero, nor a FIFO, nor nested too deeply
+        document = read_yaml_file(
+            file, lambda problem: DataError(str(file), f"column map: {problem}")
+        )
         if not isinstance(document, dict) or not isinstance(document.get("columns"), dict):
             raise DataError(str(file), "column map needs a 'columns' mapping: file column -> joint")
         columns = {str(k): str(v) for k, v in document["columns"].items()}

@@ -19,10 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import yaml
-
 from synergies.errors import DatabaseError, InvalidUnitError, UnknownNameError
-from synergies.textfile import read_text_file
+from synergies.textfile import read_yaml_file
 from synergies.units import parse_unit
 
 
@@ -80,11 +78,8 @@ class TaskPlan:
         file = Path(path)
         if not file.is_file():
             raise DatabaseError(f"{file}: no such task file")
-        text = read_text_file(file)  # not /dev/zero, nor a FIFO
-        try:
-            document = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise DatabaseError(f"{file}: not valid YAML") from None
+        # not /dev/zero, nor a FIFO, nor nested too deeply
+        document = read_yaml_file(file, lambda problem: DatabaseError(f"{file}: {problem}"))
         return cls.from_dict(document, str(file))
 
     def phases_for(self, demo_phases: Sequence[str]) -> list[Phase]:

@@ -5,13 +5,22 @@ memory runs out), a FIFO (the open waits for a writer forever), a huge file. So 
 is opened non-blocking (a FIFO's open returns at once), its type and size are checked
 on the open descriptor (``fstat``: a path swapped after a check cannot slip by), and at
 most the limit plus one byte is read. Anything else is ``InputFileError``: one line,
-exit 2. Standard library only (``synergies`` imports nothing of the app).
+exit 2. Standard library only, PyYAML on first use (``synergies`` imports nothing of
+the app).
+
+What is read is then parsed by :func:`load_yaml` (a document nested thousands deep,
+which fits in a few kB, is a one-line error too, not a ``RecursionError``), and every
+number in it goes through :func:`finite_number` (YAML reads ``1000...0`` with 400
+digits as a Python int, which ``float()`` and ``math.isfinite`` refuse with
+``OverflowError``).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import stat
+from collections.abc import Callable
 from pathlib import Path
 
 from synergies.errors import InputFileError
@@ -63,3 +72,44 @@ def read_text_file(path: str | os.PathLike[str], max_bytes: int = MAX_INPUT_FILE
         return data.decode("utf-8")
     except UnicodeDecodeError as err:
         raise InputFileError(f"{name}: not UTF-8 text (byte {err.start})") from None
+
+
+def load_yaml(text: str, error: Callable[[str], Exception]) -> object:
+    """The YAML document of ``text``; else ``error(problem)`` is raised, ``problem``
+    one line such as ``not valid YAML (nested too deeply)`` (the caller adds the file).
+    ``error`` is an FdmsError subclass or a function building one."""
+    import yaml  # here: most commands read no YAML at all (start-up time)
+
+    try:
+        return yaml.safe_load(text)
+    except RecursionError:  # PyYAML composes nested nodes recursively
+        raise error("not valid YAML (nested too deeply)") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise error(f"not valid YAML{where} ({problem})") from None
+
+
+def read_yaml_file(
+    path: str | os.PathLike[str],
+    error: Callable[[str], Exception],
+    max_bytes: int = MAX_INPUT_FILE_BYTES,
+) -> object:
+    """The YAML document of ``path``, read by :func:`read_text_file` (``InputFileError``
+    if it is not a small regular UTF-8 file), parsed by :func:`load_yaml`."""
+    return load_yaml(read_text_file(path, max_bytes), error)
+
+
+def finite_number(value: object) -> float | None:
+    """``value`` as a float if it is a finite real number (not a bool), else None.
+
+    An int beyond a float's range is None too: ``float(10**400)`` raises OverflowError.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None

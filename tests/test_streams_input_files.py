@@ -12,6 +12,10 @@ from pathlib import Path
 import pytest
 from fdms_cli import run_fdms
 
+from app.streams.calibrate_session import load_thumb_poses
+from app.streams.calibration import Calibration
+from app.streams.keypoint_stage import KeypointSettings
+from app.streams.retarget import RetargetMap
 from synergies.database import SynergyDatabase
 from synergies.errors import FdmsError, InputFileError
 from synergies.handfile import parse_hand_file
@@ -86,3 +90,45 @@ def test_every_loader_of_a_named_file_uses_the_bounded_reader(
     with pytest.raises(InputFileError, match="not UTF-8"):
         read_text_file(latin)
     assert read_text_file(Path(__file__)).startswith('"""Option files')
+
+
+YAML_LOADERS = {
+    "calibration": Calibration.load,
+    "retarget": RetargetMap.load,
+    "thumb poses": load_thumb_poses,
+    "keypoints": KeypointSettings.load,
+    "database": SynergyDatabase.load,
+    "task plan": TaskPlan.load,
+    "column map": ColumnMap.load,
+    "hand file": parse_hand_file,
+}
+
+
+@pytest.mark.parametrize("name", list(YAML_LOADERS))
+@pytest.mark.parametrize("nesting", ["[" * 100_000 + "]" * 100_000, "- " * 3000 + "1\n"])
+def test_every_yaml_reader_refuses_a_document_nested_too_deeply_in_one_line(
+    tmp_path: Path, name: str, nesting: str
+) -> None:
+    # A few kB of brackets: PyYAML composes nodes recursively (RecursionError).
+    path = tmp_path / "deep.yaml"
+    path.write_text(nesting)
+    with pytest.raises(FdmsError, match="not valid YAML \\(nested too deeply\\)") as caught:
+        YAML_LOADERS[name](path)
+    assert str(path) in str(caught.value) and "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [("project", "--calibration"), ("project", "--db"), ("fit", "-o", "{out}", "--hand")],
+    ids=["project-calibration", "project-db", "fit-hand"],
+)
+def test_fdms_refuses_a_yaml_file_nested_too_deeply_with_exit_2(
+    tmp_path: Path, args: tuple[str, ...]
+) -> None:
+    path = tmp_path / "deep.yaml"
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    argv = [a.format(out=tmp_path / "db.yaml") for a in args] + [str(path)]
+    result = run_fdms(*argv, timeout=120)
+    assert result.returncode == 2, result.stderr[-500:]
+    assert result.stderr.endswith(f"{path}: not valid YAML (nested too deeply)\n")
+    assert result.stderr.count("\n") == 1

@@ -6,17 +6,13 @@ from pathlib import Path
 
 import yaml
 
-from synergies.textfile import read_text_file
+from synergies.textfile import read_yaml_file
 
 
 def read_yaml(path: Path, error: type[Exception]) -> object:
     """The parsed document; ``error`` (an FdmsError subclass) with one line if it is not
     YAML, ``InputFileError`` if it is not a small regular file (``/dev/zero``, a FIFO)."""
-    text = read_text_file(path)
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise error(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
+    return read_yaml_file(path, lambda problem: error(f"{path}: {problem}"))
 
 
 def check_keys(
