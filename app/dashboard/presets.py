@@ -34,6 +34,7 @@ from pathlib import Path
 import yaml
 
 from synergies.errors import FdmsError
+from synergies.textfile import load_yaml
 
 MAX_PRESET_BYTES = 4096
 MAX_PRESETS = 200  # listed; a folder with more shows the first ones by name
@@ -119,15 +120,11 @@ def _read_bounded(path: Path, shown: str) -> bytes:
 def parse_preset(data: bytes, shown: str, fingers: Sequence[str], max_pcs: int) -> Preset:
     """Check a preset document whole; one-line PresetError naming what is wrong."""
     try:
-        document = yaml.safe_load(data.decode("utf-8"))
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise PresetError(f"{shown}: not UTF-8 text") from None
-    except RecursionError:  # thousands of nested brackets fit in 4 KB
-        raise PresetError(f"{shown}: not valid YAML (nested too deeply)") from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise PresetError(f"{shown}: not valid YAML{where}") from None
+    # thousands of nested brackets fit in 4 KB: load_yaml makes that one line too
+    document = load_yaml(text, lambda problem: PresetError(f"{shown}: {problem}"))
     if not isinstance(document, dict):
         raise PresetError(f"{shown}: expected a mapping of {', '.join(KEYS)}")
     keys = [str(k) for k in document]
