@@ -35,7 +35,6 @@ naming the file and the key (:class:`HandFileError`). See docs/hands.md::
 
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -43,7 +42,7 @@ from typing import Any
 from synergies.hand import HUMAN_FINGERS, HUMAN_JOINTS
 from synergies.handspec import FingerSpec, HandFileError, HandSpec, JointMap
 from synergies.handspec import resolve_hand as resolve_hand  # documented as handfile's
-from synergies.textfile import read_yaml_file
+from synergies.textfile import finite_number, read_yaml_file
 
 KEYS = ("name", "description", "mjcf", "scene", "palm", "fingers", "mapping", "flat", "actuators")
 FINGER_KEYS = ("name", "human", "joints", "coupled")
@@ -54,11 +53,9 @@ _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
 
 
 def _number(value: object, path: Path, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise HandFileError(path, key, f"expected a number, got {value!r:.60}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise HandFileError(path, key, f"{value!r} is not a finite number")
+    number = finite_number(value)
+    if number is None:
+        raise HandFileError(path, key, f"expected a finite number, got {value!r:.60}")
     return number
 
 

@@ -188,7 +188,8 @@ def test_style_demos_refuse_bad_task_count_and_style():
         {"timing_spread": -0.1}, {"timing_spread": 0.6}, {"amplitude": 0.4},
         {"amplitude": 1.6}, {"tremor": -1.0}, {"tremor": float("inf")}, {"coupling": 0.6},
         {"coupling": -0.1}, {"offsets_rad": (0.0,) * 9}, {"offsets_rad": (0.4,) * 10},
-        {"offsets_rad": (float("nan"),) * 10},
+        {"offsets_rad": (float("nan"),) * 10}, {"timing": 10**400}, {"tremor": -10**400},
+        {"offsets_rad": (10**400,) * 10},
     ],
 )  # fmt: skip
 def test_bad_style_fields_are_refused(change):

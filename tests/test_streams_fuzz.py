@@ -152,7 +152,7 @@ def test_calibration_and_retarget_loaders_reject_bad_data_with_fdms_errors(data)
 @FUZZ
 @given(
     st.lists(st.sampled_from(list(Calibration.default(22).to_dict()["sensors"])), max_size=30),
-    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True) | integers,
 )
 def test_calibration_loader_with_near_valid_files(drop, value):
     d = Calibration.default(22).to_dict()
@@ -162,6 +162,27 @@ def test_calibration_loader_with_near_valid_files(drop, value):
         d["sensors"].setdefault(drop[-1], {"gain": 1.0, "offset": 0.0})["gain"] = value
     with contextlib.suppress(FdmsError):
         Calibration.from_dict(d)
+
+
+@FUZZ
+@given(
+    st.sampled_from(["weight", "offset", "lowpass_hz"]),
+    st.floats(allow_nan=True, allow_infinity=True) | integers | json_values,
+)
+def test_retarget_loader_with_near_valid_files(field, value):
+    d = RetargetMap.default(22).to_dict()
+    if field == "weight":
+        d["joints"]["index_mcp"]["IndexMPJ"] = value
+    elif field == "offset":
+        d["offset"] = {"thumb_rot": value}
+    else:
+        d["lowpass_hz"] = value
+    try:
+        retarget = RetargetMap.from_dict(d)
+    except FdmsError as err:
+        assert "\n" not in str(err)
+    else:
+        assert np.all(np.isfinite(retarget.matrix)) and np.all(np.isfinite(retarget.offset))
 
 
 class _BytesTransport:

@@ -10,6 +10,7 @@ import resource
 from pathlib import Path
 
 import pytest
+import yaml
 from fdms_cli import run_fdms
 
 from app.streams.calibrate_session import load_thumb_poses
@@ -131,4 +132,93 @@ def test_fdms_refuses_a_yaml_file_nested_too_deeply_with_exit_2(
     result = run_fdms(*argv, timeout=120)
     assert result.returncode == 2, result.stderr[-500:]
     assert result.stderr.endswith(f"{path}: not valid YAML (nested too deeply)\n")
+    assert result.stderr.count("\n") == 1
+
+
+HUGE = "1" + "0" * 400  # YAML reads it as an int; float() of it raises OverflowError
+
+
+def _huge_number_files(tmp_path: Path) -> dict[str, tuple[object, Path, str]]:
+    """One real file per loader with a 400-digit integer where a number belongs."""
+    calibration = Calibration.default(22).to_dict()
+    calibration["sensors"]["IndexMPJ"]["gain"] = 0.5
+    retarget = RetargetMap.default(22).to_dict()
+    keypoints = KeypointSettings().to_dict()
+    files = {
+        "calibration": (
+            Calibration.load,
+            yaml.safe_dump(calibration).replace("gain: 0.5", f"gain: {HUGE}"),
+            "IndexMPJ.gain",
+        ),
+        "retarget weight": (
+            RetargetMap.load,
+            yaml.safe_dump(retarget).replace("IndexMPJ: 1.0", f"IndexMPJ: {HUGE}"),
+            "weight index_mcp.IndexMPJ",
+        ),
+        "retarget lowpass": (
+            RetargetMap.load,
+            yaml.safe_dump(retarget).replace("lowpass_hz: null", f"lowpass_hz: {HUGE}"),
+            "lowpass_hz",
+        ),
+        "thumb poses": (
+            load_thumb_poses,
+            "poses:\n" + "".join(f"  p{i}: {{thumb_rot: {HUGE}}}\n" for i in range(5)),
+            "thumb_rot",
+        ),
+        "keypoint fit": (
+            KeypointSettings.load,
+            yaml.safe_dump(keypoints).replace("fov_deg: 50.0", f"fov_deg: {HUGE}"),
+            "fit.fov_deg",
+        ),
+        "keypoint filter": (
+            KeypointSettings.load,
+            yaml.safe_dump(keypoints).replace("beta: 0.5", f"beta: {HUGE}"),
+            "filter.beta",
+        ),
+        "hand file": (
+            parse_hand_file,
+            "mjcf: hand.xml\npalm: palm\nfingers:\n  - {name: index, joints: [index_mcp]}\n"
+            f"mapping: {{index_mcp: {HUGE}}}\n",
+            "mapping.index_mcp",
+        ),
+    }
+    (tmp_path / "hand.xml").write_text("<mujoco/>")  # parse_hand_file only checks it exists
+    out = {}
+    for name, (load, text, field) in files.items():
+        assert HUGE in text, name  # the replace found its number
+        path = tmp_path / f"{name.replace(' ', '_')}.yaml"
+        path.write_text(text)
+        out[name] = (load, path, field)
+    return out
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "calibration",
+        "retarget weight",
+        "retarget lowpass",
+        "thumb poses",
+        "keypoint fit",
+        "keypoint filter",
+        "hand file",
+    ],
+)
+def test_an_integer_beyond_a_float_is_a_one_line_error_naming_the_field(
+    tmp_path: Path, name: str
+) -> None:
+    load, path, field = _huge_number_files(tmp_path)[name]
+    with pytest.raises(FdmsError, match="finite number") as caught:
+        load(path)
+    message = str(caught.value)
+    assert str(path) in message and field in message and "\n" not in message, message
+
+
+def test_fdms_project_refuses_a_calibration_gain_beyond_a_float_with_exit_2(
+    tmp_path: Path,
+) -> None:
+    _, path, _ = _huge_number_files(tmp_path)["calibration"]
+    result = run_fdms("project", "--calibration", str(path), "--seconds", "0.2", timeout=120)
+    assert result.returncode == 2, result.stderr[-500:]
+    assert "IndexMPJ.gain must be a finite number" in result.stderr
     assert result.stderr.count("\n") == 1

@@ -199,7 +199,7 @@ def test_settings_keep_the_image_fit_and_read_older_files(tmp_path) -> None:
     assert KeypointSettings.load(older).fit == FitConfig()
     bad = tmp_path / "bad.yaml"
     bad.write_text("kind: keypoints\nfit: {fov_deg: wide}\n")
-    with pytest.raises(KeypointError, match="fit.fov_deg must be a number"):
+    with pytest.raises(KeypointError, match="fit.fov_deg must be a finite number"):
         KeypointSettings.load(bad)
     bad.write_text("kind: keypoints\nfit: {zoom: 2}\n")
     with pytest.raises(KeypointError, match="'fit' takes"):

@@ -162,7 +162,7 @@ def test_two_pose_calibration_maps_the_poses_and_round_trips(tmp_path) -> None:
         ("kind: glove\n", "not a keypoint calibration"),
         ("kind: keypoints\nhand: middle\n", "unknown hand"),
         ("kind: keypoints\njoints: {thumb: {gain: 1, offset: 0}}\n", "unknown joint 'thumb'"),
-        ("kind: keypoints\njoints: {thumb_rot: {gain: x, offset: 0}}\n", "must be a number"),
+        ("kind: keypoints\njoints: {thumb_rot: {gain: x, offset: 0}}\n", "must be a finite number"),
         ("kind: keypoints\nfit: {depth_weight: -1}\n", "depth_weight"),
         ("kind: keypoints\ncolour: red\n", "unknown key 'colour'"),
         ("{[", "not valid YAML"),

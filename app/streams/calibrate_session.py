@@ -47,6 +47,7 @@ from app.streams.retarget import MIN_THUMB_POSES, THUMB_JOINTS, RetargetMap, fit
 from app.streams.yamlfile import check_keys, read_yaml
 from synergies.glove import GLOVE_LAYOUTS
 from synergies.hand import HAND
+from synergies.textfile import finite_number
 
 DEFAULT_SECONDS = 3.0  # averaged per pose
 DEFAULT_SETTLE_S = 0.5  # stream time skipped after a pose starts (the hand moving into it)
@@ -131,9 +132,10 @@ def pose_list(names: Sequence[str]) -> tuple[Pose, ...]:
 
 
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CaptureError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
+    number = finite_number(value)
+    if number is None:
+        raise CaptureError(f"{where} must be a finite number, got {value!r:.60}")
+    return number
 
 
 def load_thumb_poses(path: str | Path) -> tuple[Pose, ...]:

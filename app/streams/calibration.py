@@ -24,6 +24,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
+from synergies.textfile import finite_number
 
 # Typical CyberGlove spans: a flexion sensor's 0..1 covers about -0.5..2.0 rad; an
 # abduction, arch or wrist sensor about +-0.6 rad around the middle of its range.
@@ -114,18 +115,19 @@ class Calibration:
             raise CalibrationError(
                 f"{where}: unknown sensor {extra[0]!r} for the {layout_n}-sensor layout"
             )
-        gain, offset = [], []
+        values: dict[str, list[float]] = {"gain": [], "offset": []}
         for s in layout:
             entry = sensors.get(s)
             if not isinstance(entry, dict) or set(entry) != {"gain", "offset"}:
                 raise CalibrationError(f"{where}: sensor {s!r} needs exactly 'gain' and 'offset'")
-            for key in ("gain", "offset"):
-                v = entry[key]
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise CalibrationError(f"{where}: {s}.{key} must be a number, got {v!r}")
-            gain.append(float(entry["gain"]))
-            offset.append(float(entry["offset"]))
-        return cls(layout, np.array(gain), np.array(offset))
+            for key, column in values.items():
+                number = finite_number(entry[key])
+                if number is None:
+                    raise CalibrationError(
+                        f"{where}: {s}.{key} must be a finite number, got {entry[key]!r:.60}"
+                    )
+                column.append(number)
+        return cls(layout, np.array(values["gain"]), np.array(values["offset"]))
 
     def save(self, path: str | Path) -> Path:
         header = "CyberGlove calibration: angle_rad = gain * reading + offset (reading 0..1)"

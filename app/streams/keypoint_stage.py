@@ -33,6 +33,7 @@ from app.streams.keypoint_image import ImageRetargeter
 from app.streams.keypoints import HANDS, FitConfig, KeypointError
 from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.hand import HAND
+from synergies.textfile import finite_number
 
 MIN_GAIN, MAX_GAIN = 0.5, 2.0  # a joint the two poses barely moved is not amplified past this
 RESET_AFTER_S = 0.5  # a gap this long (the hand left the view): start the fit and filter afresh
@@ -45,6 +46,13 @@ FIT_KEYS: tuple[str, ...] = (
     "image_depth_blend",
     "fov_deg",
 )
+
+
+def _number(value: object, where: str) -> float:
+    number = finite_number(value)  # an int beyond a float's range too
+    if number is None:
+        raise KeypointError(f"{where} must be a finite number, got {value!r:.60}")
+    return number
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,11 +92,9 @@ class KeypointCalibration:
             entry = data.get(joint, {"gain": 1.0, "offset": 0.0})
             if not isinstance(entry, dict) or set(entry) != {"gain", "offset"}:
                 raise KeypointError(f"{where}: joint {joint!r} needs exactly 'gain' and 'offset'")
-            for key in ("gain", "offset"):
-                v = entry[key]
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise KeypointError(f"{where}: {joint}.{key} must be a number, got {v!r}")
-            gain[i], offset[i] = float(entry["gain"]), float(entry["offset"])
+            gain[i], offset[i] = (
+                _number(entry[key], f"{where}: {joint}.{key}") for key in ("gain", "offset")
+            )
         return cls(gain, offset)
 
 
@@ -149,18 +155,21 @@ class KeypointSettings:
         fit = data.get("fit", {})
         if not isinstance(fit, dict) or set(fit) - set(FIT_KEYS):
             raise KeypointError(f"{where}: 'fit' takes {', '.join(FIT_KEYS)}")
-        for key, value in fit.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise KeypointError(f"{where}: fit.{key} must be a number, got {value!r}")
         # A file written before the image fit names two of these: the others keep their
         # defaults.
-        fit_values: dict[str, Any] = {key: float(value) for key, value in fit.items()}
+        fit_values: dict[str, Any] = {
+            key: _number(value, f"{where}: fit.{key}") for key, value in fit.items()
+        }
         try:
             return cls(
                 hand=str(data.get("hand", "right")),
                 calibration=KeypointCalibration.from_dict(data.get("joints", {}), where),
-                min_cutoff_hz=None if filt is None else float(filt.get("min_cutoff_hz", 1.5)),
-                beta=0.5 if filt is None else float(filt.get("beta", 0.5)),
+                min_cutoff_hz=None
+                if filt is None
+                else _number(filt.get("min_cutoff_hz", 1.5), f"{where}: filter.min_cutoff_hz"),
+                beta=0.5
+                if filt is None
+                else _number(filt.get("beta", 0.5), f"{where}: filter.beta"),
                 fit=FitConfig(**fit_values),
             )
         except (TypeError, ValueError) as err:

@@ -28,6 +28,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, default_retarget_matrix, glove_layout
 from synergies.hand import HAND
+from synergies.textfile import finite_number
 
 THUMB_JOINTS = ("thumb_rot", "thumb_mcp")
 THUMB_SENSORS = ("ThumbRotate", "ThumbMPJ", "ThumbIJ", "ThumbAb")
@@ -114,9 +115,13 @@ class RetargetMap:
                     raise RetargetError(
                         f"{where}: unknown sensor {sensor!r} for the {n}-sensor layout"
                     )
-                if isinstance(weight, bool) or not isinstance(weight, (int, float)):
-                    raise RetargetError(f"{where}: weight {joint}.{sensor} must be a number")
-                matrix[HAND.joint_index(joint), layout.index(sensor)] = float(weight)
+                number = finite_number(weight)
+                if number is None:
+                    raise RetargetError(
+                        f"{where}: weight {joint}.{sensor} must be a finite number, "
+                        f"got {weight!r:.60}"
+                    )
+                matrix[HAND.joint_index(joint), layout.index(sensor)] = number
         offset = np.zeros(HAND.n_joints)
         raw_offset = data.get("offset") or {}
         if not isinstance(raw_offset, dict):
@@ -124,15 +129,19 @@ class RetargetMap:
         for joint, b in raw_offset.items():
             if joint not in HAND.joints:
                 raise RetargetError(f"{where}: unknown joint {joint!r} in offset")
-            if isinstance(b, bool) or not isinstance(b, (int, float)):
-                raise RetargetError(f"{where}: offset of {joint} must be a number")
-            offset[HAND.joint_index(joint)] = float(b)
-        lowpass = data.get("lowpass_hz")
-        if lowpass is not None and (
-            isinstance(lowpass, bool) or not isinstance(lowpass, (int, float))
-        ):
-            raise RetargetError(f"{where}: lowpass_hz must be a number or null")
-        return cls(layout, matrix, offset, None if lowpass in (None, 0) else float(lowpass))
+            number = finite_number(b)
+            if number is None:
+                raise RetargetError(
+                    f"{where}: offset of {joint} must be a finite number, got {b!r:.60}"
+                )
+            offset[HAND.joint_index(joint)] = number
+        raw_lowpass = data.get("lowpass_hz")
+        lowpass = None if raw_lowpass is None else finite_number(raw_lowpass)
+        if raw_lowpass is not None and lowpass is None:
+            raise RetargetError(
+                f"{where}: lowpass_hz must be a finite number or null, got {raw_lowpass!r:.60}"
+            )
+        return cls(layout, matrix, offset, lowpass or None)  # 0: no low-pass
 
     def save(self, path: str | Path) -> Path:
         header = "glove -> hand retargeting: q = clip(A @ theta + b, limits), theta in radians"

@@ -31,7 +31,6 @@ second person; the styles are parametric changes of one generator.
 
 from __future__ import annotations
 
-import math
 import zlib
 from dataclasses import dataclass, field
 
@@ -40,6 +39,7 @@ import numpy as np
 from synergies.datasets import demos
 from synergies.errors import FdmsError, UnknownNameError
 from synergies.hand import HAND
+from synergies.textfile import finite_number
 
 STYLE_PREFIX = "style"
 MAX_OFFSET_RAD = 0.3
@@ -83,13 +83,13 @@ class Style:
                   "tremor": (0.0, 10.0), "coupling": (0.0, 0.5)}  # fmt: skip
         for what, (low, high) in bounds.items():
             value = getattr(self, what)
-            if not (isinstance(value, int | float) and math.isfinite(value)):
-                raise FdmsError(f"style {what} {value!r} must be a finite number")
+            if finite_number(value) is None:  # also an int beyond a float's range
+                raise FdmsError(f"style {what} {value!r:.60} must be a finite number")
             if not low <= value <= high:
                 raise FdmsError(f"style {what} {value} must be in [{low}, {high}]")
-        offsets = tuple(float(v) for v in self.offsets_rad)
+        offsets = tuple(finite_number(v) for v in self.offsets_rad)
         if len(offsets) != HAND.n_joints or not all(
-            math.isfinite(v) and abs(v) <= MAX_OFFSET_RAD for v in offsets
+            v is not None and abs(v) <= MAX_OFFSET_RAD for v in offsets
         ):
             raise FdmsError(
                 f"style offsets_rad must be {HAND.n_joints} numbers within ±{MAX_OFFSET_RAD} rad"
