@@ -113,6 +113,14 @@ def _rewrite_header(change: dict[str, object]) -> object:
     return damage
 
 
+def _nested_header(entry: Path) -> None:
+    # Thousands of brackets fit under MAX_HEADER; json.loads recurses on them.
+    raw = entry.read_bytes()
+    (size,) = struct.unpack("<I", raw[8:12])
+    nested = b"[" * 4000
+    entry.write_bytes(raw[:8] + struct.pack("<I", len(nested)) + nested + raw[12 + size :])
+
+
 def _not_finite(entry: Path) -> None:
     # A well-formed entry (checksum and all) whose values are not finite.
     raw = entry.read_bytes()
@@ -147,6 +155,7 @@ def _a_link(entry: Path) -> None:
         _rewrite_header({"shape": [len(OFFSETS), 5]}),
         _rewrite_header({"key": "armpath" + "0" * 64}),
         _rewrite_header({"dtype": "<f4"}),
+        _nested_header,
         _not_finite,
         _a_directory,
         _a_fifo,
@@ -159,6 +168,7 @@ def _a_link(entry: Path) -> None:
         "shape",
         "key",
         "dtype",
+        "nested",
         "nan",
         "directory",
         "fifo",

@@ -72,7 +72,7 @@ def load(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
                 return None
             header = json.loads(f.read(size).decode("utf-8"))
             payload = f.read(expected + 1)
-    except (OSError, ValueError, UnicodeDecodeError):
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError):  # a header "[[[[...": a miss
         return None
     if (
         not isinstance(header, dict)
