@@ -20,17 +20,22 @@ joints, a constant column.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from synergies.arrayfile import read_mat, read_npz
 from synergies.errors import DataError
 from synergies.glove import GLOVE_22, default_retarget_matrix
 from synergies.hand import HAND
-from synergies.textfile import read_yaml_file
+from synergies.textfile import read_text_file, read_yaml_file
 
 TIME_COLUMNS = ("t", "time", "timestamp", "stamp")
+# A CSV is parsed into Python lists (some ten times its size): 64 MiB holds half a
+# million postures; larger data sets belong in .npz (synergies.arrayfile's limit).
+MAX_CSV_BYTES = 64 * 1024**2
 
 
 @dataclass(frozen=True)
@@ -75,10 +80,11 @@ class PostureData:
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     """Header, values, and the file line number of every data row (blank lines skipped)."""
-    # utf-8-sig: spreadsheet programs start CSV files with a byte-order mark.
-    with open(path, newline="", encoding="utf-8-sig") as handle:
-        reader = csv.reader(handle)
-        numbered = [(reader.line_num, row) for row in reader]
+    # Bounded: not a FIFO (the open would wait), not /dev/zero (read until memory runs
+    # out). Spreadsheet programs start CSV files with a byte-order mark.
+    text = read_text_file(path, MAX_CSV_BYTES).removeprefix("\ufeff")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    numbered = [(reader.line_num, row) for row in reader]
     numbered = [(line, row) for line, row in numbered if any(cell.strip() for cell in row)]
     if not numbered:
         raise DataError(str(path), "file is empty")
@@ -99,24 +105,9 @@ def _read_csv(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
 
 
 def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
-    if path.suffix.lower() == ".mat":
-        import scipy.io  # only needed for .mat files
-
-        try:
-            content = scipy.io.loadmat(str(path))
-        except Exception as err:  # scipy raises several types for foreign files
-            raise DataError(
-                str(path), f"not a readable MATLAB file ({err.__class__.__name__})"
-            ) from None
-        variables = {k: v for k, v in content.items() if not k.startswith("__")}
-    else:
-        try:
-            with np.load(path, allow_pickle=False) as npz:
-                variables = {k: npz[k] for k in npz.files}
-        except Exception as err:
-            raise DataError(
-                str(path), f"not a readable NPZ file ({err.__class__.__name__})"
-            ) from None
+    # Declared sizes checked before anything is decompressed (a 233 kB bomb is not 855 MB).
+    read = read_mat if path.suffix.lower() == ".mat" else read_npz
+    variables = read(path, lambda problem: DataError(str(path), problem))
     names_value = next(
         (variables[k] for k in ("joint_names", "names", "columns") if k in variables), None
     )
