@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from synergies.arrayfile import read_npz
 from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError
 from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
@@ -59,6 +60,34 @@ LAYOUT: dict[str, str] = {
     "projection": "centred: p_hat = mean + S S^T (p - mean); paper: p_hat = S S^T p; on the "
     "synergy's joints only, the other joints hold their lock posture",
 }
+
+
+def _grasp_postures(arrays: dict[str, np.ndarray], hand: HandDescription) -> np.ndarray:
+    """The stored grasp posture set, checked (an FdmsError the loader names the file in)."""
+    postures = arrays[GRASP_POSTURES_KEY]
+    expected = f"(n_postures, {hand.n_joints})"
+    if postures.dtype.kind not in "fiu" or postures.ndim != 2 or postures.shape[1] != hand.n_joints:
+        raise FdmsError(
+            f"{GRASP_POSTURES_KEY} has shape {postures.shape} of {postures.dtype}, expected "
+            f"{expected} numbers"
+        )
+    if postures.shape[0] < 2:
+        raise FdmsError(f"{GRASP_POSTURES_KEY} has {postures.shape[0]} postures, PCA needs 2")
+    if not np.all(np.isfinite(postures)):
+        raise FdmsError(f"{GRASP_POSTURES_KEY} has a NaN or infinite value")
+    return postures.astype(float)
+
+
+def _selector(document: object, arrays: dict[str, np.ndarray]) -> SelectorModel:
+    """The stored selector; its numbers and arrays come from the file, so any error in
+    reading them is one line (an FdmsError the loader names the file in)."""
+    try:
+        return SelectorModel.from_document(document, arrays)  # type: ignore[arg-type]
+    except FdmsError:
+        raise
+    except (ValueError, OverflowError, IndexError) as err:
+        first = str(err).splitlines()[0] if str(err) else err.__class__.__name__
+        raise FdmsError(f"selector: malformed ({first:.100})") from None
 
 
 def array_keys(name: str) -> dict[str, str]:
@@ -257,11 +286,13 @@ class SynergyDatabase:
         if version not in (1, VERSION):
             raise DatabaseError(f"{yaml_path}: unsupported version {version!r}")
         npz_path = yaml_path.parent / str(document.get("arrays", ""))
-        try:
-            with np.load(npz_path, allow_pickle=False) as npz:
-                arrays = {key: npz[key] for key in npz.files}
-        except (OSError, ValueError) as err:
-            raise DatabaseError(f"{npz_path}: cannot read the database arrays ({err})") from None
+        # A regular file within bounds, its members checked before they are decompressed
+        arrays = read_npz(
+            npz_path,
+            lambda problem: DatabaseError(
+                f"{npz_path}: cannot read the database arrays ({problem})"
+            ),
+        )
         joints = document.get("grasp_postures_joints")
         if joints is not None and (
             not isinstance(joints, list) or tuple(map(str, joints)) != hand.joints
@@ -272,27 +303,22 @@ class SynergyDatabase:
                 f"{hand.n_joints}); give the hand it was fitted for (--hand FILE)"
             )
         try:
-            db = cls(arrays[GRASP_POSTURES_KEY], check_mode(document["mode"]), hand=hand)
+            db = cls(_grasp_postures(arrays, hand), check_mode(document["mode"]), hand=hand)
             if db.grasp_hash != document["grasp_postures_hash"]:
                 raise DatabaseError(
                     f"{npz_path}: grasp postures do not match the sha256 in {yaml_path.name}"
                 )
             for entry in document["synergies"]:
                 keys = _entry_array_keys(entry, version)
-                pca = PCAFit(
-                    mode=check_mode(entry["mode"]),
-                    mean=arrays[keys["mean"]],
-                    eigenvalues=arrays[keys["eigenvalues"]],
-                    components=arrays[keys["components"]],
-                    n_samples=int(entry["n_samples"]),
+                unit = parse_unit(entry["unit"], hand)
+                pca = PCAFit.from_arrays(
+                    entry["mode"],
+                    {part: arrays[key] for part, key in keys.items()},
+                    entry["n_samples"],
+                    unit.n_joints,
+                    f"synergy {entry['name']!r}",
                 )
-                synergy = Synergy(
-                    entry["name"],
-                    entry["kind"],
-                    parse_unit(entry["unit"], hand),
-                    pca,
-                    entry["source_hash"],
-                )
+                synergy = Synergy(entry["name"], entry["kind"], unit, pca, entry["source_hash"])
                 if "joints" in entry and tuple(entry["joints"]) != synergy.joint_names:
                     raise DatabaseError(
                         f"{yaml_path}: synergy {synergy.name!r} lists joints "
@@ -306,7 +332,7 @@ class SynergyDatabase:
                     )
                 db.add(synergy)
             if "selector" in document:
-                db.selector = SelectorModel.from_document(document["selector"], arrays)
+                db.selector = _selector(document["selector"], arrays)
         except (KeyError, TypeError) as err:
             raise DatabaseError(f"{yaml_path}: missing or malformed field {err}") from None
         except DatabaseError:

@@ -25,6 +25,7 @@ are then reproducible across LAPACK builds.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -55,6 +56,42 @@ class PCAFit:
     eigenvalues: np.ndarray  # (f,)
     components: np.ndarray  # (f, f)
     n_samples: int
+
+    @classmethod
+    def from_arrays(
+        cls,
+        mode: str,
+        arrays: Mapping[str, object],
+        n_samples: object,
+        n_dims: int,
+        where: str = "PCA fit",
+    ) -> PCAFit:
+        """A fit read from a file (``arrays``: ``mean``, ``eigenvalues``, ``components``),
+        checked whole: shapes for ``n_dims`` joints, finite numbers, eigenvalues >= 0, a
+        positive integer of samples. The constructor checks nothing, as it is built in
+        hot paths from what :func:`fit_pca` computed; a file can hold anything."""
+        if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
+            raise FdmsError(f"{where}: n_samples must be a positive integer, got {n_samples!r:.60}")
+        shapes = {"mean": (n_dims,), "eigenvalues": (n_dims,), "components": (n_dims, n_dims)}
+        checked: dict[str, np.ndarray] = {}
+        for part, shape in shapes.items():
+            value = arrays[part]
+            if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu":
+                raise FdmsError(f"{where}: {part} is not a numeric array")
+            if value.shape != shape:
+                raise FdmsError(f"{where}: {part} has shape {value.shape}, expected {shape}")
+            if not np.all(np.isfinite(value)):
+                raise FdmsError(f"{where}: {part} has a NaN or infinite value")
+            checked[part] = value.astype(float)
+        if np.any(checked["eigenvalues"] < 0):
+            raise FdmsError(f"{where}: eigenvalues has a negative value")
+        return cls(
+            check_mode(mode),
+            checked["mean"],
+            checked["eigenvalues"],
+            checked["components"],
+            n_samples,
+        )
 
     @property
     def n_dims(self) -> int:

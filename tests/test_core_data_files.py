@@ -1,11 +1,14 @@
-"""Posture data files (``fdms fit --data``/``--demos``) are read within bounds: a CSV
-that is a FIFO or ``/dev/zero`` is refused, not waited on or read until memory runs out;
-an ``.npz`` or ``.mat`` whose members declare far more than the file holds (a
-decompression bomb) is refused before anything is decompressed (synergies/arrayfile.py).
-One line naming the file, an FdmsError (exit 2)."""
+"""Posture data files (``fdms fit --data``/``--demos``) and a synergy database's arrays
+are read within bounds: a CSV that is a FIFO or ``/dev/zero`` is refused, not waited on
+or read until memory runs out; an ``.npz`` or ``.mat`` whose members declare far more
+than the file holds (a decompression bomb) is refused before anything is decompressed
+(synergies/arrayfile.py); a database's arrays and fields are checked (shapes for its
+joints, finite numbers, integers) before anything streams from them. One line naming
+the file, an FdmsError (exit 2)."""
 
 from __future__ import annotations
 
+import copy
 import os
 import zipfile
 from pathlib import Path
@@ -13,11 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.io
+import yaml
 from fdms_cli import run_fdms
 
 from synergies import arrayfile
+from synergies.database import GRASP_POSTURES_KEY as GRASP
+from synergies.database import SynergyDatabase
 from synergies.datasets import grasp_set
-from synergies.errors import FdmsError
+from synergies.errors import DatabaseError, FdmsError
 from synergies.hand import HAND
 from synergies.io import MAX_CSV_BYTES, load_postures
 
@@ -142,3 +148,128 @@ def test_the_ratio_limit_starts_past_the_free_bytes(tmp_path: Path) -> None:
     rows = arrayfile.FREE_BYTES // 80 - 10
     path = write_npz_bomb(tmp_path / "zeros.npz", rows=rows)
     assert arrayfile.read_npz(path, FdmsError)["postures"].shape == (rows, 10)
+
+
+# -- the synergy database's arrays (fdms project --db, fdms serve --db) -------------------
+
+
+@pytest.fixture(scope="module")
+def saved_database(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict]:
+    """What ``fdms fit -o db.yaml`` writes, selector included: (document, arrays)."""
+    database = SynergyDatabase.build(grasp_set()[::4])
+    database.auto_selector()
+    path = database.save(tmp_path_factory.mktemp("db") / "db.yaml")
+    with np.load(path.with_suffix(".npz")) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    return yaml.safe_load(path.read_text()), arrays
+
+
+def _edit_grasp(field: str, value: object):
+    def edit(document: dict, arrays: dict, folder: Path) -> None:
+        document["synergies"][0][field] = value
+
+    return edit
+
+
+def _array(key: str, value: np.ndarray):
+    def edit(document: dict, arrays: dict, folder: Path) -> None:
+        arrays[key] = value
+
+    return edit
+
+
+def _arrays_file(make):
+    def edit(document: dict, arrays: dict, folder: Path) -> None:
+        document["arrays"] = make(folder).name
+
+    return edit
+
+
+def _fifo(folder: Path) -> Path:
+    os.mkfifo(folder / "fifo.npz")  # nobody writes: a blocking open would wait forever
+    return folder / "fifo.npz"
+
+
+def _selector_number(document: dict, arrays: dict, folder: Path) -> None:
+    document["selector"]["stay"] = "abc"
+
+
+DATABASE_EDITS = {
+    "arrays a fifo": (_arrays_file(_fifo), "fifo.npz: cannot read the database arrays"),
+    "arrays a bomb": (
+        _arrays_file(lambda folder: write_npz_bomb(folder / "bomb.npz")),
+        r"bomb.npz: cannot read the database arrays \(arrays of 24000128 bytes",
+    ),
+    "n_samples text": (_edit_grasp("n_samples", "abc"), "'grasp': n_samples must be a positive"),
+    "n_samples inf": (
+        _edit_grasp("n_samples", float("inf")),
+        "'grasp': n_samples must be a positive",
+    ),
+    "components 1-D": (
+        _array("grasp/components", np.zeros(3)),
+        r"'grasp': components has shape \(3,\), expected \(10, 10\)",
+    ),
+    "components 3-D": (
+        _array("grasp/components", np.zeros((2, 2, 2))),
+        r"'grasp': components has shape \(2, 2, 2\)",
+    ),
+    "components text": (
+        _array("grasp/components", np.array(["a"] * 100).reshape(10, 10)),
+        "'grasp': components is not a numeric array",
+    ),
+    "mean NaN": (
+        _array("grasp/mean", np.full(10, np.nan)),
+        "'grasp': mean has a NaN or infinite value",
+    ),
+    "eigenvalues negative": (
+        _array("grasp/eigenvalues", -np.ones(10)),
+        "'grasp': eigenvalues has a negative value",
+    ),
+    "grasp postures 1-D": (
+        _array("grasp_postures", np.zeros(3)),
+        r"grasp_postures has shape \(3,\) of float64, expected \(n_postures, 10\)",
+    ),
+    "grasp postures NaN": (
+        _array("grasp_postures", np.full((20, 10), np.nan)),
+        "grasp_postures has a NaN or infinite value",
+    ),
+    "selector number": (_selector_number, "selector: malformed"),
+}
+
+
+def _write_database(saved: tuple[dict, dict], folder: Path, name: str) -> Path:
+    document, arrays = copy.deepcopy(saved[0]), dict(saved[1])
+    edit, _ = DATABASE_EDITS[name]
+    edit(document, arrays, folder)
+    np.savez(folder / "db.npz", **arrays)
+    path = folder / "db.yaml"
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    return path
+
+
+def test_the_saved_database_loads_unedited(saved_database: tuple[dict, dict], tmp_path: Path):
+    document, arrays = saved_database
+    np.savez(tmp_path / "db.npz", **arrays)
+    (tmp_path / "db.yaml").write_text(yaml.safe_dump(document, sort_keys=False))
+    loaded = SynergyDatabase.load(tmp_path / "db.yaml")
+    assert loaded.selector is not None and np.array_equal(loaded.grasp_postures, arrays[GRASP])
+
+
+@pytest.mark.parametrize("name", list(DATABASE_EDITS))
+def test_a_database_with_bad_arrays_or_fields_is_one_line_naming_the_field(
+    saved_database: tuple[dict, dict], tmp_path: Path, name: str
+) -> None:
+    path = _write_database(saved_database, tmp_path, name)
+    with pytest.raises(DatabaseError, match=DATABASE_EDITS[name][1]) as caught:
+        SynergyDatabase.load(path)
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("name", ["mean NaN", "n_samples text", "components 3-D"])
+def test_fdms_project_refuses_an_edited_database_with_exit_2(
+    saved_database: tuple[dict, dict], tmp_path: Path, name: str
+) -> None:
+    path = _write_database(saved_database, tmp_path, name)
+    result = run_fdms("project", "--db", str(path), "--seconds", "0.2", timeout=120)
+    assert result.returncode == 2, result.stderr[-500:]
+    assert str(path) in result.stderr and result.stderr.count("\n") == 1, result.stderr

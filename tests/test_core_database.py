@@ -214,7 +214,7 @@ def test_load_reports_missing_and_foreign_files(db: SynergyDatabase, tmp_path: P
     assert entries[2]["name"] == "fdms:MFFFF"
     entries[2]["unit"] = "MMFFF"  # arrays of MFFFF (2 dims) under a 4-joint unit
     del entries[2]["joints"]  # (with them, the joint names would not match first)
-    with pytest.raises(DatabaseError, match="PCA has 2 dims but unit MMFFF has 4 joints"):
+    with pytest.raises(DatabaseError, match=r"fdms:MFFFF.: mean has shape \(2,\), expected \(4,\)"):
         SynergyDatabase.load(write({**document, "synergies": entries}))
     (tmp_path / "garbage.npz").write_bytes(b"not a zip file")
     with pytest.raises(DatabaseError, match="cannot read the database arrays"):
