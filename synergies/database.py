@@ -39,7 +39,7 @@ from synergies.synergy import (
     fit_grasp_synergy,
     fit_task_synergy,
 )
-from synergies.textfile import read_yaml_file
+from synergies.textfile import read_yaml_file, shown
 from synergies.units import FunctionUnit, parse_unit, standard_units
 
 FORMAT = "fdms-synergy-database"
@@ -284,7 +284,7 @@ class SynergyDatabase:
             raise DatabaseError(f"{yaml_path}: not a synergy database (format: {FORMAT} missing)")
         version = document.get("version")
         if version not in (1, VERSION):
-            raise DatabaseError(f"{yaml_path}: unsupported version {version!r}")
+            raise DatabaseError(f"{yaml_path}: unsupported version {shown(version)}")
         npz_path = yaml_path.parent / str(document.get("arrays", ""))
         # A regular file within bounds, its members checked before they are decompressed
         arrays = read_npz(
@@ -316,7 +316,7 @@ class SynergyDatabase:
                     {part: arrays[key] for part, key in keys.items()},
                     entry["n_samples"],
                     unit.n_joints,
-                    f"synergy {entry['name']!r}",
+                    f"synergy {shown(entry['name'])}",
                 )
                 synergy = Synergy(entry["name"], entry["kind"], unit, pca, entry["source_hash"])
                 if "joints" in entry and tuple(entry["joints"]) != synergy.joint_names:

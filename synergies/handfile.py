@@ -42,7 +42,7 @@ from typing import Any
 from synergies.hand import HUMAN_FINGERS, HUMAN_JOINTS
 from synergies.handspec import FingerSpec, HandFileError, HandSpec, JointMap
 from synergies.handspec import resolve_hand as resolve_hand  # documented as handfile's
-from synergies.textfile import finite_number, read_yaml_file
+from synergies.textfile import finite_number, read_yaml_file, shown
 
 KEYS = ("name", "description", "mjcf", "scene", "palm", "fingers", "mapping", "flat", "actuators")
 FINGER_KEYS = ("name", "human", "joints", "coupled")
@@ -55,16 +55,16 @@ _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
 def _number(value: object, path: Path, key: str) -> float:
     number = finite_number(value)
     if number is None:
-        raise HandFileError(path, key, f"expected a finite number, got {value!r:.60}")
+        raise HandFileError(path, key, f"expected a finite number, got {shown(value)}")
     return number
 
 
 def _text(value: object, path: Path, key: str, *, pattern: bool = False) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise HandFileError(path, key, f"expected a non-empty string, got {value!r:.60}")
+        raise HandFileError(path, key, f"expected a non-empty string, got {shown(value)}")
     if pattern and not _NAME.match(value):
         raise HandFileError(
-            path, key, f"{value!r:.60} is not a name (letters, digits, _ . -; up to 64)"
+            path, key, f"{shown(value)} is not a name (letters, digits, _ . -; up to 64)"
         )
     return value
 
@@ -73,7 +73,7 @@ def _names(value: object, path: Path, key: str) -> tuple[str, ...]:
     if value is None:
         return ()
     if not isinstance(value, list):
-        raise HandFileError(path, key, f"expected a list of joint names, got {value!r:.60}")
+        raise HandFileError(path, key, f"expected a list of joint names, got {shown(value)}")
     return tuple(_text(v, path, f"{key}[{i}]") for i, v in enumerate(value))
 
 
@@ -109,7 +109,7 @@ def _fingers(value: object, path: Path) -> tuple[FingerSpec, ...]:
             raise HandFileError(
                 path,
                 f"{key}.human",
-                f"{human!r:.40} is not a human finger; valid: {', '.join(HUMAN_FINGERS)}"
+                f"{shown(human)} is not a human finger; valid: {', '.join(HUMAN_FINGERS)}"
                 + ("" if "human" in item else " (give human: for a finger named otherwise)"),
             )
         if human in humans:
@@ -153,7 +153,7 @@ def _joint_map(value: object, path: Path, key: str) -> JointMap:
             raise HandFileError(
                 path,
                 key,
-                f"{human!r:.40} is not a human joint; valid: {', '.join(HUMAN_JOINTS)}",
+                f"{shown(human)} is not a human joint; valid: {', '.join(HUMAN_JOINTS)}",
             )
         weights.append((str(human), _number(weight, path, f"{key}.{human}")))
     return JointMap(tuple(weights), offset)
@@ -186,7 +186,7 @@ def _mapping(value: object, path: Path, fingers: tuple[FingerSpec, ...]) -> dict
             )
         if joint not in joints:
             raise HandFileError(
-                path, f"mapping.{joint}", f"{joint!r:.40} is not a joint of any finger"
+                path, f"mapping.{joint}", f"{shown(joint)} is not a joint of any finger"
             )
     missing = [j for j in joints if j not in value]
     if missing:
@@ -210,7 +210,7 @@ def _joint_values(
     for joint, item in value.items():
         if joint not in joints:
             raise HandFileError(
-                path, f"{key}.{joint}", f"{joint!r:.40} is not a joint of any finger"
+                path, f"{key}.{joint}", f"{shown(joint)} is not a joint of any finger"
             )
         out[str(joint)] = (
             _text(item, path, f"{key}.{joint}") if text else _number(item, path, f"{key}.{joint}")

@@ -30,7 +30,7 @@ from synergies.arrayfile import read_mat, read_npz
 from synergies.errors import DataError
 from synergies.glove import GLOVE_22, default_retarget_matrix
 from synergies.hand import HAND
-from synergies.textfile import read_text_file, read_yaml_file
+from synergies.textfile import read_text_file, read_yaml_file, shown
 
 TIME_COLUMNS = ("t", "time", "timestamp", "stamp")
 # A CSV is parsed into Python lists (some ten times its size): 64 MiB holds half a
@@ -55,7 +55,11 @@ class ColumnMap:
         )
         if not isinstance(document, dict) or not isinstance(document.get("columns"), dict):
             raise DataError(str(file), "column map needs a 'columns' mapping: file column -> joint")
-        columns = {str(k): str(v) for k, v in document["columns"].items()}
+        # str() of a structure is its full repr: endless for an alias tree
+        columns = {str(k): v for k, v in document["columns"].items()}
+        for source, target in columns.items():
+            if not isinstance(target, str):
+                raise DataError(str(file), f"maps to {shown(target)}, not a name", column=source)
         valid = set(HAND.joints) | set(GLOVE_22)
         for source, target in columns.items():
             if target not in valid:
@@ -66,7 +70,7 @@ class ColumnMap:
                     column=source,
                 )
         ignore = document.get("ignore", [])
-        if not isinstance(ignore, list):
+        if not isinstance(ignore, list) or not all(isinstance(c, (str, int)) for c in ignore):
             raise DataError(str(file), "'ignore' must be a list of column names")
         return cls(columns, bool(document.get("degrees", False)), tuple(str(c) for c in ignore))
 

@@ -32,6 +32,7 @@ from typing import Literal
 import numpy as np
 
 from synergies.errors import FdmsError
+from synergies.textfile import shown
 
 Mode = Literal["centred", "paper"]
 MODES: tuple[str, ...] = ("centred", "paper")
@@ -39,7 +40,7 @@ MODES: tuple[str, ...] = ("centred", "paper")
 
 def check_mode(mode: str) -> Mode:
     if mode not in MODES:
-        raise FdmsError(f"unknown PCA mode {mode!r}; valid: {', '.join(MODES)}")
+        raise FdmsError(f"unknown PCA mode {shown(mode)}; valid: {', '.join(MODES)}")
     return mode  # type: ignore[return-value]
 
 
@@ -71,7 +72,9 @@ class PCAFit:
         positive integer of samples. The constructor checks nothing, as it is built in
         hot paths from what :func:`fit_pca` computed; a file can hold anything."""
         if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
-            raise FdmsError(f"{where}: n_samples must be a positive integer, got {n_samples!r:.60}")
+            raise FdmsError(
+                f"{where}: n_samples must be a positive integer, got {shown(n_samples)}"
+            )
         shapes = {"mean": (n_dims,), "eigenvalues": (n_dims,), "components": (n_dims, n_dims)}
         checked: dict[str, np.ndarray] = {}
         for part, shape in shapes.items():

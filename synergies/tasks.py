@@ -20,8 +20,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from synergies.errors import DatabaseError, InvalidUnitError, UnknownNameError
-from synergies.textfile import read_yaml_file
+from synergies.textfile import read_yaml_file, shown
 from synergies.units import parse_unit
+
+
+def _text(value: object) -> str:
+    """A name from a task file: a string or a number, not a structure (whose str() is
+    its full repr, endless for an alias tree)."""
+    if isinstance(value, (list, dict)):
+        raise DatabaseError(f"expected a name, got {shown(value)}")
+    return str(value)
 
 
 @dataclass(frozen=True)
@@ -44,7 +52,9 @@ class Phase:
             except InvalidUnitError as err:
                 raise InvalidUnitError(f"phase {self.name!r}: {err}") from None
         if isinstance(self.pcs, bool) or not isinstance(self.pcs, int) or self.pcs < 0:
-            raise DatabaseError(f"phase {self.name!r}: pcs {self.pcs!r} must be an integer >= 0")
+            raise DatabaseError(
+                f"phase {self.name!r}: pcs {shown(self.pcs)} must be an integer >= 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -63,9 +73,9 @@ class TaskPlan:
             raise DatabaseError(f"{source}: expected a mapping with 'task' and 'phases'")
         try:
             phases = tuple(
-                Phase(str(p["name"]), str(p["synergy"]), p["pcs"]) for p in document["phases"]
+                Phase(_text(p["name"]), _text(p["synergy"]), p["pcs"]) for p in document["phases"]
             )
-            return cls(str(document["task"]), phases, document.get("scene"))
+            return cls(_text(document["task"]), phases, document.get("scene"))
         except (KeyError, TypeError) as err:
             raise DatabaseError(f"{source}: missing or malformed field {err}") from None
         except DatabaseError as err:

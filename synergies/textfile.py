@@ -12,13 +12,15 @@ What is read is then parsed by :func:`load_yaml` (a document nested thousands de
 which fits in a few kB, is a one-line error too, not a ``RecursionError``), and every
 number in it goes through :func:`finite_number` (YAML reads ``1000...0`` with 400
 digits as a Python int, which ``float()`` and ``math.isfinite`` refuse with
-``OverflowError``).
+``OverflowError``); a value an error message shows goes through :func:`shown` (an alias
+tree of 10**9 leaves in a few hundred bytes is never expanded).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import reprlib
 import stat
 from collections.abc import Callable
 from pathlib import Path
@@ -84,6 +86,11 @@ def load_yaml(text: str, error: Callable[[str], Exception]) -> object:
         return yaml.safe_load(text)
     except RecursionError:  # PyYAML composes nested nodes recursively
         raise error("not valid YAML (nested too deeply)") from None
+    except (ValueError, TypeError, AttributeError, OverflowError) as err:
+        # PyYAML's constructors let these through: an int of 5000 digits (past Python's
+        # int-string limit), an impossible date, "!!float x", "!!timestamp 99999-01-01"
+        reason = str(err).splitlines()[0] if str(err) else err.__class__.__name__
+        raise error(f"not valid YAML ({reason[:100]})") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -99,6 +106,19 @@ def read_yaml_file(
     """The YAML document of ``path``, read by :func:`read_text_file` (``InputFileError``
     if it is not a small regular UTF-8 file), parsed by :func:`load_yaml`."""
     return load_yaml(read_text_file(path, max_bytes), error)
+
+
+# Cut short at every level: a value from a YAML file can be a "billion laughs" alias
+# tree (10**9 leaves in a few hundred bytes), whose full repr never ends.
+_SHOWN = reprlib.Repr()  # (keyword arguments only from Python 3.12)
+_SHOWN.maxlevel, _SHOWN.maxstring, _SHOWN.maxlong, _SHOWN.maxother = 2, 60, 60, 60
+_SHOWN.maxdict = _SHOWN.maxlist = _SHOWN.maxtuple = _SHOWN.maxset = 4
+
+
+def shown(value: object) -> str:
+    """A value from a file for an error message: its repr, at most some 60 characters
+    a level, never expanding a whole nested structure (``f"{value!r:.60}"`` does)."""
+    return _SHOWN.repr(value)
 
 
 def finite_number(value: object) -> float | None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 from synergies.errors import InvalidUnitError
 from synergies.hand import HAND, HandDescription
+from synergies.textfile import shown
 
 
 def _example(hand: HandDescription) -> str:
@@ -79,7 +80,9 @@ class FunctionUnit:
 def _validate(code: object, hand: HandDescription) -> None:
     example = _example(hand)
     if not isinstance(code, str):
-        raise InvalidUnitError(f"function unit must be a string like {example!r}, got {code!r}")
+        raise InvalidUnitError(
+            f"function unit must be a string like {example!r}, got {shown(code)}"
+        )
     n_fingers = hand.n_fingers
     span = f"{hand.fingers[0]}..{hand.fingers[-1]}"
     for position, letter in enumerate(code, start=1):

@@ -222,3 +222,102 @@ def test_fdms_project_refuses_a_calibration_gain_beyond_a_float_with_exit_2(
     assert result.returncode == 2, result.stderr[-500:]
     assert "IndexMPJ.gain must be a finite number" in result.stderr
     assert result.stderr.count("\n") == 1
+
+
+def _laughs() -> str:
+    """A flow list whose full repr has 10**9 leaves (a "billion laughs" alias tree)."""
+    levels = ["&a0 [" + ", ".join(["x"] * 10) + "]"]
+    levels += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    return "[" + ", ".join(levels) + "]"
+
+
+def _laughs_files(tmp_path: Path) -> dict[str, tuple[object, Path]]:
+    """One real file per loader with the alias tree where a value belongs."""
+    tree = _laughs()
+    calibration = yaml.safe_dump(Calibration.default(22).to_dict())
+    keypoints = yaml.safe_dump(KeypointSettings().to_dict())
+    texts = {
+        "calibration gain": (
+            Calibration.load,
+            calibration.replace("gain: 2.5", f"gain: {tree}", 1),
+        ),
+        "calibration layout": (Calibration.load, f"layout: {tree}\nsensors: {{}}\n"),
+        "retarget layout": (RetargetMap.load, f"layout: {tree}\njoints: {{}}\n"),
+        "thumb poses": (load_thumb_poses, f"units: {tree}\nposes: {{a: {{thumb_rot: 0}}}}\n"),
+        "keypoint hand": (KeypointSettings.load, keypoints.replace("hand: right", f"hand: {tree}")),
+        "keypoint fit": (
+            KeypointSettings.load,
+            keypoints.replace("fov_deg: 50.0", f"fov_deg: {tree}"),
+        ),
+        "task plan": (
+            TaskPlan.load,
+            f"task: {tree}\nphases: [{{name: a, synergy: grasp, pcs: 1}}]\n",
+        ),
+        "task pcs": (
+            TaskPlan.load,
+            f"task: t\nphases: [{{name: a, synergy: grasp, pcs: {tree}}}]\n",
+        ),
+        "column map": (ColumnMap.load, f"columns: {{a: {tree}}}\n"),
+        "hand file": (
+            parse_hand_file,
+            "mjcf: hand.xml\npalm: palm\nfingers:\n  - {name: index, joints: [index_mcp]}\n"
+            f"mapping: {{index_mcp: {{index_mcp: {tree}}}}}\n",
+        ),
+        "database version": (
+            SynergyDatabase.load,
+            f"format: fdms-synergy-database\nversion: {tree}\n",
+        ),
+    }
+    (tmp_path / "hand.xml").write_text("<mujoco/>")  # parse_hand_file only checks it exists
+    files = {}
+    for name, (load, text) in texts.items():
+        assert tree in text, name  # the replace found its value
+        path = tmp_path / f"{name.replace(' ', '_')}.yaml"
+        path.write_text(text)
+        files[name] = (load, path)
+    return files
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "calibration gain",
+        "calibration layout",
+        "retarget layout",
+        "thumb poses",
+        "keypoint hand",
+        "keypoint fit",
+        "task plan",
+        "task pcs",
+        "column map",
+        "hand file",
+        "database version",
+    ],
+)
+def test_an_alias_tree_in_a_value_is_a_short_one_line_error(tmp_path: Path, name: str) -> None:
+    # Showing the value whole (repr, str) would build 10**9 leaves: no end, all memory.
+    load, path = _laughs_files(tmp_path)[name]
+    with pytest.raises(FdmsError) as caught:
+        load(path)
+    message = str(caught.value)
+    assert str(path) in message and "\n" not in message and len(message) < 600, message
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("a: " + "1" * 5000, "Exceeds the limit"),  # past Python's int-string limit
+        ("a: 2001-02-30", "day is out of range"),
+        ("a: !!float x", "could not convert"),
+        ("a: !!timestamp 99999-01-01", "AttributeError|NoneType"),
+    ],
+)
+def test_values_pyyaml_cannot_construct_are_not_valid_yaml(
+    tmp_path: Path, text: str, reason: str
+) -> None:
+    path = tmp_path / "odd.yaml"
+    path.write_text(text + "\n")
+    for load in (Calibration.load, TaskPlan.load, SynergyDatabase.load, parse_hand_file):
+        with pytest.raises(FdmsError, match=f"not valid YAML \\(.*({reason})") as caught:
+            load(path)
+        assert str(path) in str(caught.value) and "\n" not in str(caught.value)

@@ -47,7 +47,7 @@ from app.streams.retarget import MIN_THUMB_POSES, THUMB_JOINTS, RetargetMap, fit
 from app.streams.yamlfile import check_keys, read_yaml
 from synergies.glove import GLOVE_LAYOUTS
 from synergies.hand import HAND
-from synergies.textfile import finite_number
+from synergies.textfile import finite_number, shown
 
 DEFAULT_SECONDS = 3.0  # averaged per pose
 DEFAULT_SETTLE_S = 0.5  # stream time skipped after a pose starts (the hand moving into it)
@@ -134,7 +134,7 @@ def pose_list(names: Sequence[str]) -> tuple[Pose, ...]:
 def _number(value: Any, where: str) -> float:
     number = finite_number(value)
     if number is None:
-        raise CaptureError(f"{where} must be a finite number, got {value!r:.60}")
+        raise CaptureError(f"{where} must be a finite number, got {shown(value)}")
     return number
 
 
@@ -147,7 +147,7 @@ def load_thumb_poses(path: str | Path) -> tuple[Pose, ...]:
     check_keys(data, ("units", "poses"), path, CaptureError)
     units = data.get("units", "rad")
     if units not in ("rad", "deg"):
-        raise CaptureError(f"{path}: units must be rad or deg, got {units!r}")
+        raise CaptureError(f"{path}: units must be rad or deg, got {shown(units)}")
     scale = math.pi / 180.0 if units == "deg" else 1.0
     poses = []
     for name, joints in data["poses"].items():

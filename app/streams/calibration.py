@@ -24,7 +24,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
-from synergies.textfile import finite_number
+from synergies.textfile import finite_number, shown
 
 # Typical CyberGlove spans: a flexion sensor's 0..1 covers about -0.5..2.0 rad; an
 # abduction, arch or wrist sensor about +-0.6 rad around the middle of its range.
@@ -104,8 +104,10 @@ class Calibration:
             raise CalibrationError(f"{where}: expected a mapping with 'layout' and 'sensors'")
         check_keys(data, ("layout", "sensors"), where, CalibrationError)
         layout_n = data.get("layout", 22)
-        if layout_n not in GLOVE_LAYOUTS:
-            raise CalibrationError(f"{where}: layout must be 18 or 22, got {layout_n!r}")
+        if (
+            not isinstance(layout_n, (int, float)) or layout_n not in GLOVE_LAYOUTS
+        ):  # a list: unhashable
+            raise CalibrationError(f"{where}: layout must be 18 or 22, got {shown(layout_n)}")
         layout = GLOVE_LAYOUTS[layout_n]
         sensors = data.get("sensors")
         if not isinstance(sensors, dict):
@@ -124,7 +126,7 @@ class Calibration:
                 number = finite_number(entry[key])
                 if number is None:
                     raise CalibrationError(
-                        f"{where}: {s}.{key} must be a finite number, got {entry[key]!r:.60}"
+                        f"{where}: {s}.{key} must be a finite number, got {shown(entry[key])}"
                     )
                 column.append(number)
         return cls(layout, np.array(values["gain"]), np.array(values["offset"]))

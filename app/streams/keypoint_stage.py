@@ -33,7 +33,7 @@ from app.streams.keypoint_image import ImageRetargeter
 from app.streams.keypoints import HANDS, FitConfig, KeypointError
 from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.hand import HAND
-from synergies.textfile import finite_number
+from synergies.textfile import finite_number, shown
 
 MIN_GAIN, MAX_GAIN = 0.5, 2.0  # a joint the two poses barely moved is not amplified past this
 RESET_AFTER_S = 0.5  # a gap this long (the hand left the view): start the fit and filter afresh
@@ -48,10 +48,16 @@ FIT_KEYS: tuple[str, ...] = (
 )
 
 
+def _hand(value: object, where: str) -> str:
+    if not isinstance(value, str):  # str() of an alias tree would never end
+        raise KeypointError(f"{where}: hand must be one of {', '.join(HANDS)}, got {shown(value)}")
+    return value
+
+
 def _number(value: object, where: str) -> float:
     number = finite_number(value)  # an int beyond a float's range too
     if number is None:
-        raise KeypointError(f"{where} must be a finite number, got {value!r:.60}")
+        raise KeypointError(f"{where} must be a finite number, got {shown(value)}")
     return number
 
 
@@ -162,7 +168,7 @@ class KeypointSettings:
         }
         try:
             return cls(
-                hand=str(data.get("hand", "right")),
+                hand=_hand(data.get("hand", "right"), where),
                 calibration=KeypointCalibration.from_dict(data.get("joints", {}), where),
                 min_cutoff_hz=None
                 if filt is None

@@ -28,7 +28,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, default_retarget_matrix, glove_layout
 from synergies.hand import HAND
-from synergies.textfile import finite_number
+from synergies.textfile import finite_number, shown
 
 THUMB_JOINTS = ("thumb_rot", "thumb_mcp")
 THUMB_SENSORS = ("ThumbRotate", "ThumbMPJ", "ThumbIJ", "ThumbAb")
@@ -96,8 +96,8 @@ class RetargetMap:
             raise RetargetError(f"{where}: expected a mapping with 'layout' and 'joints'")
         check_keys(data, ("layout", "joints", "offset", "lowpass_hz"), where, RetargetError)
         n = data.get("layout", 22)
-        if n not in GLOVE_LAYOUTS:
-            raise RetargetError(f"{where}: layout must be 18 or 22, got {n!r}")
+        if not isinstance(n, (int, float)) or n not in GLOVE_LAYOUTS:  # a list: unhashable
+            raise RetargetError(f"{where}: layout must be 18 or 22, got {shown(n)}")
         layout = GLOVE_LAYOUTS[n]
         joints = data.get("joints")
         if not isinstance(joints, dict):
@@ -119,7 +119,7 @@ class RetargetMap:
                 if number is None:
                     raise RetargetError(
                         f"{where}: weight {joint}.{sensor} must be a finite number, "
-                        f"got {weight!r:.60}"
+                        f"got {shown(weight)}"
                     )
                 matrix[HAND.joint_index(joint), layout.index(sensor)] = number
         offset = np.zeros(HAND.n_joints)
@@ -132,14 +132,14 @@ class RetargetMap:
             number = finite_number(b)
             if number is None:
                 raise RetargetError(
-                    f"{where}: offset of {joint} must be a finite number, got {b!r:.60}"
+                    f"{where}: offset of {joint} must be a finite number, got {shown(b)}"
                 )
             offset[HAND.joint_index(joint)] = number
         raw_lowpass = data.get("lowpass_hz")
         lowpass = None if raw_lowpass is None else finite_number(raw_lowpass)
         if raw_lowpass is not None and lowpass is None:
             raise RetargetError(
-                f"{where}: lowpass_hz must be a finite number or null, got {raw_lowpass!r:.60}"
+                f"{where}: lowpass_hz must be a finite number or null, got {shown(raw_lowpass)}"
             )
         return cls(layout, matrix, offset, lowpass or None)  # 0: no low-pass
 
