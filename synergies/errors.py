@@ -20,6 +20,13 @@ class FdmsRuntimeError(RuntimeError):
     """Base class of every runtime failure: the input was fine, the world was not."""
 
 
+def first_line(err: BaseException) -> str:
+    """An exception's message cut to its first line (its type's name when it has none):
+    another library's error, quoted in one of ours, must not break its one line."""
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
 class InvalidUnitError(FdmsError):
     """A function-unit string (``"MMFFF"``) is malformed."""
 

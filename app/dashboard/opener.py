@@ -24,7 +24,7 @@ from app.dashboard.core import TeleopCore
 from app.streams.exposure import print_warning, source_exposure_warning
 from app.streams.registry import open_source
 from app.streams.spec import SourceSpec, parse_source_spec
-from synergies.errors import FdmsError, FdmsRuntimeError
+from synergies.errors import FdmsError, FdmsRuntimeError, first_line
 
 Notify = Callable[[str, str], None]
 
@@ -104,9 +104,7 @@ class SourceOpener:
         # FdmsRuntimeError: the world failing (a device that is no glove, a busy port):
         # one line in the tab, like bad input, not a bug's traceback.
         except (FdmsError, FdmsRuntimeError, OSError, ValueError) as err:
-            notify(
-                f"Cannot open {spec}", str(err).splitlines()[0] if str(err) else type(err).__name__
-            )
+            notify(f"Cannot open {spec}", first_line(err))
         except Exception as err:  # a bug: this tab's error report, not a dead thread
             on_error(err)
         finally:

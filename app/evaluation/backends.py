@@ -20,7 +20,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any, Protocol
 
 from app.evaluation.trials import Condition, TrialRecord, TrialSeed, run_trial
-from synergies.errors import FdmsError, FdmsRuntimeError
+from synergies.errors import FdmsError, FdmsRuntimeError, first_line
 
 Job = tuple[Condition, TrialSeed]
 
@@ -114,7 +114,7 @@ class RayBackend:
                 else:
                     ray.init(address=self.address, logging_level=logging.WARNING)
             except ConnectionError as err:
-                raise FdmsRuntimeError(f"--ray {self.address}: {_first_line(err)}") from None
+                raise FdmsRuntimeError(f"--ray {self.address}: {first_line(err)}") from None
             except ValueError as err:
                 # Ray's word on an address make_backend let through, or the client
                 # extra missing for ray://: one line, not Ray's traceback.
@@ -123,7 +123,7 @@ class RayBackend:
                         f"--ray {self.address}: a ray:// address needs Ray's client: "
                         "pip install 'ray[client]'"
                     ) from None
-                raise FdmsError(f"--ray {self.address}: {_first_line(err)}") from None
+                raise FdmsError(f"--ray {self.address}: {first_line(err)}") from None
             finally:
                 with contextlib.suppress(ValueError, TypeError):  # not the main thread
                     signal.signal(signal.SIGTERM, previous_sigterm)
@@ -159,11 +159,6 @@ class RayBackend:
                 ray.cancel(ref, force=True)
             if self.started_here:
                 ray.shutdown()
-
-
-def _first_line(err: BaseException) -> str:
-    lines = str(err).strip().splitlines()
-    return lines[0] if lines else type(err).__name__
 
 
 RAY_ADDRESSES = "auto, local, HOST:PORT or ray://HOST:PORT"

@@ -36,12 +36,6 @@ class DecompressionBombError(CorruptRecordingError):
     (``app.mcapfile.chunks``): refused whole, before the excess is inflated."""
 
 
-def first_line(err: BaseException) -> str:
-    """An exception's message cut to its first line (its type when it has none), for
-    the one-line errors above."""
-    return str(err).splitlines()[0] if str(err) else type(err).__name__
-
-
 CONTROL_CHARACTER = re.compile(r"[\x00-\x1f\x7f]")
 
 

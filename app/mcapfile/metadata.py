@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
 
 from app.mcapfile.database_fingerprint import database_fingerprint, fingerprints_match
-from app.mcapfile.errors import CorruptRecordingError, first_line
+from app.mcapfile.errors import CorruptRecordingError
 from synergies.errors import FdmsError
+from synergies.textfile import load_yaml
 
 if TYPE_CHECKING:
     from app.mcapfile.writer import RecordingWriter
@@ -70,7 +70,8 @@ def _database_files(path: str) -> tuple[bytes, bytes]:
     """The YAML and NPZ of a database file as saved by ``SynergyDatabase.save``."""
     yaml_path = Path(path)
     yaml_bytes = yaml_path.read_bytes()
-    document = yaml.safe_load(yaml_bytes)
+    # The database this session loaded (so read before): its arrays file, by name.
+    document = attachment_document(DATABASE_YAML_ATTACHMENT, yaml_bytes, yaml_path)
     arrays = document.get("arrays", "") if isinstance(document, dict) else ""
     return yaml_bytes, (yaml_path.parent / str(arrays)).read_bytes()
 
@@ -145,14 +146,17 @@ def attachment_document(name: str, data: bytes, path: object = None) -> object:
     """A recorded YAML attachment, parsed; one line naming it (and the recording at
     ``path``) when it is not YAML. The file is untrusted: beside syntax errors, PyYAML
     raises ValueError for an impossible date and RecursionError for deep nesting."""
+    where = "" if path is None else f"{path}: "
     try:
-        return yaml.safe_load(data)
-    except (yaml.YAMLError, ValueError, RecursionError) as err:
-        why = "nested too deeply" if isinstance(err, RecursionError) else first_line(err)
-        where = "" if path is None else f"{path}: "
+        text = data.decode("utf-8")  # fdms writes its attachments in UTF-8
+    except UnicodeDecodeError:
         raise CorruptRecordingError(
-            f"{where}recorded attachment {name} is not valid YAML ({why})"
+            f"{where}recorded attachment {name} is not valid YAML (not UTF-8 text)"
         ) from None
+    # The project's one YAML reader: its problem is "not valid YAML (...)".
+    return load_yaml(text, lambda problem: CorruptRecordingError(
+        f"{where}recorded attachment {name} is {problem}"
+    ))  # fmt: skip
 
 
 def _arrays_name(yaml_bytes: bytes) -> str:

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError, first_line, shown
+from app.mcapfile.errors import CorruptRecordingError, shown
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
-from synergies.errors import FdmsError
+from synergies.errors import FdmsError, first_line
 
 # How deep a message's JSON may nest. fdms's deepest is 4 (/scene's entities, /tf's
 # transforms); a payload nested 100,000 deep makes json.loads raise RecursionError, one
