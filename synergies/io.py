@@ -23,6 +23,7 @@ import csv
 import io
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -130,7 +131,7 @@ def _read_matrix_file(path: Path) -> tuple[list[str], np.ndarray, list[int]]:
     if matrix.ndim != 2:
         raise DataError(str(path), f"postures must be 2-D (n, columns), got shape {matrix.shape}")
     if names_value is not None:
-        names = [str(n).strip() for n in np.ravel(names_value)]
+        names = [str(n).strip() for n in np.ravel(cast(Any, names_value))]
     elif matrix.shape[1] == HAND.n_joints:
         names = list(HAND.joints)
     else:

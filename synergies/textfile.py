@@ -32,7 +32,7 @@ MAX_INPUT_FILE_BYTES = 4 * 1024**2  # a calibration, retarget map, task plan: a 
 
 def open_regular_file(
     path: str | os.PathLike[str],
-    error: type[Exception] = InputFileError,
+    error: Callable[[str], Exception] = InputFileError,
     not_regular: str = "not a regular file",
 ) -> tuple[int, os.stat_result]:
     """A descriptor of ``path`` (blocking again) and its ``fstat``, if it is a regular

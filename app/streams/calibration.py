@@ -108,6 +108,7 @@ class Calibration:
             not isinstance(layout_n, (int, float)) or layout_n not in GLOVE_LAYOUTS
         ):  # a list: unhashable
             raise CalibrationError(f"{where}: layout must be 18 or 22, got {shown(layout_n)}")
+        layout_n = int(layout_n)  # 22.0 is 22
         layout = GLOVE_LAYOUTS[layout_n]
         sensors = data.get("sensors")
         if not isinstance(sensors, dict):

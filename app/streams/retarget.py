@@ -98,6 +98,7 @@ class RetargetMap:
         n = data.get("layout", 22)
         if not isinstance(n, (int, float)) or n not in GLOVE_LAYOUTS:  # a list: unhashable
             raise RetargetError(f"{where}: layout must be 18 or 22, got {shown(n)}")
+        n = int(n)  # 22.0 is 22
         layout = GLOVE_LAYOUTS[n]
         joints = data.get("joints")
         if not isinstance(joints, dict):

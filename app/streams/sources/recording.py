@@ -30,7 +30,7 @@ import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -93,7 +93,7 @@ def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np
     return vector if np.isfinite(vector).all() else None
 
 
-def _is_number(value: object) -> bool:
+def _is_number(value: object) -> TypeGuard[int | float]:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
@@ -198,7 +198,7 @@ def timeline(log_time: np.ndarray) -> np.ndarray:
         return np.zeros(len(log_time))
     steps = np.diff(log_time.astype(np.int64))
     forward = steps[steps >= 0]
-    period = int(np.median(forward)) if len(forward) else 0
+    period = int(np.median(forward.astype(np.float64))) if len(forward) else 0
     steps = np.where(steps < 0, period, steps)
     return np.concatenate(([0.0], np.cumsum(steps) / 1e9))
 
