@@ -30,12 +30,19 @@ counts) and ``unfitted_penalty``. Design constants: the window (150 ms), the act
 threshold (0.04 rad: five times the median finger displacement of the embedded
 tremor, twice its 99th percentile), the dwell (300 ms) and the switching posterior
 (0.6).
+
+A model read from a database file (:meth:`SelectorModel.from_document`) is checked
+whole before it streams: fields present and of their type (a unit code, a true/false
+flag, a number -- not a string of one, nor an int past a float's range), emission
+arrays (units, fingers) of finite numbers, and every number within what the filter
+can compute with (see ``__post_init__``). Each failure is one line naming the field.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
@@ -44,6 +51,7 @@ import numpy as np
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.kamakura import derive_units
+from synergies.textfile import finite_number, shown
 from synergies.units import ALL_MANIPULATING, STANDARD_UNITS, parse_unit
 
 DEFAULT_WINDOW_S = 0.15
@@ -59,6 +67,28 @@ STUDENT_HALF_NU1 = 0.5 * (STUDENT_NU + 1.0)
 UNLISTED_FREQUENCY = 0.5
 REFERENCE_DT = 0.01  # stay and temperature are per 10 ms (the embedded data's rate)
 N_FINGERS = len(HAND.fingers)
+
+# Bounds that keep the filter's arithmetic finite: the feature log(d + eps) is in
+# [-4.6, 710), so with |mean| <= 1e3 and std >= 1e-6 the emission's z^2 stays < 1e19 (a
+# subnormal std makes 1/std inf: every sample NaN evidence, dropped, never a switch);
+# temperature and penalty <= 1e3 keep log-likelihood x weight far from overflow. The
+# window's samples are kept, so a window of hours grows without bound while streaming.
+# Fitted values: |mean| < 5, std >= 0.15, temperature <= 0.2, penalty <= 4.
+MAX_ABS_MEAN = 1e3
+MIN_STD = 1e-6
+MAX_TEMPERATURE = 1e3
+MAX_PENALTY = 1e3
+MAX_WINDOW_S = 5.0
+# The numeric parameters: name -> (is it valid, what a valid one is).
+PARAMETERS = {
+    "stay": (lambda x: 0.0 < x < 1.0, "in (0, 1)"),
+    "temperature": (lambda x: 0.0 < x <= MAX_TEMPERATURE, f"in (0, {MAX_TEMPERATURE:g}]"),
+    "window_s": (lambda x: 0.0 < x <= MAX_WINDOW_S, f"in (0, {MAX_WINDOW_S:g}] seconds"),
+    "activity_rad": (lambda x: x > 0.0, "> 0 radians"),
+    "dwell_s": (lambda x: x >= 0.0, ">= 0 seconds"),
+    "switch_p": (lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
+    "unfitted_penalty": (lambda x: 0.0 <= x <= MAX_PENALTY, f"in [0, {MAX_PENALTY:g}]"),
+}
 
 # (10, 5) indicator: squared joint steps @ FINGER_MATRIX = squared finger displacement.
 FINGER_MATRIX = np.array(
@@ -96,33 +126,29 @@ class SelectorModel:
     unfitted_penalty: float = 0.0
 
     def __post_init__(self) -> None:
+        # Checked here, not only when read from a file: every model the filter runs has
+        # passed, and the fit's grid search (with_params) cannot build a broken one.
+        if not isinstance(self.units, tuple) or not self.units:
+            raise FdmsError(f"selector: units must be a non-empty list, got {shown(self.units)}")
+        for i, unit in enumerate(self.units):
+            _check_unit(unit, f"units[{i}]")
         n = len(self.units)
-        for unit in self.units:
-            parse_unit(unit)
-        if n == 0 or len(set(self.units)) != n:
-            raise FdmsError("selector units must be non-empty and distinct")
+        if len(set(self.units)) != n:
+            raise FdmsError(f"selector: units must be distinct, got {shown(list(self.units))}")
         for name in ("mean", "std"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (n, N_FINGERS) or not np.all(np.isfinite(value)):
-                raise FdmsError(f"selector {name} must be {n}x{N_FINGERS} finite numbers")
-            object.__setattr__(self, name, value)
-        if np.any(self.std <= 0):
-            raise FdmsError("selector std must be positive")
-        if len(self.fitted) != n:
-            raise FdmsError(f"selector 'fitted' needs one flag per unit ({n})")
-        if not 0.0 < self.stay < 1.0:
-            raise FdmsError(f"selector stay {self.stay} must be in (0, 1)")
-        if not (math.isfinite(self.unfitted_penalty) and self.unfitted_penalty >= 0):
-            raise FdmsError(f"selector unfitted_penalty {self.unfitted_penalty} must be >= 0")
-        for name in ("temperature", "window_s", "activity_rad"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise FdmsError(f"selector {name} must be a positive number")
-        if not (math.isfinite(self.dwell_s) and self.dwell_s >= 0):
-            raise FdmsError(f"selector dwell_s {self.dwell_s} must be >= 0")
-        if not 0.0 < self.switch_p <= 1.0:
-            raise FdmsError(f"selector switch_p {self.switch_p} must be in (0, 1]")
+            object.__setattr__(self, name, _emission(getattr(self, name), name, name, n))
+        if len(self.fitted) != n or not all(isinstance(f, (bool, np.bool_)) for f in self.fitted):
+            raise FdmsError(
+                f"selector: fitted must be {n} true/false flags (one per unit), "
+                f"got {shown(self.fitted)}"
+            )
+        for name, (valid, what) in PARAMETERS.items():
+            value = getattr(self, name)
+            number = finite_number(value.item() if isinstance(value, np.generic) else value)
+            if number is None or not valid(number):
+                raise FdmsError(f"selector: {name} must be a number {what}, got {shown(value)}")
         if self.initial not in self.units:
-            raise FdmsError(f"selector initial unit {self.initial!r} is not one of its units")
+            raise FdmsError(f"selector: initial unit {shown(self.initial)} is not one of its units")
 
     @property
     def prior(self) -> np.ndarray:
@@ -162,22 +188,104 @@ class SelectorModel:
         return {f"{prefix}_mean": self.mean, f"{prefix}_std": self.std}
 
     @classmethod
-    def from_document(cls, document: dict, arrays: dict[str, np.ndarray]) -> SelectorModel:
-        prefix = document["arrays"]
+    def from_document(cls, document: object, arrays: Mapping[str, object]) -> SelectorModel:
+        """The selector section of a synergy database file and the file's arrays, checked
+        whole (a file can hold anything): FdmsError, one line naming the field."""
+        if not isinstance(document, dict):
+            raise FdmsError(f"selector: must be a mapping of fields, got {shown(document)}")
+
+        def field(name: str) -> object:
+            if name not in document:
+                raise FdmsError(f"selector: field {name!r} is missing")
+            return document[name]
+
+        units = field("units")
+        if not isinstance(units, list) or not units:
+            raise FdmsError(f"selector: units must be a non-empty list, got {shown(units)}")
+        # Canonical codes: the unit names the synergy it activates and is compared with
+        # the switcher's unit, so 'mmmmm' must become MMMMM (the grasp), not stay apart.
+        codes = tuple(_canonical(unit) for unit in units)
+        fitted = field("fitted")
+        if not isinstance(fitted, list):
+            raise FdmsError(f"selector: fitted must be a list of true/false, got {shown(fitted)}")
+        numbers: dict[str, float] = {}
+        for name, (_, what) in PARAMETERS.items():
+            number = finite_number(field(name))
+            if number is None:
+                raise FdmsError(
+                    f"selector: {name} must be a number {what}, got {shown(document[name])}"
+                )
+            numbers[name] = number
+        prefix = field("arrays")
+        if not isinstance(prefix, str) or not prefix:
+            raise FdmsError(f"selector: arrays must be a key prefix, got {shown(prefix)}")
+        emissions = {}
+        for part in ("mean", "std"):
+            key = f"{prefix}_{part}"
+            if key not in arrays:
+                raise FdmsError(f"selector: array {key!r} is missing from the database arrays")
+            emissions[part] = _emission(arrays[key], key, part, len(codes))
         return cls(
-            tuple(str(u) for u in document["units"]),
-            arrays[f"{prefix}_mean"],
-            arrays[f"{prefix}_std"],
-            tuple(bool(f) for f in document["fitted"]),
-            stay=float(document["stay"]),
-            temperature=float(document["temperature"]),
-            window_s=float(document["window_s"]),
-            activity_rad=float(document["activity_rad"]),
-            dwell_s=float(document["dwell_s"]),
-            switch_p=float(document["switch_p"]),
-            initial=str(document["initial"]),
-            unfitted_penalty=float(document["unfitted_penalty"]),
+            codes,  # type: ignore[arg-type]
+            emissions["mean"],
+            emissions["std"],
+            tuple(fitted),
+            initial=_canonical(field("initial")),  # type: ignore[arg-type]
+            **numbers,
         )
+
+
+def _canonical(unit: object) -> object:
+    """``'mmfff'`` -> ``'MMFFF'``; anything else as it is, for :func:`_check_unit` to name."""
+    try:
+        return parse_unit(unit).code if isinstance(unit, str) else unit
+    except FdmsError:
+        return unit
+
+
+def _check_unit(unit: object, where: str) -> None:
+    """A canonical code of the paper's hand (the features are its five fingers) with an M
+    finger: all-F has no synergy joints, and activating it would fail mid-stream."""
+    if not isinstance(unit, str):
+        raise FdmsError(f"selector: {where} must be a unit code like 'MMFFF', got {shown(unit)}")
+    try:
+        code = parse_unit(unit).code
+    except FdmsError as err:
+        raise FdmsError(f"selector: {where}: {err}") from None
+    if code != unit:
+        raise FdmsError(f"selector: {where} {unit!r} is not written as {code!r}")
+    if "M" not in code:
+        raise FdmsError(
+            f"selector: {where} {code!r} fixes every finger; a selectable unit needs an M "
+            "finger (its synergy has no joints)"
+        )
+
+
+def _emission(value: object, name: str, part: str, n_units: int) -> np.ndarray:
+    """An emission array ``part`` (mean or std), called ``name`` in messages, checked."""
+    # Not np.asarray(value, float): that would read ["0.5"] or [True] as numbers.
+    if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu":
+        kind = value.dtype if isinstance(value, np.ndarray) else type(value).__name__
+        raise FdmsError(f"selector: {name} is not a numeric array ({kind})")
+    if value.shape != (n_units, N_FINGERS):
+        raise FdmsError(
+            f"selector: {name} has shape {value.shape}, expected {(n_units, N_FINGERS)} "
+            "(a row per unit, a column per finger)"
+        )
+    checked = np.asarray(value, dtype=float)  # no copy of float64 (the grid search)
+    if not np.all(np.isfinite(checked)):
+        raise FdmsError(f"selector: {name} has a NaN or infinite value")
+    if part == "std" and np.any(checked < MIN_STD):
+        raise FdmsError(
+            f"selector: {name} has {shown(float(checked.min()))}; a std must be at least "
+            f"{MIN_STD:g} (the emission divides by it)"
+        )
+    if part == "mean" and np.any(np.abs(checked) > MAX_ABS_MEAN):
+        raise FdmsError(
+            f"selector: {name} has a value beyond +-{MAX_ABS_MEAN:g} (a mean of log finger "
+            "displacement)"
+        )
+    return checked
 
 
 def window_start_indices(t: np.ndarray, window_s: float) -> np.ndarray:

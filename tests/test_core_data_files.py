@@ -233,7 +233,7 @@ DATABASE_EDITS = {
         _array("grasp_postures", np.full((20, 10), np.nan)),
         "grasp_postures has a NaN or infinite value",
     ),
-    "selector number": (_selector_number, "selector: malformed"),
+    "selector number": (_selector_number, "selector: stay must be a number"),
 }
 
 
