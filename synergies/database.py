@@ -19,7 +19,6 @@ YAML stays small and readable. Reading one without this package::
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 import yaml
 
 from synergies.arrayfile import read_npz
+from synergies.atomicfile import write_files
 from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError
 from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
@@ -88,6 +88,12 @@ def _selector(document: object, arrays: dict[str, np.ndarray]) -> SelectorModel:
     except (ValueError, OverflowError, IndexError) as err:
         first = str(err).splitlines()[0] if str(err) else err.__class__.__name__
         raise FdmsError(f"selector: malformed ({first:.100})") from None
+
+
+def database_paths(path: str | Path) -> tuple[Path, Path]:
+    """The YAML file and the NPZ beside it that a database saved as ``path`` is."""
+    yaml_path = Path(path).with_suffix(".yaml")
+    return yaml_path, yaml_path.with_suffix(".npz")
 
 
 def array_keys(name: str) -> dict[str, str]:
@@ -207,8 +213,7 @@ class SynergyDatabase:
 
     # -- persistence ----------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        yaml_path = Path(path).with_suffix(".yaml")
-        npz_path = yaml_path.with_suffix(".npz")
+        yaml_path, npz_path = database_paths(path)
         arrays: dict[str, np.ndarray] = {GRASP_POSTURES_KEY: self.grasp_postures}
         entries = []
         for syn in self.synergies.values():
@@ -243,23 +248,22 @@ class SynergyDatabase:
         if self.selector is not None:
             document["selector"] = self.selector.to_document("selector")
             arrays.update(self.selector.arrays("selector"))
-        # Both files are written under temporary names and renamed at the end, so a
-        # failure leaves no half-written database, and the error names the -o path.
-        temporaries = (
-            npz_path.with_name(f".{npz_path.name}.tmp"),
-            yaml_path.with_name(f".{yaml_path.name}.tmp"),
-        )
-        try:
-            yaml_path.parent.mkdir(parents=True, exist_ok=True)
-            with open(temporaries[0], "wb") as handle:
+        # Both files are checked, then written under temporary names and renamed at the
+        # end: a directory in the way of either, or a failure, writes neither.
+
+        def write_npz(temporary: Path) -> None:
+            with open(temporary, "wb") as handle:  # a handle: given a name, numpy adds .npz
                 np.savez(handle, **arrays)  # type: ignore[arg-type]
-            temporaries[1].write_text(yaml.safe_dump(document, sort_keys=False))
-            os.replace(temporaries[0], npz_path)
-            os.replace(temporaries[1], yaml_path)
-        except OSError as err:
-            for temporary in temporaries:
-                temporary.unlink(missing_ok=True)
-            raise DatabaseError(f"cannot write {yaml_path}: {err.strerror or err}") from None
+
+        def write_yaml(temporary: Path) -> None:
+            temporary.write_text(yaml.safe_dump(document, sort_keys=False))
+
+        write_files(
+            [(npz_path, write_npz), (yaml_path, write_yaml)],
+            refused=DatabaseError,
+            failed=DatabaseError,
+            make_dirs=True,
+        )
         return yaml_path
 
     def _layout(self) -> dict[str, str]:

@@ -177,3 +177,17 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
         main(["--version"])
     assert exit_info.value.code == 0
     assert capsys.readouterr().out.startswith("fdms ")
+
+
+def test_fit_with_a_directory_in_the_way_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """-o dir.yaml a directory: one line, exit 2, and dir.npz beside it as it was (it
+    was replaced by a new zip before the .yaml failed)."""
+    (tmp_path / "dir.npz").write_text("OLD\n")
+    (tmp_path / "dir.yaml").mkdir()
+    code, out, err = run_cli(capsys, "fit", "-o", str(tmp_path / "dir.yaml"))
+    assert code == 2 and out == ""
+    assert (tmp_path / "dir.npz").read_bytes() == b"OLD\n"
+    assert err == f"fdms fit: error: cannot write {tmp_path}/dir.yaml: it is a directory\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.npz", "dir.yaml"]

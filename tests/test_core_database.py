@@ -221,6 +221,20 @@ def test_load_reports_missing_and_foreign_files(db: SynergyDatabase, tmp_path: P
         SynergyDatabase.load(write({**document, "arrays": "garbage.npz"}))
 
 
+def test_save_with_a_directory_in_the_way_of_the_yaml_writes_nothing(
+    db: SynergyDatabase, tmp_path: Path
+) -> None:
+    """Both files are checked first: the .npz beside it is not replaced (it was, before
+    the rename of the .yaml failed)."""
+    (tmp_path / "db.npz").write_text("OLD\n")
+    (tmp_path / "db.yaml").mkdir()
+    with pytest.raises(DatabaseError, match=r"^cannot write .*db\.yaml: ") as info:
+        db.save(tmp_path / "db.yaml")
+    assert (tmp_path / "db.npz").read_bytes() == b"OLD\n"
+    assert str(info.value).endswith(": it is a directory")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["db.npz", "db.yaml"]
+
+
 def test_load_rejects_arrays_that_do_not_match_their_hash(tmp_path: Path) -> None:
     from synergies.datasets import grasp_set
 

@@ -15,7 +15,8 @@ from app.commands.common import (
     load_hand_argument,
     print_json,
 )
-from synergies.database import SynergyDatabase
+from synergies.atomicfile import check_targets
+from synergies.database import SynergyDatabase, database_paths
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.io import load_postures
@@ -68,8 +69,9 @@ def run(args: argparse.Namespace) -> int:
     output = Path(args.output)
     if output.suffix not in (".yaml", ".yml"):
         raise FdmsError(f"-o {output}: the database file must end in .yaml")
-    if output.parent != Path("") and not output.parent.is_dir():
-        raise FdmsError(f"-o {output}: directory {output.parent} does not exist")
+    # Both files, before the fit: a directory in the way of either is refused at once,
+    # and nothing is written (save() checks them again before its first byte).
+    check_targets(database_paths(output))
     hand = hand_description(load_hand_argument(args))
     source, postures = load_grasp_data(args, hand)
     if args.data is None and not args.demos:
