@@ -5,9 +5,9 @@ each with its PCA mode, the hash of the data it was fitted on and its fitted
 arrays, plus the grasp posture set so that any FDMS can be rebuilt on demand (the
 dashboard's M/F toggles do that).
 
-On disk a database is two files with one stem: ``NAME.yaml`` (names, kinds, units,
-each synergy's joint names, modes, hashes, the key of every array and, under
-``layout``, what each array's rows and columns are) and ``NAME.npz`` beside it (the
+On disk a database is two files with one stem: ``NAME.yaml`` or ``NAME.yml`` (names,
+kinds, units, each synergy's joint names, modes, hashes, the key of every array and,
+under ``layout``, what each array's rows and columns are) and ``NAME.npz`` beside it (the
 float64 arrays, uncompressed, keyed by synergy name: ``grasp/components``,
 ``fdms:MMFFF/mean``, ...). NPZ keeps the IEEE-754 bits, so save -> load is bit-exact;
 YAML stays small and readable. Reading one without this package::
@@ -91,8 +91,12 @@ def _selector(document: object, arrays: dict[str, np.ndarray]) -> SelectorModel:
 
 
 def database_paths(path: str | Path) -> tuple[Path, Path]:
-    """The YAML file and the NPZ beside it that a database saved as ``path`` is."""
-    yaml_path = Path(path).with_suffix(".yaml")
+    """The YAML file and the NPZ beside it that a database saved as ``path`` is: the
+    path as given when it ends in .yaml or .yml (the user named that file), else with
+    .yaml (``db`` -> ``db.yaml``); its NPZ is the same stem with .npz."""
+    yaml_path = Path(path)
+    if yaml_path.suffix.lower() not in (".yaml", ".yml"):
+        yaml_path = yaml_path.with_suffix(".yaml")
     return yaml_path, yaml_path.with_suffix(".npz")
 
 

@@ -191,3 +191,20 @@ def test_fit_with_a_directory_in_the_way_writes_nothing(
     assert (tmp_path / "dir.npz").read_bytes() == b"OLD\n"
     assert err == f"fdms fit: error: cannot write {tmp_path}/dir.yaml: it is a directory\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.npz", "dir.yaml"]
+
+
+def test_fit_to_yml_writes_the_file_named_and_project_reads_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """-o other.yml writes other.yml (+ other.npz), not other.yaml over another file."""
+    (tmp_path / "other.yaml").write_text("precious: true\n")
+    target = tmp_path / "other.yml"
+    code, out, _ = run_cli(capsys, "fit", "-o", str(target))
+    assert code == 0 and out.startswith(f"wrote {target} (+ other.npz): ")
+    assert (tmp_path / "other.yaml").read_text() == "precious: true\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.npz", "other.yaml", "other.yml"]
+    code, out, err = run_cli(
+        capsys, "project", "--db", str(target), "--synergy", "fdms:MMFFF", "--seconds", "0.05"
+    )
+    assert code == 0, err
+    assert json.loads(out.splitlines()[-1])["summary"]["accepted"] > 0

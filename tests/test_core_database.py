@@ -235,6 +235,16 @@ def test_save_with_a_directory_in_the_way_of_the_yaml_writes_nothing(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["db.npz", "db.yaml"]
 
 
+def test_save_as_yml_writes_that_file_and_it_loads(db: SynergyDatabase, tmp_path: Path) -> None:
+    """X.yml is the file the user named (before, X.yaml was written, over whatever
+    was there); its arrays are X.npz."""
+    (tmp_path / "db.yaml").write_text("precious: true\n")
+    assert db.save(tmp_path / "db.yml") == tmp_path / "db.yml"
+    assert (tmp_path / "db.yaml").read_text() == "precious: true\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["db.npz", "db.yaml", "db.yml"]
+    assert SynergyDatabase.load(tmp_path / "db.yml").names == db.names
+
+
 def test_load_rejects_arrays_that_do_not_match_their_hash(tmp_path: Path) -> None:
     from synergies.datasets import grasp_set
 

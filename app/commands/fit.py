@@ -29,8 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "automatic unit selector",
         description="Fit the grasp synergy and the 12 standard FDMS on grasp data, and one "
         "task-specific synergy per --demos TASK=FILE, and save the database as "
-        "DB.yaml with its arrays in DB.npz beside it. Without --data and --demos the "
-        "embedded grasps and task demonstrations are used. The automatic unit selector "
+        "DB.yaml (or DB.yml) with its arrays in DB.npz beside it. Without --data and --demos "
+        "the embedded grasps and task demonstrations are used. The automatic unit selector "
         "(--synergy auto) is fitted on the embedded labelled demonstrations and saved too. "
         "With --hand, the database of another robot hand: grasps and demonstrations (human "
         "postures) mapped through its hand file, its units the 12 reduced to its fingers; "
@@ -67,8 +67,8 @@ def _parse_demos(specs: list[str], args: argparse.Namespace) -> dict[str, list[n
 
 def run(args: argparse.Namespace) -> int:
     output = Path(args.output)
-    if output.suffix not in (".yaml", ".yml"):
-        raise FdmsError(f"-o {output}: the database file must end in .yaml")
+    if output.suffix.lower() not in (".yaml", ".yml"):
+        raise FdmsError(f"-o {output}: the database file must end in .yaml or .yml")
     # Both files, before the fit: a directory in the way of either is refused at once,
     # and nothing is written (save() checks them again before its first byte).
     check_targets(database_paths(output))
