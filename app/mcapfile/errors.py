@@ -6,9 +6,11 @@ input; exit 1 for ``RecordingError``, a runtime failure); the dashboard shows th
 
 from __future__ import annotations
 
-import errno
 import re
 
+# The errno values of open() that say the path the user gave is wrong, not the machine:
+# the all-or-none writer's set, re-exported for the recorder's writer.
+from synergies.atomicfile import PATH_ERRNOS as PATH_ERRNOS
 from synergies.errors import FdmsError, FdmsRuntimeError
 
 
@@ -19,12 +21,6 @@ class RecordingError(FdmsRuntimeError):
 class RecordingRefusedError(FdmsError):
     """Refused before anything was written: the file exists, the path cannot be a file
     (missing permission, a directory, read-only place), an upload is too large."""
-
-
-# errno values of open() that say the path the user gave is wrong, not the machine
-PATH_ERRNOS = frozenset(
-    {errno.EACCES, errno.EPERM, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EROFS}
-)
 
 
 class CorruptRecordingError(FdmsError):

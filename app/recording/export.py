@@ -21,12 +21,9 @@ are one line, never one silently in place of the other.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import os
-import secrets
-import stat
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -35,13 +32,13 @@ import numpy as np
 
 from app.mcapfile.errors import (
     CONTROL_CHARACTER,
-    PATH_ERRNOS,
     CorruptRecordingError,
     RecordingError,
     RecordingRefusedError,
     shown,
 )
 from app.mcapfile.reader import ChannelData, Recording, json_text
+from synergies.atomicfile import write_files
 from synergies.errors import FdmsError
 
 EXPORT_FORMATS = ("csv", "npz")
@@ -118,59 +115,12 @@ def export_csv(recording: Recording, out: Path, topics: list[str]) -> list[Path]
     return write_all([(path, partial(write_channel_csv, channel)) for channel, path in targets])
 
 
-def _refuse(path: Path) -> None:
-    """Raise unless ``write_all`` can put a file at ``path`` by a rename: not onto a
-    directory, nor over a file its owner made read-only (``open`` refused both before)."""
-    if path.is_dir():
-        raise RecordingRefusedError(f"cannot write {path}: it is a directory")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise RecordingRefusedError(f"cannot write {path}: permission denied")
-
-
-def _temporary(path: Path) -> Path:
-    """A new, empty hidden sibling of ``path``. Created as ``open`` creates a file (mode
-    0666 less the umask), or with the mode of the file it will replace."""
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.chmod(tmp, stat.S_IMODE(path.stat().st_mode))
-    return tmp
-
-
 def write_all(writes: list[tuple[Path, Callable[[Path], None]]]) -> list[Path]:
-    """Each ``write(path)`` into a temporary sibling of its path, then all renamed onto
-    their paths: a failed or interrupted export leaves no temporary, no directory it
-    made, and every file that was there as it was. Every path is checked before the
-    first is written (a rename can still fail between two, a disk gone: not undone).
-    An error names the user's path, never the temporary one."""
-    for path, _ in writes:
-        _refuse(path)
-    made: list[Path] = []
-    temporaries: list[tuple[Path, Path]] = []
-    current = writes[0][0]
-    try:
-        for path, write in writes:
-            current = path
-            made += [d for d in path.parents if not d.exists()]  # deepest first
-            path.parent.mkdir(parents=True, exist_ok=True)
-            temporaries.append((_temporary(path), path))
-            write(temporaries[-1][0])
-        for tmp, path in temporaries:
-            current = path
-            os.replace(tmp, path)
-        temporaries, made = [], []
-    except OSError as err:
-        error = RecordingRefusedError if err.errno in PATH_ERRNOS else RecordingError
-        raise error(f"cannot write {current}: {err.strerror or err}") from None
-    finally:
-        for tmp, _ in temporaries:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-        for directory in made:  # one holding anything else stays
-            with contextlib.suppress(OSError):
-                directory.rmdir()
-    return [path for path, _ in writes]
+    """Every file of an export, or none (:func:`synergies.atomicfile.write_files`): a
+    path that cannot be a file is refused (exit 2), a failure part way, a full disk,
+    is the world's (exit 1); the directories ``-o`` names are made, and removed again
+    when the export fails."""
+    return write_files(writes, refused=RecordingRefusedError, failed=RecordingError, make_dirs=True)
 
 
 def text_array(topic: str, name: str, texts: list[str]) -> np.ndarray:
