@@ -96,6 +96,19 @@ def test_calibrate_recovers_the_synthetic_gloves_calibration(fdms, tmp_path, sen
     assert "samples used" in stderr
 
 
+def test_a_replaced_calibration_keeps_its_mode(fdms, tmp_path):
+    """Written all or none through a temporary sibling, as before; now the file it
+    replaces keeps its mode (it became 0644, the temporary's)."""
+    out = tmp_path / "cal.yaml"
+    out.write_text("OLD\n")
+    out.chmod(0o600)
+    rc, _, stderr = fdms("--source", synthetic(), "--seconds", "0.5", "--no-prompt", "-o", str(out))
+    assert rc == 0, stderr
+    assert Calibration.load(out).sensors == glove_layout(22)
+    assert out.stat().st_mode & 0o777 == 0o600
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]
+
+
 def test_written_calibration_drives_fdms_project(fdms, tmp_path):
     out = tmp_path / "cal.yaml"
     rc, _, stderr = fdms("--source", synthetic(), "--seconds", "2", "--no-prompt", "-o", str(out))

@@ -23,14 +23,12 @@ one line and exit 2, and nothing is written.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol
 
-from app.commands.common import check_writable
 from app.streams.calibrate_session import (
     DEFAULT_SECONDS,
     DEFAULT_SETTLE_S,
@@ -50,6 +48,8 @@ from app.streams.calibration import Calibration
 from app.streams.registry import open_source
 from app.streams.retarget import THUMB_JOINTS, RetargetMap
 from app.streams.spec import KIND_OPTIONS, SourceSpec, parse_source_spec
+from synergies.atomicfile import check_targets
+from synergies.atomicfile import write_files as atomic_write
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 
@@ -142,26 +142,14 @@ def _err(text: str) -> None:
     print(f"fdms calibrate: {text}", file=sys.stderr, flush=True)
 
 
-def write_files(files: list[tuple[Path, Calibration | RetargetMap]]) -> None:
-    """Write every file or none: each goes to a temporary sibling, then all are renamed.
-    An error names the user's path, never the temporary one."""
-    temps: list[tuple[Path, Path]] = []
-    current = files[0][0]
-    try:
-        for path, obj in files:
-            current = path
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            temps.append((tmp, path))
-            obj.save(tmp)
-        for tmp, path in temps:
-            current = path
-            os.replace(tmp, path)
-    except OSError as err:
-        raise FdmsError(f"cannot write {current}: {err.strerror}") from None
-    finally:
-        for tmp, _ in temps:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
+class _Saved(Protocol):
+    def save(self, path: str | Path) -> Path: ...
+
+
+def write_files(files: list[tuple[Path, _Saved]]) -> None:
+    """Write every file or none (:func:`synergies.atomicfile.write_files`); an error
+    is one line naming the user's path, exit 2 as the check before the capture."""
+    atomic_write([(path, obj.save) for path, obj in files], refused=FdmsError, failed=FdmsError)
 
 
 def with_sensors(spec: SourceSpec, n_sensors: int | None) -> SourceSpec:
@@ -260,7 +248,8 @@ def _calibrate_camera(
     finally:
         source.close()
     calibration = two_pose_keypoint_calibration(fits["flat"], fits["fist"])
-    KeypointSettings(hand=settings.hand, calibration=calibration, fit=settings.fit).save(output)
+    written = KeypointSettings(hand=settings.hand, calibration=calibration, fit=settings.fit)
+    write_files([(output, written)])
     sys.stdout.write(
         f"camera calibration of {spec} written to {output}\n"
         + "".join(
@@ -296,9 +285,7 @@ def run(args: argparse.Namespace) -> int:
         )
         if retarget_out.resolve() == output.resolve():
             raise FdmsError("--retarget-out must differ from the calibration output")
-    for path in (output, retarget_out):
-        if path is not None:
-            check_writable(path)
+    check_targets([path for path in (output, retarget_out) if path is not None])
     spec = parse_source_spec(args.source)
     if not spec.is_stream:
         raise FdmsError("'sliders' is not a glove; calibrate needs a glove stream")
@@ -328,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
         )
     finally:
         source.close()
-    files: list[tuple[Path, Calibration | RetargetMap]] = [(output, result.calibration)]
+    files: list[tuple[Path, _Saved]] = [(output, result.calibration)]
     if result.retarget is not None and retarget_out is not None:
         files.append((retarget_out, result.retarget))
     write_files(files)
