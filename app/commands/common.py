@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
-import stat
 import sys
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from synergies.datasets import grasp_set, hand_grasp_set
-from synergies.errors import FdmsError, FdmsRuntimeError
+from synergies.errors import FdmsError
 from synergies.hand import HAND, HandDescription
 from synergies.pca import MODES
 
@@ -98,53 +95,6 @@ def load_database(path: str | None, hand: HandDescription = HAND) -> SynergyData
 def print_json(document: object) -> None:
     json.dump(document, sys.stdout)
     sys.stdout.write("\n")
-
-
-def check_writable(path: Path, what: str | None = None) -> None:
-    """Raise unless ``path`` can be (over)written, before a command does its work.
-
-    Permission bits do not tell (root, read-only or virtual file systems such as
-    /proc), so a temporary file is created and removed next to ``path``, the way
-    :func:`replaced_atomically` will write it; the error names ``path`` (after the
-    option ``what``, when given), not the probe."""
-    name = f"{what} {path}" if what else str(path)
-    if path.is_dir():
-        raise FdmsError(f"cannot write {name}: it is a directory")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise FdmsError(f"cannot write {name}: directory {parent} does not exist")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise FdmsError(f"cannot write {name}: permission denied")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
-    except OSError as err:
-        raise FdmsError(
-            f"cannot write {name}: cannot create files in {parent} ({err.strerror})"
-        ) from None
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(probe)
-
-
-@contextlib.contextmanager
-def replaced_atomically(path: Path, what: str | None = None) -> Iterator[IO[str]]:
-    """A text stream to a temporary sibling of ``path``, renamed onto ``path`` when the
-    block ends without an error; otherwise removed, so a failed or interrupted write
-    leaves the file that was there as it was. A file system error after
-    :func:`check_writable` passed is the world failing (a full disk): exit 1."""
-    name = f"{what} {path}" if what else str(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as stream:
-            yield stream
-        with contextlib.suppress(OSError):  # the file replaced keeps its mode
-            os.chmod(tmp, stat.S_IMODE(path.stat().st_mode))
-        os.replace(tmp, path)
-    except OSError as err:
-        raise FdmsRuntimeError(f"cannot write {name}: {err.strerror or err}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
 
 
 def output_dir(text: str | None, flag: str = "-o") -> Path | None:

@@ -16,8 +16,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.commands.common import check_writable, replaced_atomically
-from synergies.errors import FdmsError
+from synergies.atomicfile import check_target, write_files
+from synergies.errors import FdmsError, FdmsRuntimeError
 
 if TYPE_CHECKING:  # loaded by attach/finish: a replay without --analysis needs neither
     from app.sim.grasp_series import GraspSeries, PhaseSpan
@@ -50,7 +50,7 @@ def csv_path(args: argparse.Namespace) -> Path | None:
     if not args.analysis_csv:
         return None
     path = Path(args.analysis_csv)
-    check_writable(path, "--analysis-csv")
+    check_target(path, what="--analysis-csv")
     return path
 
 
@@ -76,8 +76,16 @@ def finish(
     from app.sim.grasp_series import analysis_report, write_csv
 
     if csv is not None:
-        with replaced_atomically(csv, "--analysis-csv") as stream:
-            write_csv(stream, series, spans)
+
+        def fill(temporary: Path) -> None:
+            with open(temporary, "w", encoding="utf-8", newline="") as stream:
+                write_csv(stream, series, spans)
+
+        # Checked when the run began: a file system error now is the world failing
+        # (a full disk, the directory gone), exit 1.
+        write_files(
+            [(csv, fill)], refused=FdmsRuntimeError, failed=FdmsRuntimeError, what="--analysis-csv"
+        )
     return analysis_report(series, spans, ANALYSIS_HZ, released_at)
 
 
