@@ -15,7 +15,8 @@ from app.commands.common import (
     load_hand_argument,
     print_json,
 )
-from synergies.database import SynergyDatabase
+from synergies.atomicfile import check_targets
+from synergies.database import SynergyDatabase, database_paths
 from synergies.errors import FdmsError
 from synergies.hand import HAND
 from synergies.io import load_postures
@@ -28,8 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "automatic unit selector",
         description="Fit the grasp synergy and the 12 standard FDMS on grasp data, and one "
         "task-specific synergy per --demos TASK=FILE, and save the database as "
-        "DB.yaml with its arrays in DB.npz beside it. Without --data and --demos the "
-        "embedded grasps and task demonstrations are used. The automatic unit selector "
+        "DB.yaml (or DB.yml) with its arrays in DB.npz beside it. Without --data and --demos "
+        "the embedded grasps and task demonstrations are used. The automatic unit selector "
         "(--synergy auto) is fitted on the embedded labelled demonstrations and saved too. "
         "With --hand, the database of another robot hand: grasps and demonstrations (human "
         "postures) mapped through its hand file, its units the 12 reduced to its fingers; "
@@ -66,10 +67,11 @@ def _parse_demos(specs: list[str], args: argparse.Namespace) -> dict[str, list[n
 
 def run(args: argparse.Namespace) -> int:
     output = Path(args.output)
-    if output.suffix not in (".yaml", ".yml"):
-        raise FdmsError(f"-o {output}: the database file must end in .yaml")
-    if output.parent != Path("") and not output.parent.is_dir():
-        raise FdmsError(f"-o {output}: directory {output.parent} does not exist")
+    if output.suffix.lower() not in (".yaml", ".yml"):
+        raise FdmsError(f"-o {output}: the database file must end in .yaml or .yml")
+    # Both files, before the fit: a directory in the way of either is refused at once,
+    # and nothing is written (save() checks them again before its first byte).
+    check_targets(database_paths(output))
     hand = hand_description(load_hand_argument(args))
     source, postures = load_grasp_data(args, hand)
     if args.data is None and not args.demos:
