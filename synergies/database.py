@@ -28,7 +28,7 @@ import yaml
 
 from synergies.arrayfile import read_npz
 from synergies.atomicfile import write_files
-from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError
+from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError, first_line
 from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
 from synergies.selection import SelectorModel
@@ -82,12 +82,11 @@ def _selector(document: object, arrays: dict[str, np.ndarray]) -> SelectorModel:
     """The stored selector; its numbers and arrays come from the file, so any error in
     reading them is one line (an FdmsError the loader names the file in)."""
     try:
-        return SelectorModel.from_document(document, arrays)  # type: ignore[arg-type]
+        return SelectorModel.from_document(document, arrays)
     except FdmsError:
         raise
-    except (ValueError, OverflowError, IndexError) as err:
-        first = str(err).splitlines()[0] if str(err) else err.__class__.__name__
-        raise FdmsError(f"selector: malformed ({first:.100})") from None
+    except (ValueError, OverflowError, IndexError) as err:  # one its checks did not foresee
+        raise FdmsError(f"selector: malformed ({first_line(err):.100})") from None
 
 
 def database_paths(path: str | Path) -> tuple[Path, Path]:

@@ -25,7 +25,7 @@ import stat
 from collections.abc import Callable
 from pathlib import Path
 
-from synergies.errors import InputFileError
+from synergies.errors import InputFileError, first_line
 
 MAX_INPUT_FILE_BYTES = 4 * 1024**2  # a calibration, retarget map, task plan: a few kB
 
@@ -89,12 +89,12 @@ def load_yaml(text: str, error: Callable[[str], Exception]) -> object:
     except (ValueError, TypeError, AttributeError, OverflowError) as err:
         # PyYAML's constructors let these through: an int of 5000 digits (past Python's
         # int-string limit), an impossible date, "!!float x", "!!timestamp 99999-01-01"
-        reason = str(err).splitlines()[0] if str(err) else err.__class__.__name__
+        reason = first_line(err)
         raise error(f"not valid YAML ({reason[:100]})") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        problem = getattr(err, "problem", None) or first_line(err)
         raise error(f"not valid YAML{where} ({problem})") from None
 
 
