@@ -28,7 +28,13 @@ import yaml
 
 from synergies.arrayfile import read_npz
 from synergies.atomicfile import write_files
-from synergies.errors import DatabaseError, FdmsError, UnknownSynergyError, first_line
+from synergies.errors import (
+    DatabaseError,
+    FdmsError,
+    FdmsRuntimeError,
+    UnknownSynergyError,
+    first_line,
+)
 from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
 from synergies.selection import SelectorModel
@@ -264,7 +270,7 @@ class SynergyDatabase:
         write_files(
             [(npz_path, write_npz), (yaml_path, write_yaml)],
             refused=DatabaseError,
-            failed=DatabaseError,
+            failed=FdmsRuntimeError,  # the world failing (a full disk): exit 1
             make_dirs=True,
         )
         return yaml_path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import tempfile
 from pathlib import Path
 
@@ -13,7 +14,12 @@ from hypothesis import strategies as st
 
 from synergies.database import SynergyDatabase
 from synergies.datasets import grasp_set
-from synergies.errors import DatabaseError, InvalidUnitError, UnknownSynergyError
+from synergies.errors import (
+    DatabaseError,
+    FdmsRuntimeError,
+    InvalidUnitError,
+    UnknownSynergyError,
+)
 from synergies.hand import HAND
 from synergies.synergy import Synergy, data_hash, fit_fdms, fit_grasp_synergy, fit_task_synergy
 from synergies.units import STANDARD_UNITS
@@ -233,6 +239,23 @@ def test_save_with_a_directory_in_the_way_of_the_yaml_writes_nothing(
     assert (tmp_path / "db.npz").read_bytes() == b"OLD\n"
     assert str(info.value).endswith(": it is a directory")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["db.npz", "db.yaml"]
+
+
+def test_save_on_a_full_disk_is_a_runtime_failure_and_keeps_the_old_files(
+    db: SynergyDatabase, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The world failing (ENOSPC while the arrays are written) is exit 1, not bad input;
+    the database that was there stays."""
+    (tmp_path / "db.npz").write_text("OLD\n")
+    (tmp_path / "db.yaml").write_text("OLD\n")
+
+    def full(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", full)
+    with pytest.raises(FdmsRuntimeError, match=r"^cannot write .*db\.npz: No space left"):
+        db.save(tmp_path / "db.yaml")
+    assert sorted(p.read_text() for p in tmp_path.iterdir()) == ["OLD\n", "OLD\n"]
 
 
 def test_save_as_yml_writes_that_file_and_it_loads(db: SynergyDatabase, tmp_path: Path) -> None:

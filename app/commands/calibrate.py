@@ -50,7 +50,7 @@ from app.streams.retarget import THUMB_JOINTS, RetargetMap
 from app.streams.spec import KIND_OPTIONS, SourceSpec, parse_source_spec
 from synergies.atomicfile import check_targets
 from synergies.atomicfile import write_files as atomic_write
-from synergies.errors import FdmsError
+from synergies.errors import FdmsError, FdmsRuntimeError
 from synergies.hand import HAND
 
 DESCRIPTION = """\
@@ -148,8 +148,11 @@ class _Saved(Protocol):
 
 def write_files(files: list[tuple[Path, _Saved]]) -> None:
     """Write every file or none (:func:`synergies.atomicfile.write_files`); an error
-    is one line naming the user's path, exit 2 as the check before the capture."""
-    atomic_write([(path, obj.save) for path, obj in files], refused=FdmsError, failed=FdmsError)
+    is one line naming the user's path: exit 2 for a path that cannot be a file, as the
+    check before the capture says, exit 1 for the world failing (a full disk)."""
+    atomic_write(
+        [(path, obj.save) for path, obj in files], refused=FdmsError, failed=FdmsRuntimeError
+    )
 
 
 def with_sensors(spec: SourceSpec, n_sensors: int | None) -> SourceSpec:
