@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import yaml
@@ -39,6 +40,7 @@ from synergies.hand import HAND, HandDescription
 from synergies.pca import PCAFit, check_mode
 from synergies.selection import SelectorModel
 from synergies.synergy import (
+    Kind,
     Synergy,
     data_hash,
     fit_fdms,
@@ -48,6 +50,7 @@ from synergies.synergy import (
 from synergies.textfile import read_yaml_file, shown
 from synergies.units import FunctionUnit, parse_unit, standard_units
 
+KINDS: tuple[str, ...] = get_args(Kind)  # what a file may name a synergy's kind
 FORMAT = "fdms-synergy-database"
 # Version 2 keys the arrays by synergy name, lists each synergy's joints and writes the
 # layout below into the file; version 1 (arrays ``s<i>_mean`` ... by position) loads too.
@@ -112,12 +115,30 @@ def array_keys(name: str) -> dict[str, str]:
 
 def _entry_array_keys(entry: dict, version: int) -> dict[str, str]:
     if version == 1:  # arrays by position: "arrays: s3" -> s3_mean, s3_eigenvalues, ...
-        prefix = str(entry["arrays"])
+        prefix = _name(entry["arrays"], "arrays")
         return {part: f"{prefix}_{part}" for part in ("mean", "eigenvalues", "components")}
     keys = entry["arrays"]
     if not isinstance(keys, dict):
-        raise TypeError(f"'arrays' of synergy {entry.get('name')!r} is not a mapping")
-    return {part: str(keys[part]) for part in ("mean", "eigenvalues", "components")}
+        raise TypeError(f"'arrays' of synergy {shown(entry.get('name'))} is not a mapping")
+    return {
+        part: _name(keys[part], f"arrays {part}") for part in ("mean", "eigenvalues", "components")
+    }
+
+
+def _listed(names: object) -> str:
+    """Names from the file for a message: joined when they are a list of strings, else
+    shown cut short (an alias tree's str() never ends)."""
+    if isinstance(names, list) and all(isinstance(n, str) for n in names):
+        return shown(", ".join(names))[1:-1]  # cut short too: a list can be long
+    return shown(names)
+
+
+def _name(value: object, what: str) -> str:
+    """A name from the file (an array key): a string, never str() of a structure (an
+    alias tree's repr never ends)."""
+    if not isinstance(value, str):
+        raise FdmsError(f"{what} must be a name, got {shown(value)}")
+    return value
 
 
 @dataclass
@@ -298,7 +319,12 @@ class SynergyDatabase:
         version = document.get("version")
         if version not in (1, VERSION):
             raise DatabaseError(f"{yaml_path}: unsupported version {shown(version)}")
-        npz_path = yaml_path.parent / str(document.get("arrays", ""))
+        arrays_name = document.get("arrays", "")
+        if not isinstance(arrays_name, str):  # str() of an alias tree never ends
+            raise DatabaseError(
+                f"{yaml_path}: arrays must be a file name, got {shown(arrays_name)}"
+            )
+        npz_path = yaml_path.parent / arrays_name
         # A regular file within bounds, its members checked before they are decompressed
         arrays = read_npz(
             npz_path,
@@ -307,9 +333,7 @@ class SynergyDatabase:
             ),
         )
         joints = document.get("grasp_postures_joints")
-        if joints is not None and (
-            not isinstance(joints, list) or tuple(map(str, joints)) != hand.joints
-        ):
+        if joints is not None and (not isinstance(joints, list) or tuple(joints) != hand.joints):
             raise DatabaseError(
                 f"{yaml_path}: fitted over other joints than hand {hand.name!r} has "
                 f"({len(joints) if isinstance(joints, list) else '?'} joints, not "
@@ -331,11 +355,22 @@ class SynergyDatabase:
                     unit.n_joints,
                     f"synergy {shown(entry['name'])}",
                 )
-                synergy = Synergy(entry["name"], entry["kind"], unit, pca, entry["source_hash"])
+                kind = _name(entry["kind"], "synergy kind")
+                if kind not in KINDS:
+                    raise FdmsError(
+                        f"synergy kind must be one of {', '.join(KINDS)}, got {kind!r:.40}"
+                    )
+                synergy = Synergy(
+                    _name(entry["name"], "synergy name"),
+                    kind,  # type: ignore[arg-type]
+                    unit,
+                    pca,
+                    _name(entry["source_hash"], "synergy source_hash"),
+                )
                 if "joints" in entry and tuple(entry["joints"]) != synergy.joint_names:
                     raise DatabaseError(
                         f"{yaml_path}: synergy {synergy.name!r} lists joints "
-                        f"{', '.join(map(str, entry['joints']))}; its unit "
+                        f"{_listed(entry['joints'])}; its unit "
                         f"{synergy.unit.code} has {', '.join(synergy.joint_names)}"
                     )
                 if synergy.kind in ("grasp", "fdms") and synergy.source_hash != db.grasp_hash:

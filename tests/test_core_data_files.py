@@ -273,3 +273,50 @@ def test_fdms_project_refuses_an_edited_database_with_exit_2(
     result = run_fdms("project", "--db", str(path), "--seconds", "0.2", timeout=120)
     assert result.returncode == 2, result.stderr[-500:]
     assert str(path) in result.stderr and result.stderr.count("\n") == 1, result.stderr
+
+
+def _laughs() -> str:
+    """A flow list whose full repr has 10**9 leaves (a "billion laughs" alias tree)."""
+    levels = ["&a0 [" + ", ".join(["x"] * 10) + "]"]
+    levels += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    return "[" + ", ".join(levels) + "]"
+
+
+def _tree_at(*keys: object):
+    def edit(document: dict) -> None:
+        node = document
+        for key in keys[:-1]:
+            node = node[key]  # type: ignore[index]
+        node[keys[-1]] = "__TREE__"  # type: ignore[index]
+
+    return edit
+
+
+TREE_FIELDS = {
+    "arrays": _tree_at("arrays"),
+    "grasp postures joints": _tree_at("grasp_postures_joints"),
+    "synergy name": _tree_at("synergies", 0, "name"),
+    "synergy kind": _tree_at("synergies", 0, "kind"),
+    "synergy joints": _tree_at("synergies", 0, "joints"),
+    "synergy array key": _tree_at("synergies", 0, "arrays", "mean"),
+    "synergy source hash": _tree_at("synergies", 0, "source_hash"),
+}
+
+
+@pytest.mark.parametrize("name", list(TREE_FIELDS))
+def test_an_alias_tree_in_a_database_field_is_a_short_one_line_error(
+    saved_database: tuple[dict, dict], tmp_path: Path, name: str
+) -> None:
+    """str() of the value in the message built all 10**9 leaves (a 7.7 KB file gave a
+    72 MB message at 7 levels; this one has 9)."""
+    document, arrays = copy.deepcopy(saved_database[0]), dict(saved_database[1])
+    TREE_FIELDS[name](document)
+    np.savez(tmp_path / "db.npz", **arrays)
+    text = yaml.safe_dump(document, sort_keys=False)
+    assert text.count("__TREE__") == 1
+    path = tmp_path / "db.yaml"
+    path.write_text(text.replace("__TREE__", _laughs()))
+    with pytest.raises(FdmsError) as caught:
+        SynergyDatabase.load(path)
+    message = str(caught.value)
+    assert str(path) in message and "\n" not in message and len(message) < 600, message
