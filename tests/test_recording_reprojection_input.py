@@ -96,3 +96,20 @@ def test_a_switch_the_switcher_cannot_make_is_one_line(
         recording = load_recording(_recording(tmp_path / "e.mcap", events))
         with pytest.raises(FdmsError, match=error):
             reproject(recording, database=database)
+
+
+def test_a_switch_without_pcs_or_with_the_old_clock_is_followed(
+    tmp_path: Path, database: SynergyDatabase
+) -> None:
+    """No ``pcs`` keeps the count; a file from before events had one clock keeps the
+    time in ``t``, and a newer one need not have it. All are switches (before: KeyError
+    'pcs', KeyError 't')."""
+    keeps_count = _switch(synergy="fdms:MFFFF", lock=LOCK, stream_t=0.15)
+    old_clock = {"t": 0.2, "type": "synergy_switch", "detail": {"synergy": "grasp", "pcs": 2}}
+    old_clock["detail"]["lock"] = LOCK
+    new_clock_only = {"type": "synergy_switch", "detail": {**GOOD["detail"], "stream_t": 0.12}}
+    cases = ([keeps_count, GOOD], [old_clock, GOOD], [new_clock_only], [GOOD, keeps_count])
+    for events in cases:
+        recording = load_recording(_recording(tmp_path / "e.mcap", events))
+        assert len(switch_events(recording)) == len(events)
+        assert reproject(recording, database=database).accepted.all()

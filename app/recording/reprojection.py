@@ -16,7 +16,6 @@ paper's names it; its recorded database is read for the ``hand`` given.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +38,7 @@ from app.streams.sources.recording import (
 from synergies.database import SynergyDatabase
 from synergies.hand import HandDescription
 from synergies.switching import SynergySwitcher
+from synergies.textfile import finite_number
 
 SWITCH_EVENTS = ("synergy_switch", "phase_switch", "unit_toggle", "pcs_change")
 
@@ -69,17 +69,8 @@ def is_switch(event: dict) -> bool:
         isinstance(detail.get("synergy"), str)
         and (pcs is None or type(pcs) is int)
         and recorded_vector(detail, "lock", None) is not None
-        and _finite_number(t)
+        and finite_number(t) is not None
     )
-
-
-def _finite_number(value: object) -> bool:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # a JSON integer past a float's range
-        return False
 
 
 def switch_events(recording: Recording) -> list[tuple[int, dict]]:
@@ -98,7 +89,7 @@ def switch_events(recording: Recording) -> list[tuple[int, dict]]:
 def stream_time(event: dict) -> float:
     """A switch event's time on the switcher's (sample) clock: ``detail.stream_t``; files
     written before events had one clock kept it in ``t``."""
-    return float(event.get("detail", {}).get("stream_t", event["t"]))
+    return float(event.get("detail", {}).get("stream_t", event.get("t")))
 
 
 def reproject(
@@ -129,7 +120,7 @@ def reproject(
         start = events[0][1]
         detail = start["detail"]
         switcher = SynergySwitcher(
-            db, detail["synergy"], detail["pcs"], start_lock, t=stream_time(start)
+            db, detail["synergy"], detail.get("pcs"), start_lock, t=stream_time(start)
         )
         pending = events[1:]
     else:
@@ -153,7 +144,7 @@ def reproject(
             event = pending[k][1]
             detail = event["detail"]
             lock = np.asarray(detail["lock"], dtype=float)
-            switcher.activate(detail["synergy"], detail["pcs"], lock, stream_time(event))
+            switcher.activate(detail["synergy"], detail.get("pcs"), lock, stream_time(event))
             k += 1
         out = None if sample is None else pipeline.process(sample)
         if out is None:
