@@ -29,7 +29,7 @@ class BrokenReader(QueueSource):
         posture = np.asarray(HAND.flat_posture()) + 0.1
         for i in range(3):
             self._emit(Sample(0.01 * i, posture, JOINTS, "hand", time.perf_counter()))
-        raise RuntimeError("the driver fell over")
+        raise RuntimeError("the driver fell over\n  in function 'read'\n")  # OpenCV's kind
 
 
 @pytest.fixture()

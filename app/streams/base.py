@@ -34,7 +34,7 @@ import numpy as np
 
 from app.streams.drops import DropCounter, DropReason
 from app.streams.gate import SampleGate
-from synergies.errors import FdmsError, FdmsRuntimeError
+from synergies.errors import FdmsError, FdmsRuntimeError, first_line
 
 LOST_AFTER_S = 0.2
 DEFAULT_CAPACITY = 1024
@@ -57,7 +57,9 @@ class SourceStoppedError(FdmsRuntimeError):
 
     @classmethod
     def of(cls, source: Source) -> SourceStoppedError:
-        return cls(f"{source.name}: reader stopped: {source.error}")
+        # Another library's message (OpenCV's, pyserial's) may run over several lines.
+        reason = first_line(source.error) if source.error is not None else "no error"
+        return cls(f"{source.name}: reader stopped: {reason}")
 
 
 @dataclass(frozen=True)
