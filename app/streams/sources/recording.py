@@ -15,13 +15,10 @@ intervals within a stretch of playback are the recorded ones. At the end of a re
 without ``loop`` the source is ``finished`` (``fdms project`` stops there) until
 ``play`` starts it again.
 
-The file is untrusted. A recorded input message that is not a sample as fdms writes
-it (``t`` a number, ``name`` a list of strings, ``position`` a list of numbers or
-nulls) is dropped and counted as ``garbage`` where it falls in the replay, as a live
-source drops what it cannot decode; a file with no sample at all is refused. The
-timeline follows the log times, except where they go back (the recorder stamps them
-with the wall clock, which NTP may step back mid-session): there a step counts as one
-typical sample period, so the replay keeps the recorded order instead of stopping.
+The file is untrusted: a recorded input message that is not a sample is dropped and
+counted as ``garbage`` where it falls in the replay, and where the log times go back
+the timeline counts a typical sample period (reading the messages:
+:mod:`app.streams.sources.recorded_messages`).
 """
 
 from __future__ import annotations
@@ -30,22 +27,14 @@ import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, TypeGuard
+from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.metadata import attachment_document
-from app.mcapfile.reader import ChannelData, Recording, load_recording
-from app.mcapfile.schemas import (
-    EVENTS,
-    GLOVE_RAW,
-    HAND_POSTURE,
-    HAND_TARGET,
-    INPUT_TOPICS,
-    SYNERGY_COORDS,
-)
-from app.streams.base import QueueSource, Sample
+from app.mcapfile.reader import Recording, load_recording
+from app.mcapfile.schemas import EVENTS, HAND_POSTURE, HAND_TARGET, SYNERGY_COORDS
+from app.streams.base import QueueSource
 from app.streams.calibration import Calibration
 from app.streams.drops import DropReason
 from app.streams.keypoint_stage import KeypointSettings
@@ -57,6 +46,15 @@ from app.streams.playback_clock import (
     checked_speed,
 )
 from app.streams.retarget import RetargetMap
+# app.recording.reprojection still imports these five from here, not from their module.
+from app.streams.sources.recorded_messages import (
+    first_sample,
+    input_topic,
+    raw_samples,
+    recorded_vector,
+    recorder_order,
+    timeline,
+)
 from app.streams.spec import SourceSpec, option_bool, option_float
 
 
@@ -72,61 +70,6 @@ class RecordedFrame:
     synergy: str | None
     pcs: int | None
     problem: str | None = None  # a recorded vector here is malformed: left out (None)
-
-
-def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np.ndarray | None:
-    """``message[key]`` as a vector, or None unless it is a list of ``length`` finite
-    numbers (``length`` None: as many as the message's ``name`` list, if it has one).
-    The file is untrusted: a string, a short list or NaN must not reach the ghost hand."""
-    value = message.get(key)
-    names = message.get("name")
-    if length is None and isinstance(names, list):
-        length = len(names)
-    if not isinstance(value, list) or not value or (length is not None and len(value) != length):
-        return None
-    if not all(_is_number(v) for v in value):
-        return None
-    try:
-        vector = np.array(value, dtype=float)
-    except OverflowError:  # a JSON integer past a float's range
-        return None
-    return vector if np.isfinite(vector).all() else None
-
-
-def _is_number(value: object) -> TypeGuard[int | float]:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def recorded_sample(message: dict[str, Any], received_at: float) -> Sample | None:
-    """A recorded input message as a ``Sample``, or None when it is not one as fdms
-    writes it (see the module's docstring). Values the gate judges (NaN from null, a
-    range, a layout, a kind) are left to it, as for a live source."""
-    t, names, position = message.get("t"), message.get("name"), message.get("position")
-    kind, status = message.get("kind", "raw"), message.get("status")
-    confidence = message.get("confidence")
-    if not _is_number(t) or not isinstance(kind, str):
-        return None
-    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        return None
-    if not isinstance(position, list) or not all(v is None or _is_number(v) for v in position):
-        return None
-    if status is not None and (not isinstance(status, int) or isinstance(status, bool)):
-        return None
-    if confidence is not None and not _is_number(confidence):
-        return None
-    try:
-        values = np.array([np.nan if v is None else v for v in position], dtype=float)
-        return Sample(
-            t=float(t),
-            values=values,
-            names=tuple(names),
-            kind=kind,
-            received_at=received_at,
-            status=status,
-            confidence=None if confidence is None else float(confidence),
-        )
-    except OverflowError:  # a JSON integer past a float's range
-        return None
 
 
 def _recorded_config(recording: Recording, stem: str, names: tuple[str, ...]) -> object | None:
@@ -148,17 +91,6 @@ def recorded_retarget(recording: Recording, names: tuple[str, ...]) -> RetargetM
     return None if document is None else RetargetMap.from_dict(document, "recorded retarget map")
 
 
-def input_topic(recording: Recording) -> str:
-    """The channel of the session's input: the glove's, else a camera's keypoints."""
-    for topic in INPUT_TOPICS:
-        channel = recording.channels.get(topic)
-        if channel is not None and len(channel):
-            return topic
-    raise CorruptRecordingError(
-        f"{recording.path}: no glove samples ({GLOVE_RAW}) or camera keypoints to replay"
-    )
-
-
 def recorded_keypoint_settings(recording: Recording) -> KeypointSettings | None:
     """How the session turned a camera's keypoints into postures (``keypoints.yaml``)."""
     data = recording.attachments.get("keypoints.yaml")
@@ -166,51 +98,6 @@ def recorded_keypoint_settings(recording: Recording) -> KeypointSettings | None:
         return None
     document = attachment_document("keypoints.yaml", data, recording.path)
     return KeypointSettings.from_dict(document, "recorded keypoints.yaml")
-
-
-def raw_samples(recording: Recording) -> list[Sample | None]:
-    """The recorded input messages (a glove's or a camera's keypoints) as ``Sample``s,
-    None for one that is not a sample (``recorded_sample``); ``received_at`` is now,
-    for latency."""
-    channel = recording.channels[input_topic(recording)]
-    now = time.perf_counter()
-    return [recorded_sample(m, now) for m in channel.messages]
-
-
-def first_sample(recording: Recording, samples: list[Sample | None]) -> Sample:
-    """The first well-formed sample (its layout picks the recorded calibration); a file
-    without one has nothing to replay."""
-    for sample in samples:
-        if sample is not None:
-            return sample
-    raise CorruptRecordingError(
-        f"{recording.path}: none of the {len(samples)} messages of channel "
-        f"{input_topic(recording)} is a sample (a number t, a list of names, a list of "
-        "numbers as position)"
-    )
-
-
-def timeline(log_time: np.ndarray) -> np.ndarray:
-    """Seconds from the first message for each message: its log time, except that a
-    step back in the log times (the wall clock stepped back) counts as the median
-    forward step, so the timeline never decreases and keeps the recorded order."""
-    if len(log_time) < 2:
-        return np.zeros(len(log_time))
-    steps = np.diff(log_time.astype(np.int64))
-    forward = steps[steps >= 0]
-    period = int(np.median(forward.astype(np.float64))) if len(forward) else 0
-    steps = np.where(steps < 0, period, steps)
-    return np.concatenate(([0.0], np.cumsum(steps) / 1e9))
-
-
-def recorder_order(channel: ChannelData) -> np.ndarray:
-    """Each message's place in the recorder's order over all channels: the ``order``
-    field; files written before it had one MCAP sequence over all channels (so has a
-    file whose ``order`` fields are not all integers)."""
-    orders = [m.get("order") for m in channel.messages]
-    if orders and all(type(o) is int and abs(o) < 2**63 for o in orders):
-        return np.array(orders, dtype=np.int64)
-    return channel.sequence
 
 
 def _aligned(recording: Recording, topic: str, raw_log: np.ndarray) -> np.ndarray:
