@@ -7,8 +7,9 @@ loses nothing: each file is written to a hidden temporary sibling and all are re
 onto their paths only when all are written. Before the first byte, every target is
 checked (:func:`check_targets`): not a directory, its directory there (or one that can
 be made), files can be created in it -- so a directory in the way of the second file
-cannot let the first replace what was there. A replaced file keeps its mode. An error
-is one line naming the user's path, never a temporary one.
+cannot let the first replace what was there (an output directory a command makes
+when it writes: :func:`check_directory_target`). A replaced file keeps its mode. An
+error is one line naming the user's path, never a temporary one.
 
 Which exception is raised is the caller's: ``refused`` for a path that cannot be a
 file (bad input, exit 2 in the CLI), ``failed`` for the world failing part way (a full
@@ -42,18 +43,34 @@ def _name(path: Path, what: str | None) -> str:
     return f"{what} {path}" if what else str(path)
 
 
-def _nearest_directory(path: Path, name: str, refused: ErrorType, make_dirs: bool) -> Path:
-    """The directory ``path`` goes in, or with ``make_dirs`` its nearest existing
-    ancestor (``.`` and ``/`` are directories, so the walk ends)."""
-    parent = path.parent
-    existing = parent
+def _nearest_directory(start: Path, fail: ErrorType, make_dirs: bool) -> Path:
+    """``start``, the directory files go in, or with ``make_dirs`` its nearest existing
+    ancestor (``.`` and ``/`` are directories, so the walk ends); else ``fail(problem)``."""
+    existing = start
     while not existing.is_dir():
         if existing.exists() or existing.is_symlink():
-            raise refused(f"cannot write {name}: {existing} is not a directory")
+            raise fail(f"{existing} is not a directory")
         if not make_dirs:
-            raise refused(f"cannot write {name}: directory {parent} does not exist")
+            raise fail(f"directory {start} does not exist")
         existing = existing.parent
     return existing
+
+
+def _probe(directory: Path, start: Path, prefix: str, fail: ErrorType) -> None:
+    """Create and remove a probe file in ``directory`` if it is ``start`` (files go
+    there), else a probe directory (the first directory will be made there); else
+    ``fail(problem)``. Permission bits do not tell (root, read-only or virtual file
+    systems such as /proc), so only creating something does."""
+    try:
+        if directory == start:
+            fd, probe = tempfile.mkstemp(prefix=prefix, suffix=".probe", dir=directory)
+            os.close(fd)
+            with contextlib.suppress(OSError):
+                os.unlink(probe)
+        else:
+            os.rmdir(tempfile.mkdtemp(prefix=".fdms-", suffix=".probe", dir=directory))
+    except OSError as err:
+        raise fail(f"cannot create files in {directory} ({err.strerror})") from None
 
 
 def check_target(
@@ -61,27 +78,38 @@ def check_target(
 ) -> None:
     """Raise ``refused`` unless ``path`` can be (over)written by a rename: not a
     directory, nor a file its owner made read-only, its directory there (or, with
-    ``make_dirs``, one that can be made). Permission bits do not tell (root, read-only
-    or virtual file systems such as /proc), so a probe is created and removed where
-    the temporary file (or the first directory) will be."""
+    ``make_dirs``, one that can be made) and files can be created in it (a probe is
+    created and removed where the temporary file, or the first directory, will be)."""
     name = _name(path, what)
     if path.is_dir():
         raise refused(f"cannot write {name}: it is a directory")
     if path.exists() and not os.access(path, os.W_OK):
         raise refused(f"cannot write {name}: permission denied")
-    directory = _nearest_directory(path, name, refused, make_dirs)
-    try:
-        if directory == path.parent:
-            fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=directory)
-            os.close(fd)
-            with contextlib.suppress(OSError):
-                os.unlink(probe)
-        else:
-            os.rmdir(tempfile.mkdtemp(prefix=".fdms-", suffix=".probe", dir=directory))
-    except OSError as err:
-        raise refused(
-            f"cannot write {name}: cannot create files in {directory} ({err.strerror})"
-        ) from None
+
+    def fail(problem: str) -> Exception:
+        return refused(f"cannot write {name}: {problem}")
+
+    directory = _nearest_directory(path.parent, fail, make_dirs)
+    _probe(directory, path.parent, f".{path.name}.", fail)
+
+
+def check_directory_target(
+    path: Path, *, refused: ErrorType = FdmsError, what: str | None = None
+) -> None:
+    """Raise ``refused`` unless ``path`` is a directory files can be created in, or one
+    that can be made (its nearest existing ancestor is a directory a directory can be
+    created in), as :func:`check_target` checks a file's; nothing is left behind and
+    nothing made. The error is ``<what> <path>: <problem>``: a command checks an
+    output directory (``-o DIR``) before its work and makes it when it writes."""
+    name = _name(path, what)
+    if path.exists() and not path.is_dir():
+        raise refused(f"{name}: exists and is not a directory")
+
+    def fail(problem: str) -> Exception:
+        return refused(f"{name}: {problem}")
+
+    directory = _nearest_directory(path, fail, make_dirs=True)
+    _probe(directory, path, ".fdms-", fail)
 
 
 def check_targets(

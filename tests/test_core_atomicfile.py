@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from synergies.atomicfile import check_targets, write_files
+from synergies.atomicfile import check_directory_target, check_targets, write_files
 from synergies.errors import DatabaseError, FdmsError, FdmsRuntimeError
 
 
@@ -67,6 +67,18 @@ def test_a_target_whose_directory_cannot_be_is_refused_first(
         check_targets([tmp_path / "ok.csv", target], make_dirs=flag, what="-o")
     assert str(info.value) == f"cannot write -o {target}: " + message.format(p=tmp_path)
     assert _listing(tmp_path) == before  # the probes are gone
+
+
+def test_an_output_directory_is_checked_like_a_file_and_nothing_is_made(tmp_path: Path) -> None:
+    check_directory_target(tmp_path)  # there: a probe file, removed
+    check_directory_target(tmp_path / "new" / "deeper")  # to be made: a probe directory
+    assert _listing(tmp_path) == {}
+    (tmp_path / "f").write_text("")
+    with pytest.raises(DatabaseError, match=r"^-o .*/f: exists and is not a directory$"):
+        check_directory_target(tmp_path / "f", refused=DatabaseError, what="-o")
+    with pytest.raises(FdmsError, match=r"^.*/f/sub: .*/f is not a directory$"):
+        check_directory_target(tmp_path / "f" / "sub")
+    assert list(_listing(tmp_path)) == ["f"]
 
 
 def test_a_full_disk_part_way_replaces_nothing_and_removes_what_it_made(tmp_path: Path) -> None:

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from synergies.atomicfile import check_directory_target
 from synergies.datasets import grasp_set, hand_grasp_set
 from synergies.errors import FdmsError
 from synergies.hand import HAND, HandDescription
@@ -100,27 +99,10 @@ def print_json(document: object) -> None:
 def output_dir(text: str | None, flag: str = "-o") -> Path | None:
     """``-o DIR``, checked before a command's work so that a run of minutes does not end
     in "Not a directory": DIR is a directory files can be created in, or one that can be
-    made (its nearest existing ancestor is a directory a directory can be created in).
-    The check leaves nothing behind (its probe is removed); the command makes DIR
+    made (``check_directory_target``; nothing is left behind). The command makes DIR
     when it writes its results."""
     if text is None:
         return None
     path = Path(text)
-    name = f"{flag} {path}"
-    if path.exists() and not path.is_dir():
-        raise FdmsError(f"{name}: exists and is not a directory")
-    existing = path
-    while not existing.is_dir():  # ends: "." and "/" are directories
-        if existing.exists() or existing.is_symlink():
-            raise FdmsError(f"{name}: {existing} is not a directory")
-        existing = existing.parent
-    try:
-        if existing == path:
-            fd, probe = tempfile.mkstemp(prefix=".fdms-", suffix=".probe", dir=path)
-            os.close(fd)
-            os.unlink(probe)
-        else:
-            os.rmdir(tempfile.mkdtemp(prefix=".fdms-", suffix=".probe", dir=existing))
-    except OSError as err:
-        raise FdmsError(f"{name}: cannot create files in {existing} ({err.strerror})") from None
+    check_directory_target(path, refused=FdmsError, what=flag)
     return path
