@@ -10,10 +10,11 @@ the app).
 
 What is read is then parsed by :func:`load_yaml` (a document nested thousands deep,
 which fits in a few kB, is a one-line error too, not a ``RecursionError``), and every
-number in it goes through :func:`finite_number` (YAML reads ``1000...0`` with 400
-digits as a Python int, which ``float()`` and ``math.isfinite`` refuse with
-``OverflowError``); a value an error message shows goes through :func:`shown` (an alias
-tree of 10**9 leaves in a few hundred bytes is never expanded).
+number in it goes through :func:`finite_number` (or :func:`checked_number`, which
+raises; YAML reads ``1000...0`` with 400 digits as a Python int, which ``float()`` and
+``math.isfinite`` refuse with ``OverflowError``); a value an error message shows goes
+through :func:`shown` (an alias tree of 10**9 leaves in a few hundred bytes is never
+expanded).
 """
 
 from __future__ import annotations
@@ -133,3 +134,12 @@ def finite_number(value: object) -> float | None:
     except OverflowError:
         return None
     return number if math.isfinite(number) else None
+
+
+def checked_number(value: object, where: str, error: Callable[[str], Exception]) -> float:
+    """:func:`finite_number` of a value read from a file, else ``error`` naming
+    ``where`` and the value (cut short: :func:`shown`)."""
+    number = finite_number(value)
+    if number is None:
+        raise error(f"{where} must be a finite number, got {shown(value)}")
+    return number

@@ -47,7 +47,7 @@ from app.streams.retarget import MIN_THUMB_POSES, THUMB_JOINTS, RetargetMap, fit
 from app.streams.yamlfile import check_keys, read_yaml
 from synergies.glove import GLOVE_LAYOUTS
 from synergies.hand import HAND
-from synergies.textfile import finite_number, shown
+from synergies.textfile import checked_number, shown
 
 DEFAULT_SECONDS = 3.0  # averaged per pose
 DEFAULT_SETTLE_S = 0.5  # stream time skipped after a pose starts (the hand moving into it)
@@ -131,13 +131,6 @@ def pose_list(names: Sequence[str]) -> tuple[Pose, ...]:
     return tuple(FLAT if n == "flat" else FIST for n in cleaned)
 
 
-def _number(value: Any, where: str) -> float:
-    number = finite_number(value)
-    if number is None:
-        raise CaptureError(f"{where} must be a finite number, got {shown(value)}")
-    return number
-
-
 def load_thumb_poses(path: str | Path) -> tuple[Pose, ...]:
     """5-8 thumb poses from YAML (see the module doc); joints left out are flat."""
     path = Path(path)
@@ -161,7 +154,7 @@ def load_thumb_poses(path: str | Path) -> tuple[Pose, ...]:
                     f"{where}: unknown joint {joint!r}; valid: {', '.join(HAND.joints)}"
                 )
             i = HAND.joint_index(joint)
-            angle = _number(value, f"{where}: {joint}") * scale
+            angle = checked_number(value, f"{where}: {joint}", CaptureError) * scale
             if not HAND.lower[i] - 1e-9 <= angle <= HAND.upper[i] + 1e-9:
                 lo, hi = (HAND.lower[i] / scale, HAND.upper[i] / scale)
                 raise CaptureError(

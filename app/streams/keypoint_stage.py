@@ -33,7 +33,7 @@ from app.streams.keypoint_image import ImageRetargeter
 from app.streams.keypoints import HANDS, FitConfig, KeypointError
 from app.streams.yamlfile import read_yaml, write_yaml
 from synergies.hand import HAND
-from synergies.textfile import finite_number, shown
+from synergies.textfile import checked_number, shown
 
 MIN_GAIN, MAX_GAIN = 0.5, 2.0  # a joint the two poses barely moved is not amplified past this
 RESET_AFTER_S = 0.5  # a gap this long (the hand left the view): start the fit and filter afresh
@@ -52,13 +52,6 @@ def _hand(value: object, where: str) -> str:
     if not isinstance(value, str):  # str() of an alias tree would never end
         raise KeypointError(f"{where}: hand must be one of {', '.join(HANDS)}, got {shown(value)}")
     return value
-
-
-def _number(value: object, where: str) -> float:
-    number = finite_number(value)  # an int beyond a float's range too
-    if number is None:
-        raise KeypointError(f"{where} must be a finite number, got {shown(value)}")
-    return number
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +92,8 @@ class KeypointCalibration:
             if not isinstance(entry, dict) or set(entry) != {"gain", "offset"}:
                 raise KeypointError(f"{where}: joint {joint!r} needs exactly 'gain' and 'offset'")
             gain[i], offset[i] = (
-                _number(entry[key], f"{where}: {joint}.{key}") for key in ("gain", "offset")
+                checked_number(entry[key], f"{where}: {joint}.{key}", KeypointError)
+                for key in ("gain", "offset")
             )
         return cls(gain, offset)
 
@@ -164,7 +158,8 @@ class KeypointSettings:
         # A file written before the image fit names two of these: the others keep their
         # defaults.
         fit_values: dict[str, Any] = {
-            key: _number(value, f"{where}: fit.{key}") for key, value in fit.items()
+            key: checked_number(value, f"{where}: fit.{key}", KeypointError)
+            for key, value in fit.items()
         }
         try:
             return cls(
@@ -172,10 +167,12 @@ class KeypointSettings:
                 calibration=KeypointCalibration.from_dict(data.get("joints", {}), where),
                 min_cutoff_hz=None
                 if filt is None
-                else _number(filt.get("min_cutoff_hz", 1.5), f"{where}: filter.min_cutoff_hz"),
+                else checked_number(
+                    filt.get("min_cutoff_hz", 1.5), f"{where}: filter.min_cutoff_hz", KeypointError
+                ),
                 beta=0.5
                 if filt is None
-                else _number(filt.get("beta", 0.5), f"{where}: filter.beta"),
+                else checked_number(filt.get("beta", 0.5), f"{where}: filter.beta", KeypointError),
                 fit=FitConfig(**fit_values),
             )
         except (TypeError, ValueError) as err:
