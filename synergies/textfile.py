@@ -122,18 +122,30 @@ def shown(value: object) -> str:
     return _SHOWN.repr(value)
 
 
+def real_number(value: object) -> float | None:
+    """``value`` as a float if it is a real number (not a bool), NaN and infinities
+    included; else None, and for an int beyond a float's range (``float(10**400)``
+    raises OverflowError).
+
+    Not :func:`finite_number`: for a decoder that hands a non-finite value on so that
+    the stage judging it counts it (the sample gate counts NaN and inf as drops of
+    their own reason), where refusing it here would count it as garbage instead.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
 def finite_number(value: object) -> float | None:
     """``value`` as a float if it is a finite real number (not a bool), else None.
 
     An int beyond a float's range is None too: ``float(10**400)`` raises OverflowError.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    try:
-        number = float(value)
-    except OverflowError:
-        return None
-    return number if math.isfinite(number) else None
+    number = real_number(value)
+    return number if number is not None and math.isfinite(number) else None
 
 
 def checked_number(value: object, where: str, error: Callable[[str], Exception]) -> float:

@@ -26,26 +26,18 @@ from app.streams.drops import DropReason
 from app.streams.gate import LAYOUTS
 from synergies.glove import GLOVE_18, GLOVE_22
 from synergies.hand import JOINTS
+from synergies.textfile import real_number
 
 TRUNCATION_SLACK = 24  # longest number literal a cut can fall inside
 _GLOVE_NAMES = frozenset(GLOVE_22)
 _HAND_NAMES = frozenset(JOINTS)
 
 
-def _finite_float(value: int | float) -> float | None:
-    """``float(value)``, or None for an integer beyond a float's range (a JSON integer
-    of 309 digits or more is legal JSON, and ``float`` raises on it)."""
-    try:
-        return float(value)
-    except OverflowError:
-        return None
-
-
 def _stamp(value: Any) -> float | None:
     if isinstance(value, bool):
         return None
     if isinstance(value, (int, float)):
-        return _finite_float(value)
+        return real_number(value)
     if isinstance(value, dict):
         for sec_key, ns_key in (("sec", "nanosec"), ("secs", "nsecs")):
             if sec_key in value:
@@ -53,7 +45,7 @@ def _stamp(value: Any) -> float | None:
                 if isinstance(sec, (int, float)) and isinstance(ns, (int, float)):
                     if isinstance(sec, bool) or isinstance(ns, bool):
                         return None
-                    sec_f, ns_f = _finite_float(sec), _finite_float(ns)
+                    sec_f, ns_f = real_number(sec), real_number(ns)
                     if sec_f is None or ns_f is None:
                         return None
                     return sec_f + ns_f * 1e-9
@@ -97,8 +89,8 @@ def decode_jointstate(data: bytes, received_at: float | None = None) -> Sample |
                 values.append(math.nan)  # JSON has no NaN literal; senders write null
                 continue
             return DropReason.GARBAGE
-        value = _finite_float(v)
-        if value is None:
+        value = real_number(v)  # NaN, inf pass: the gate counts them, with their reason
+        if value is None:  # an integer past a float's range (legal JSON)
             return DropReason.OUT_OF_RANGE
         values.append(value)
     raw_stamp = msg.get(

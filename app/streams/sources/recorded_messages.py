@@ -16,7 +16,7 @@ Shared by the ``recording:PATH`` source and the re-projection of a recording.
 from __future__ import annotations
 
 import time
-from typing import Any, TypeGuard
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from app.mcapfile.errors import CorruptRecordingError
 from app.mcapfile.reader import ChannelData, Recording
 from app.mcapfile.schemas import GLOVE_RAW, INPUT_TOPICS
 from app.streams.base import Sample
+from synergies.textfile import finite_number, real_number
 
 
 def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np.ndarray | None:
@@ -36,49 +37,45 @@ def recorded_vector(message: dict[str, Any], key: str, length: int | None) -> np
         length = len(names)
     if not isinstance(value, list) or not value or (length is not None and len(value) != length):
         return None
-    if not all(_is_number(v) for v in value):
+    numbers = [finite_number(v) for v in value]
+    if any(n is None for n in numbers):
         return None
-    try:
-        vector = np.array(value, dtype=float)
-    except OverflowError:  # a JSON integer past a float's range
-        return None
-    return vector if np.isfinite(vector).all() else None
-
-
-def _is_number(value: object) -> TypeGuard[int | float]:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    return np.array(numbers, dtype=float)
 
 
 def recorded_sample(message: dict[str, Any], received_at: float) -> Sample | None:
     """A recorded input message as a ``Sample``, or None when it is not one as fdms
-    writes it (see the module's docstring). Values the gate judges (NaN from null, a
-    range, a layout, a kind) are left to it, as for a live source."""
-    t, names, position = message.get("t"), message.get("name"), message.get("position")
+    writes it (see the module's docstring); an integer past a float's range is not a
+    number. Values the gate judges (NaN from null, NaN and inf, a range, a layout, a
+    kind) are left to it, as for a live source: so ``real_number``, not
+    ``finite_number``."""
+    names, position = message.get("name"), message.get("position")
     kind, status = message.get("kind", "raw"), message.get("status")
-    confidence = message.get("confidence")
-    if not _is_number(t) or not isinstance(kind, str):
+    t, confidence = real_number(message.get("t")), message.get("confidence")
+    if t is None or not isinstance(kind, str):
         return None
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         return None
-    if not isinstance(position, list) or not all(v is None or _is_number(v) for v in position):
+    if not isinstance(position, list):
+        return None
+    values = [np.nan if v is None else real_number(v) for v in position]
+    if any(v is None for v in values):
         return None
     if status is not None and (not isinstance(status, int) or isinstance(status, bool)):
         return None
-    if confidence is not None and not _is_number(confidence):
-        return None
-    try:
-        values = np.array([np.nan if v is None else v for v in position], dtype=float)
-        return Sample(
-            t=float(t),
-            values=values,
-            names=tuple(names),
-            kind=kind,
-            received_at=received_at,
-            status=status,
-            confidence=None if confidence is None else float(confidence),
-        )
-    except OverflowError:  # a JSON integer past a float's range
-        return None
+    if confidence is not None:
+        confidence = real_number(confidence)
+        if confidence is None:
+            return None
+    return Sample(
+        t=t,
+        values=np.array(values, dtype=float),
+        names=tuple(names),
+        kind=kind,
+        received_at=received_at,
+        status=status,
+        confidence=confidence,
+    )
 
 
 def input_topic(recording: Recording) -> str:
