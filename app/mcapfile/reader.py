@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import sys
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -27,6 +26,7 @@ from app.mcapfile.errors import CorruptRecordingError, shown
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError, first_line
+from synergies.textfile import real_number
 
 # How deep a message's JSON may nest. fdms's deepest is 4 (/scene's entities, /tf's
 # transforms); a payload nested 100,000 deep makes json.loads raise RecursionError, one
@@ -97,14 +97,11 @@ def _is_int64(value: Any) -> bool:
 
 
 def _is_float(value: Any) -> bool:
-    """A JSON number a float64 holds: JSON integers have no limit, and one past a
-    float's range would stop numpy (OverflowError); such a field is kept as it is."""
-    if isinstance(value, float):
-        return True
-    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= _FLOAT_MAX
-
-
-_FLOAT_MAX = int(sys.float_info.max)
+    """A JSON number a float64 holds, NaN and inf too (a float column holds them): JSON
+    integers have no limit, and one past a float's range would stop numpy
+    (OverflowError); such a field is kept as it is."""
+    # A float first: this runs for every number of a recording, nearly all floats.
+    return isinstance(value, float) or real_number(value) is not None
 
 
 def _column(values: list[Any]) -> np.ndarray:
