@@ -24,7 +24,6 @@ tab's notification, never another tab's problem. Uploads never reach viser: the
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +31,7 @@ import viser
 
 from app.dashboard import viser_guard
 from app.dashboard.viser_guard import messages
+from synergies.textfile import finite_number
 
 if TYPE_CHECKING:
     from app.dashboard.tab import ClientSession
@@ -43,24 +43,20 @@ _CAMERA_LIMIT = 1e6  # metres; anything larger is not a camera pose, it is an at
 
 def _finite(values: Any, limit: float = _CAMERA_LIMIT) -> bool:
     try:
-        return all(
-            isinstance(v, (int, float))
-            and not isinstance(v, bool)
-            and math.isfinite(v)
-            and abs(v) <= limit
-            for v in values
-        )
+        return all((n := finite_number(v)) is not None and abs(n) <= limit for v in values)
     except TypeError:
         return False
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _in_range(value: float, low: Any, high: Any) -> bool:
-    tolerance = 1e-9 * max(1.0, abs(value))  # the browser's float rounding of a step
-    return (low is None or value >= low - tolerance) and (high is None or value <= high + tolerance)
+def _in_range(value: Any, low: Any, high: Any) -> bool:
+    """``value`` is a finite number in [low, high] (a bound None: no bound)."""
+    number = finite_number(value)
+    if number is None:
+        return False
+    tolerance = 1e-9 * max(1.0, abs(number))  # the browser's float rounding of a step
+    return (low is None or number >= low - tolerance) and (
+        high is None or number <= high + tolerance
+    )
 
 
 def value_refusal(handle: Any, updates: Any) -> str | None:
@@ -76,7 +72,7 @@ def value_refusal(handle: Any, updates: Any) -> str | None:
     if isinstance(handle, viser.GuiCheckboxHandle):
         return None if isinstance(value, bool) else "not true or false"
     if isinstance(handle, (viser.GuiSliderHandle, viser.GuiNumberHandle)):
-        if not _number(value) or not _in_range(float(value), handle.min, handle.max):
+        if not _in_range(value, handle.min, handle.max):
             return f"not a number in [{handle.min}, {handle.max}]"
         return None
     if isinstance(handle, viser.GuiTextHandle):
@@ -85,7 +81,7 @@ def value_refusal(handle: Any, updates: Any) -> str | None:
         return "contains a NUL character" if "\0" in value else None
     if isinstance(handle, viser.GuiMultiSliderHandle):
         ok = isinstance(value, (list, tuple)) and len(value) == len(handle.value)
-        ok = ok and all(_number(v) and _in_range(float(v), handle.min, handle.max) for v in value)
+        ok = ok and all(_in_range(v, handle.min, handle.max) for v in value)
         return None if ok else f"not numbers in [{handle.min}, {handle.max}]"
     # A widget kind added without a rule here is refused until it gets one.
     return f"{type(handle).__name__} inputs are not accepted"
@@ -167,7 +163,7 @@ class MessageGate:
         handle = viser_guard.gui_input_handle(session.client, message.uuid)
         if handle is None or self._sender_refusal(session, handle) is not None:
             return False
-        return _number(message.frequency)
+        return finite_number(message.frequency) is not None
 
     def _command(self, session: ClientSession, message: Any) -> bool:
         handle = viser_guard.command_handle(session.client, message.uuid)
