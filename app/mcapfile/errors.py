@@ -35,7 +35,7 @@ class DecompressionBombError(CorruptRecordingError):
 CONTROL_CHARACTER = re.compile(r"[\x00-\x1f\x7f]")
 
 
-def shown(name: str) -> str:
+def quoted_name(name: str) -> str:
     """A name from a file (a topic, a field) for a one-line error: as it is, or quoted
     with escapes when it holds a control character (a newline would break the line)."""
     return repr(name) if CONTROL_CHARACTER.search(name) else name

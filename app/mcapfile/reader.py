@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from app.mcapfile.errors import CorruptRecordingError, shown
+from app.mcapfile.errors import CorruptRecordingError, quoted_name
 from app.mcapfile.scan import RawRecording, read_mcap, scan_mcap
 from app.mcapfile.schemas import EVENTS, MESSAGE_ENCODING
 from synergies.errors import FdmsError, first_line
@@ -141,7 +141,7 @@ def check_table_size(topic: str, fields: int, messages: int, values: int) -> Non
     cells = fields * messages
     if cells > max(SMALL_TABLE_CELLS, MAX_CELLS_PER_VALUE * values):
         raise CorruptRecordingError(
-            f"channel {shown(topic)}: {fields} fields over {messages} messages would make a table "
+            f"channel {quoted_name(topic)}: {fields} fields over {messages} messages would make a table "
             f"of {cells} cells for {values} values; a channel's table may have at most "
             f"{MAX_CELLS_PER_VALUE} cells per value (or {SMALL_TABLE_CELLS} in all)"
         )
@@ -227,7 +227,7 @@ class ChannelData:
         for name, _ in plan:
             if name in seen:
                 raise CorruptRecordingError(
-                    f"channel {shown(self.topic)}: two fields make the column {shown(name)}"
+                    f"channel {quoted_name(self.topic)}: two fields make the column {quoted_name(name)}"
                 )
             seen.add(name)
         return plan

@@ -35,7 +35,7 @@ from app.mcapfile.errors import (
     CorruptRecordingError,
     RecordingError,
     RecordingRefusedError,
-    shown,
+    quoted_name,
 )
 from app.mcapfile.reader import ChannelData, Recording, json_text
 from synergies.atomicfile import write_files
@@ -131,7 +131,7 @@ def text_array(topic: str, name: str, texts: list[str]) -> np.ndarray:
     room = len(texts) * width
     if room > max(SMALL_TEXT_ROOM, MAX_TEXT_PADDING * sum(map(len, texts))):
         raise CorruptRecordingError(
-            f"channel {shown(topic)} field {shown(name)}: {len(texts)} texts up to {width} "
+            f"channel {quoted_name(topic)} field {quoted_name(name)}: {len(texts)} texts up to {width} "
             "characters "
             f"would take {4 * room / 2**30:.1f} GiB as an NPZ string array, mostly padding; "
             "export it as CSV"
@@ -155,10 +155,10 @@ def export_npz(recording: Recording, out: Path, topics: list[str]) -> list[Path]
             why = (
                 "twice"
                 if other == topic
-                else f"as channel {shown(other)} does; export them apart with --topic"
+                else f"as channel {quoted_name(other)} does; export them apart with --topic"
             )
             raise CorruptRecordingError(
-                f"channel {shown(topic)} field {shown(name)} makes NPZ array {key} {why}"
+                f"channel {quoted_name(topic)} field {quoted_name(name)} makes NPZ array {key} {why}"
             )
         arrays[key], owners[key] = array, topic
 
