@@ -47,6 +47,7 @@ from mcap.records import Attachment, Channel, Header, Metadata, Schema
 from app.mcapfile.chunks import Damaged as _Damaged
 from app.mcapfile.chunks import InflateBudget, inflate
 from app.mcapfile.errors import CorruptRecordingError, DecompressionBombError
+from synergies.errors import first_line
 from synergies.textfile import open_regular_file
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -336,5 +337,5 @@ def _read_exactly(stream: BinaryIO, n: int) -> bytes:
 
 
 def _why(err: Exception) -> str:
-    text = str(err).splitlines()[0] if str(err) else ""
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+    name = type(err).__name__
+    return f"{name}: {first_line(err)}" if str(err).strip() else name
