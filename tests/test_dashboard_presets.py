@@ -3,6 +3,7 @@ naming what is wrong (and, read before anything is applied, changes nothing)."""
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
@@ -100,3 +101,21 @@ def test_saving_over_a_link_is_refused(tmp_path: Path) -> None:
     with pytest.raises(PresetError, match="not a preset file"):
         save_preset(tmp_path / "presets", "p", Preset("grasp", "MMMMM", 2, "sliders"))
     assert target.read_text() == "keep me"
+
+
+def test_a_save_that_fails_keeps_the_old_preset_and_names_the_file_as_the_tab_does(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    folder = tmp_path / "presets"
+    save_preset(folder, "p", Preset("grasp", "MMMMM", 2, "sliders"))
+    before = (folder / "p.yaml").read_text()
+
+    def full_disk(*args: object, **kwargs: object) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    with pytest.raises(PresetError, match=r"^cannot save presets/p\.yaml: No space left"):
+        save_preset(folder, "p", Preset("fdms:MMMFF", "MMMFF", 3, "sliders"))
+    monkeypatch.undo()
+    assert (folder / "p.yaml").read_text() == before
+    assert sorted(os.listdir(folder)) == ["p.yaml"]  # no temporary left

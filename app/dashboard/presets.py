@@ -26,13 +26,13 @@ import errno
 import os
 import re
 import stat
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
+from synergies.atomicfile import write_files
 from synergies.errors import FdmsError
 from synergies.textfile import load_yaml
 
@@ -161,21 +161,20 @@ def load_preset(directory: Path, name: str, fingers: Sequence[str], max_pcs: int
 
 
 def save_preset(directory: Path, name: str, preset: Preset) -> Path:
-    """Write ``directory/NAME.yaml`` (replacing a regular file of that name)."""
+    """Write ``directory/NAME.yaml`` (replacing a regular file of that name, never a
+    link) all or none, by ``write_files``: made beside it and renamed over."""
     name = check_name(name)
     path = directory / f"{name}.yaml"
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        if path.is_symlink() or (path.exists() and not path.is_file()):
-            raise PresetError(f"presets/{name}.yaml exists and is not a preset file")
-        fd, temp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=directory)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as stream:
-                stream.write(preset.to_yaml())
-            os.replace(temp, path)
-        except BaseException:
-            Path(temp).unlink(missing_ok=True)
-            raise
-    except OSError as err:
-        raise PresetError(f"cannot save presets/{name}.yaml: {err.strerror}") from None
+    shown = f"presets/{name}.yaml"
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise PresetError(f"{shown} exists and is not a preset file")
+
+    def error(message: str) -> PresetError:
+        # The tab knows the file as presets/NAME.yaml, not by the server's path.
+        return PresetError(f"cannot save {shown}: {message.removeprefix(f'cannot write {path}: ')}")
+
+    def write(temporary: Path) -> None:
+        temporary.write_text(preset.to_yaml(), encoding="utf-8")
+
+    write_files([(path, write)], refused=error, failed=error, make_dirs=True)
     return path
