@@ -46,8 +46,7 @@ from app.streams.playback_clock import (
     checked_speed,
 )
 from app.streams.retarget import RetargetMap
-# app.recording.reprojection still imports these five from here, not from their module.
-from app.streams.sources.recorded_messages import (
+from app.streams.sources.recorded_messages import (  # reprojection.py imports them from here
     first_sample,
     input_topic,
     raw_samples,
