@@ -119,3 +119,15 @@ def test_a_save_that_fails_keeps_the_old_preset_and_names_the_file_as_the_tab_do
     monkeypatch.undo()
     assert (folder / "p.yaml").read_text() == before
     assert sorted(os.listdir(folder)) == ["p.yaml"]  # no temporary left
+
+
+def test_a_presets_folder_that_cannot_be_made_is_named_without_a_server_path(
+    tmp_path: Path,
+) -> None:
+    """The tab sees presets/NAME.yaml, never where the server keeps it."""
+    blocker = tmp_path / "srv-data"
+    blocker.write_text("a file where a folder should be")
+    with pytest.raises(PresetError) as caught:
+        save_preset(blocker / "presets", "p", Preset("grasp", "MMMMM", 2, "sliders"))
+    message = str(caught.value)
+    assert message.startswith("cannot save presets/p.yaml: ") and str(tmp_path) not in message

@@ -170,8 +170,12 @@ def save_preset(directory: Path, name: str, preset: Preset) -> Path:
         raise PresetError(f"{shown} exists and is not a preset file")
 
     def error(message: str) -> PresetError:
-        # The tab knows the file as presets/NAME.yaml, not by the server's path.
-        return PresetError(f"cannot save {shown}: {message.removeprefix(f'cannot write {path}: ')}")
+        # The tab knows the file as presets/NAME.yaml, never by a server path (a reason
+        # naming the folder or one above it, "directory /srv/x does not exist").
+        reason = message.removeprefix(f"cannot write {path}: ")
+        if os.sep in reason:
+            reason = "the presets folder cannot be written"
+        return PresetError(f"cannot save {shown}: {reason}")
 
     def write(temporary: Path) -> None:
         temporary.write_text(preset.to_yaml(), encoding="utf-8")
