@@ -25,15 +25,17 @@ from app.mcapfile.metadata import recorded_database
 from app.mcapfile.reader import Recording
 from app.mcapfile.schemas import EVENTS
 from app.streams.pipeline import Pipeline
-from app.streams.sources.recording import (
+from app.streams.sources.recorded_messages import (
     first_sample,
     input_topic,
     raw_samples,
+    recorded_vector,
+    recorder_order,
+)
+from app.streams.sources.recording import (
     recorded_calibration,
     recorded_keypoint_settings,
     recorded_retarget,
-    recorded_vector,
-    recorder_order,
 )
 from synergies.database import SynergyDatabase
 from synergies.hand import HandDescription

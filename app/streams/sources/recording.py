@@ -46,7 +46,7 @@ from app.streams.playback_clock import (
     checked_speed,
 )
 from app.streams.retarget import RetargetMap
-from app.streams.sources.recorded_messages import (  # reprojection.py imports them from here
+from app.streams.sources.recorded_messages import (
     first_sample,
     input_topic,
     raw_samples,
