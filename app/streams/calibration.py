@@ -24,7 +24,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, glove_angles_from_hand, glove_layout
 from synergies.hand import HAND
-from synergies.textfile import finite_number, shown
+from synergies.textfile import checked_number, shown
 
 # Typical CyberGlove spans: a flexion sensor's 0..1 covers about -0.5..2.0 rad; an
 # abduction, arch or wrist sensor about +-0.6 rad around the middle of its range.
@@ -124,12 +124,7 @@ class Calibration:
             if not isinstance(entry, dict) or set(entry) != {"gain", "offset"}:
                 raise CalibrationError(f"{where}: sensor {s!r} needs exactly 'gain' and 'offset'")
             for key, column in values.items():
-                number = finite_number(entry[key])
-                if number is None:
-                    raise CalibrationError(
-                        f"{where}: {s}.{key} must be a finite number, got {shown(entry[key])}"
-                    )
-                column.append(number)
+                column.append(checked_number(entry[key], f"{where}: {s}.{key}", CalibrationError))
         return cls(layout, np.array(values["gain"]), np.array(values["offset"]))
 
     def save(self, path: str | Path) -> Path:

@@ -28,7 +28,7 @@ from app.streams.yamlfile import check_keys, read_yaml, write_yaml
 from synergies.errors import FdmsError
 from synergies.glove import GLOVE_LAYOUTS, default_retarget_matrix, glove_layout
 from synergies.hand import HAND
-from synergies.textfile import finite_number, shown
+from synergies.textfile import checked_number, finite_number, shown
 
 THUMB_JOINTS = ("thumb_rot", "thumb_mcp")
 THUMB_SENSORS = ("ThumbRotate", "ThumbMPJ", "ThumbIJ", "ThumbAb")
@@ -116,12 +116,7 @@ class RetargetMap:
                     raise RetargetError(
                         f"{where}: unknown sensor {sensor!r} for the {n}-sensor layout"
                     )
-                number = finite_number(weight)
-                if number is None:
-                    raise RetargetError(
-                        f"{where}: weight {joint}.{sensor} must be a finite number, "
-                        f"got {shown(weight)}"
-                    )
+                number = checked_number(weight, f"{where}: weight {joint}.{sensor}", RetargetError)
                 matrix[HAND.joint_index(joint), layout.index(sensor)] = number
         offset = np.zeros(HAND.n_joints)
         raw_offset = data.get("offset") or {}
@@ -130,12 +125,9 @@ class RetargetMap:
         for joint, b in raw_offset.items():
             if joint not in HAND.joints:
                 raise RetargetError(f"{where}: unknown joint {joint!r} in offset")
-            number = finite_number(b)
-            if number is None:
-                raise RetargetError(
-                    f"{where}: offset of {joint} must be a finite number, got {shown(b)}"
-                )
-            offset[HAND.joint_index(joint)] = number
+            offset[HAND.joint_index(joint)] = checked_number(
+                b, f"{where}: offset of {joint}", RetargetError
+            )
         raw_lowpass = data.get("lowpass_hz")
         lowpass = None if raw_lowpass is None else finite_number(raw_lowpass)
         if raw_lowpass is not None and lowpass is None:
