@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import scipy.io
 import yaml
+from alias_tree import billion_laughs
 from fdms_cli import run_fdms
 
 from synergies import arrayfile
@@ -275,13 +276,6 @@ def test_fdms_project_refuses_an_edited_database_with_exit_2(
     assert str(path) in result.stderr and result.stderr.count("\n") == 1, result.stderr
 
 
-def _laughs() -> str:
-    """A flow list whose full repr has 10**9 leaves (a "billion laughs" alias tree)."""
-    levels = ["&a0 [" + ", ".join(["x"] * 10) + "]"]
-    levels += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
-    return "[" + ", ".join(levels) + "]"
-
-
 def _tree_at(*keys: object):
     def edit(document: dict) -> None:
         node = document
@@ -315,7 +309,7 @@ def test_an_alias_tree_in_a_database_field_is_a_short_one_line_error(
     text = yaml.safe_dump(document, sort_keys=False)
     assert text.count("__TREE__") == 1
     path = tmp_path / "db.yaml"
-    path.write_text(text.replace("__TREE__", _laughs()))
+    path.write_text(text.replace("__TREE__", billion_laughs()))
     with pytest.raises(FdmsError) as caught:
         SynergyDatabase.load(path)
     message = str(caught.value)

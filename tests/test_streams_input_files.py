@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from alias_tree import billion_laughs
 from fdms_cli import run_fdms
 
 from app.streams.calibrate_session import load_thumb_poses
@@ -224,16 +225,9 @@ def test_fdms_project_refuses_a_calibration_gain_beyond_a_float_with_exit_2(
     assert result.stderr.count("\n") == 1
 
 
-def _laughs() -> str:
-    """A flow list whose full repr has 10**9 leaves (a "billion laughs" alias tree)."""
-    levels = ["&a0 [" + ", ".join(["x"] * 10) + "]"]
-    levels += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
-    return "[" + ", ".join(levels) + "]"
-
-
 def _laughs_files(tmp_path: Path) -> dict[str, tuple[object, Path]]:
     """One real file per loader with the alias tree where a value belongs."""
-    tree = _laughs()
+    tree = billion_laughs()
     calibration = yaml.safe_dump(Calibration.default(22).to_dict())
     keypoints = yaml.safe_dump(KeypointSettings().to_dict())
     texts = {
